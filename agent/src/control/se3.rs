@@ -1,0 +1,72 @@
+//! Geometric tracking control on SE(3) (Lee, Leok & McClamroch; dissertation §3.1.2): a
+//! commanded thrust-acceleration vector and heading become total thrust and body moments.
+//!
+//! NED world, FRD body. With v̇ = g e3 − (f/m) R e3 + d, the outer loop supplies
+//! `u = (f/m) R e3` (eq. 4.5's virtual input). Then b3c = u/‖u‖, b1c from the heading,
+//! f = m u·R e3 and, with inertia-normalised gains,
+//!   M = J(−k_R e_R − k_Ω e_Ω) + Ω × JΩ,  e_R = ½ vee(R_cᵀR − RᵀR_c),  e_Ω = Ω.
+//! (The desired rate Ω_c is taken as zero: the attitude loop is ~10× faster than the outer
+//! loop, and differentiating R_c across noisy ticks would inject more error than it removes.)
+
+use skein_core::math::{e3, vee, Mat3, UnitQuat, Vec3};
+
+/// Gains: natural frequency² and damping of the attitude loop, per unit inertia.
+#[derive(Debug, Clone, Copy)]
+pub struct Se3Gains {
+    /// k_R, 1/s².
+    pub k_r: f64,
+    /// k_Ω, 1/s.
+    pub k_omega: f64,
+}
+
+/// Output of the attitude controller.
+#[derive(Debug, Clone, Copy)]
+pub struct Wrench {
+    /// Total thrust, N.
+    pub thrust: f64,
+    /// Body moments, N m (FRD).
+    pub moment: Vec3,
+    /// Commanded attitude.
+    pub r_c: Mat3,
+}
+
+/// Geometric controller for one vehicle.
+#[derive(Debug, Clone)]
+pub struct Se3Controller {
+    pub mass: f64,
+    pub j: Mat3,
+    pub gains: Se3Gains,
+}
+
+impl Se3Controller {
+    /// Thrust and moments to realise thrust-acceleration `u` (NED, m/s²) at heading `yaw`.
+    pub fn update(&self, u: &Vec3, yaw: f64, q: &UnitQuat, omega: &Vec3) -> Wrench {
+        let r = *q.to_rotation_matrix().matrix();
+        // Never command thrust pointing down in the world (u must have an upward component).
+        let mut u = *u;
+        if u.z < 0.1 {
+            u.z = 0.1;
+        }
+        let b3c = u.normalize();
+        let b1d = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
+        let mut b2c = b3c.cross(&b1d);
+        if b2c.norm() < 1e-6 {
+            b2c = b3c
+                .cross(&Vec3::new(-yaw.sin(), yaw.cos(), 0.0))
+                .cross(&b3c);
+        }
+        let b2c = b2c.normalize();
+        let b1c = b2c.cross(&b3c);
+        let r_c = Mat3::from_columns(&[b1c, b2c, b3c]);
+        let thrust = (self.mass * u.dot(&(r * e3()))).max(0.0);
+        let e_r = 0.5 * vee(&(r_c.transpose() * r - r.transpose() * r_c));
+        let e_w = *omega;
+        let moment = self.j * (-self.gains.k_r * e_r - self.gains.k_omega * e_w)
+            + omega.cross(&(self.j * omega));
+        Wrench {
+            thrust,
+            moment,
+            r_c,
+        }
+    }
+}

@@ -1,0 +1,193 @@
+//! One vehicle's flight software: consensus outer loop (eq. 4.6–4.9) → geometric attitude
+//! control (§3.1.2) → allocation (eq. 3.12–3.13). The agent process and the in-process runner
+//! both call [`FlightSoftware::update`], which is pure given its inputs.
+
+use skein_core::math::{Quat, UnitQuat, Vec3};
+use skein_core::msg::{Actuation, CmdMsg, LeaderMsg, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::scenario::Scenario;
+
+use crate::control::allocation::Allocator;
+use crate::control::consensus::{self, ConsensusGains, LeaderRef, Neighbour};
+use crate::control::se3::{Se3Controller, Se3Gains};
+
+/// Internal signals of one update, for logging.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Telemetry {
+    pub e_x: Vec3,
+    pub e_v: Vec3,
+    /// Commanded acceleration k_x e_x + k_v e_v (saturated), m/s².
+    pub acc_cmd: Vec3,
+    pub thrust: f64,
+    /// Leader estimate was dead-reckoned this tick.
+    pub leader_extrapolated: bool,
+}
+
+pub struct FlightSoftware {
+    pub index: usize,
+    gains: ConsensusGains,
+    se3: Se3Controller,
+    alloc: Allocator,
+    /// Per phase: this agent's in-neighbours `(j, a_ij)` and pinning gain g_i.
+    nbrs: Vec<Vec<(usize, f64)>>,
+    pin: Vec<f64>,
+    /// Per phase: all agents' offsets Δ_0j, NED.
+    offsets: Vec<Vec<skein_core::math::Vec3>>,
+    yaw: f64,
+    last_leader: Option<LeaderMsg>,
+    pub telemetry: Telemetry,
+}
+
+impl FlightSoftware {
+    pub fn new(scn: &Scenario, index: usize) -> Self {
+        let c = &scn.raw.control;
+        let p = &scn.vehicle;
+        let j = skein_core::math::Mat3::from_fn(|r, k| p.inertia[r][k]);
+        Self {
+            index,
+            gains: ConsensusGains {
+                k_x: c.k_x,
+                k_v: c.k_v,
+                a_max: c.a_max,
+            },
+            se3: Se3Controller {
+                mass: p.mass,
+                j,
+                gains: Se3Gains {
+                    k_r: c.k_r,
+                    k_omega: c.k_omega,
+                },
+            },
+            alloc: Allocator::new(p),
+            nbrs: scn
+                .phase_topologies
+                .iter()
+                .map(|t| t.in_nbrs[index].clone())
+                .collect(),
+            pin: scn.phase_topologies.iter().map(|t| t.pin[index]).collect(),
+            offsets: (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect(),
+            yaw: c.yaw_deg.to_radians(),
+            last_leader: None,
+            telemetry: Telemetry::default(),
+        }
+    }
+
+    /// In-neighbours for `phase`.
+    pub fn in_neighbours(&self, phase: usize) -> &[(usize, f64)] {
+        &self.nbrs[phase.min(self.nbrs.len() - 1)]
+    }
+
+    /// Every agent this one may hear in any phase (its subscriptions).
+    pub fn all_in_neighbours(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.nbrs.iter().flatten().map(|&(j, _)| j).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    pub fn pinned(&self, phase: usize) -> bool {
+        self.pin[phase.min(self.pin.len() - 1)] > 0.0
+    }
+
+    /// True if pinned in any phase.
+    pub fn ever_pinned(&self) -> bool {
+        self.pin.iter().any(|&g| g > 0.0)
+    }
+
+    /// One control tick. `shares` holds the share(k−1) of in-neighbours that contributed
+    /// (any order); `leader` is leader(k) when heard.
+    pub fn update(
+        &mut self,
+        st: &StateMsg,
+        shares: &[ShareMsg],
+        leader: Option<&LeaderMsg>,
+    ) -> (CmdMsg, ShareMsg) {
+        let phase = st.phase as usize;
+        let s = &st.sensed;
+        let pos = Vec3::from(s.pos);
+        let vel = Vec3::from(s.vel);
+        let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
+        let omega = Vec3::from(s.omega);
+        let offs = &self.offsets[phase.min(self.offsets.len() - 1)];
+
+        let mut nb = [Neighbour {
+            a: 0.0,
+            pos: Vec3::zeros(),
+            vel: Vec3::zeros(),
+            offset: Vec3::zeros(),
+        }; 32];
+        let mut count = 0;
+        let mut extra = Vec::new();
+        for &(j, a) in self.in_neighbours(phase) {
+            if let Some(sh) = shares.iter().find(|m| m.agent as usize == j) {
+                let n = Neighbour {
+                    a,
+                    pos: Vec3::from(sh.pos),
+                    vel: Vec3::from(sh.vel),
+                    offset: offs[j],
+                };
+                if count < nb.len() {
+                    nb[count] = n;
+                    count += 1;
+                } else {
+                    extra.push(n);
+                }
+            }
+        }
+        let g = self.pin[phase.min(self.pin.len() - 1)];
+        let mut extrapolated = false;
+        let lref = if g > 0.0 {
+            if let Some(l) = leader {
+                self.last_leader = Some(*l);
+            } else {
+                extrapolated = true;
+            }
+            self.last_leader.map(|l| {
+                let dt = st.t - l.t;
+                LeaderRef {
+                    g,
+                    pos: Vec3::from(l.pos) + Vec3::from(l.vel) * dt,
+                    vel: Vec3::from(l.vel),
+                }
+            })
+        } else {
+            None
+        };
+        let (mut ex, mut ev) = consensus::neighbourhood_errors(
+            &pos,
+            &vel,
+            &offs[self.index],
+            &nb[..count],
+            lref.as_ref(),
+        );
+        if !extra.is_empty() {
+            let (x2, v2) =
+                consensus::neighbourhood_errors(&pos, &vel, &offs[self.index], &extra, None);
+            ex += x2;
+            ev += v2;
+        }
+        let (u, acc) = consensus::control(&ex, &ev, &Vec3::zeros(), &self.gains);
+        let w = self.se3.update(&u, self.yaw, &q, &omega);
+        let rpm = self.alloc.rotor_speeds(w.thrust, &w.moment);
+        self.telemetry = Telemetry {
+            e_x: ex,
+            e_v: ev,
+            acc_cmd: acc,
+            thrust: w.thrust,
+            leader_extrapolated: extrapolated,
+        };
+        let cmd = CmdMsg {
+            version: WIRE_VERSION,
+            tick: st.tick,
+            agent: self.index as u16,
+            act: Actuation::Rotors(rpm),
+        };
+        let share = ShareMsg {
+            version: WIRE_VERSION,
+            tick: st.tick,
+            agent: self.index as u16,
+            pos: s.pos,
+            vel: s.vel,
+        };
+        (cmd, share)
+    }
+}

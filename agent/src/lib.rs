@@ -1,0 +1,8 @@
+//! Skein agent: one vehicle's flight software (guidance, control, estimation) and the agent
+//! process that runs it over zenoh.
+
+pub mod control;
+pub mod flight;
+pub mod process;
+
+pub use flight::FlightSoftware;

@@ -1,0 +1,208 @@
+//! The agent process: subscribes to its own state, the leader (if pinned) and its
+//! in-neighbours' shares; publishes `cmd` and `share`; holds a liveliness token.
+//!
+//! The control step runs inside the subscriber callback that completes a tick's inputs (as
+//! zenoh's z_pong does), so a tick costs one wake-up per agent and no extra thread hop.
+
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use skein_core::bus::{Bus, BusConfig, Pub};
+use skein_core::keys::Keys;
+use skein_core::msg::{decode, EndMsg, LeaderMsg, ShareMsg, StateMsg};
+use skein_core::scenario::Scenario;
+use skein_core::SkeinError;
+
+use crate::flight::FlightSoftware;
+
+/// Ring depth for buffered shares and leader messages, in ticks.
+const RING: usize = 8;
+
+/// How an agent process ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AgentExit {
+    /// The world announced the end of the run.
+    Finished,
+    /// The world's liveliness token vanished.
+    WorldLost,
+    /// The world never appeared.
+    NoWorld,
+}
+
+pub struct AgentArgs {
+    pub scenario: Scenario,
+    pub id: String,
+    pub run_id: String,
+    pub bus: BusConfig,
+    /// Realtime mode: step on every state with the latest shares instead of waiting.
+    pub realtime: bool,
+}
+
+struct Loop {
+    fsw: FlightSoftware,
+    pending: Option<StateMsg>,
+    /// shares[j][tick % RING]
+    shares: Vec<[Option<ShareMsg>; RING]>,
+    leader: [Option<LeaderMsg>; RING],
+    scratch: Vec<ShareMsg>,
+    cmd_pub: Pub,
+    share_pub: Pub,
+    realtime: bool,
+    dropped: u64,
+    ticks: u64,
+}
+
+impl Loop {
+    fn try_step(&mut self) {
+        let Some(st) = self.pending else { return };
+        let phase = st.phase as usize;
+        let k = st.tick;
+        self.scratch.clear();
+        for &(j, _) in self.fsw.in_neighbours(phase) {
+            let want = k.checked_sub(1);
+            let slot =
+                want.and_then(|w| self.shares[j][(w as usize) % RING].filter(|m| m.tick == w));
+            match slot {
+                Some(m) => self.scratch.push(m),
+                None if self.realtime => {
+                    // Latest share we have, whatever its tick.
+                    if let Some(m) = self.shares[j].iter().flatten().max_by_key(|m| m.tick) {
+                        self.scratch.push(*m);
+                    }
+                }
+                None if want.is_some() && st.contributed.contains(j) => return, // still coming
+                None => {}
+            }
+        }
+        let leader = if self.fsw.pinned(phase) {
+            match self.leader[(k as usize) % RING].filter(|l| l.tick == k) {
+                Some(l) => Some(l),
+                None if st.leader_ok && !self.realtime => return,
+                None => None,
+            }
+        } else {
+            None
+        };
+        self.pending = None;
+        let (cmd, share) = self.fsw.update(&st, &self.scratch, leader.as_ref());
+        // Share first: it reaches neighbours through the router before the world sees the
+        // command, so a neighbour never waits for it after state(k+1) arrives.
+        if let Err(e) = self.share_pub.send(&share) {
+            tracing::warn!("share publish failed: {e}");
+        }
+        if let Err(e) = self.cmd_pub.send(&cmd) {
+            tracing::warn!("cmd publish failed: {e}");
+        }
+        self.ticks += 1;
+    }
+}
+
+/// Run one agent until the world ends the run or disappears.
+pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
+    let scn = &args.scenario;
+    let index = scn.topology.index_of(&args.id).ok_or_else(|| {
+        SkeinError::Other(format!(
+            "agent id {:?} is not a node of {}",
+            args.id,
+            scn.topology.file.display()
+        ))
+    })?;
+    let keys = Keys::new(&args.run_id);
+    let bus = Bus::open(&args.bus)?;
+    let fsw = FlightSoftware::new(scn, index);
+    let nbrs = fsw.all_in_neighbours();
+    let pinned = fsw.ever_pinned();
+    let n = scn.n_agents();
+    let state = Arc::new(Mutex::new(Loop {
+        fsw,
+        pending: None,
+        shares: vec![[None; RING]; n],
+        leader: [None; RING],
+        scratch: Vec::with_capacity(n),
+        cmd_pub: bus.publisher(keys.cmd(&args.id))?,
+        share_pub: bus.publisher(keys.share(&args.id))?,
+        realtime: args.realtime,
+        dropped: 0,
+        ticks: 0,
+    }));
+    let (tx, rx) = mpsc::channel::<AgentExit>();
+
+    let mut subs = Vec::new();
+    {
+        let st = state.clone();
+        subs.push(bus.subscribe(keys.state(&args.id), move |_, bytes| {
+            let mut l = st.lock().unwrap_or_else(|p| p.into_inner());
+            match decode::<StateMsg>(bytes) {
+                Ok(m) => {
+                    l.pending = Some(m);
+                    l.try_step();
+                }
+                Err(_) => l.dropped += 1,
+            }
+        })?);
+    }
+    for &j in &nbrs {
+        let st = state.clone();
+        let key = keys.share(&scn.topology.nodes[j]);
+        subs.push(bus.subscribe(key, move |_, bytes| {
+            let mut l = st.lock().unwrap_or_else(|p| p.into_inner());
+            match decode::<ShareMsg>(bytes) {
+                Ok(m) if m.agent as usize == j => {
+                    l.shares[j][(m.tick as usize) % RING] = Some(m);
+                    l.try_step();
+                }
+                _ => l.dropped += 1,
+            }
+        })?);
+    }
+    if pinned {
+        let st = state.clone();
+        subs.push(bus.subscribe(keys.leader(), move |_, bytes| {
+            let mut l = st.lock().unwrap_or_else(|p| p.into_inner());
+            match decode::<LeaderMsg>(bytes) {
+                Ok(m) => {
+                    l.leader[(m.tick as usize) % RING] = Some(m);
+                    l.try_step();
+                }
+                Err(_) => l.dropped += 1,
+            }
+        })?);
+    }
+    {
+        let tx = tx.clone();
+        subs.push(bus.subscribe(keys.end(), move |_, bytes| {
+            if decode::<EndMsg>(bytes).is_ok() {
+                let _ = tx.send(AgentExit::Finished);
+            }
+        })?);
+    }
+    let (seen_tx, seen_rx) = mpsc::channel::<()>();
+    {
+        let tx = tx.clone();
+        subs.push(bus.watch(keys.alive_all("world"), move |_, alive| {
+            if alive {
+                let _ = seen_tx.send(());
+            } else {
+                let _ = tx.send(AgentExit::WorldLost);
+            }
+        })?);
+    }
+    // Subscriptions first, then the token: the world starts once it sees every token.
+    let _token = bus.token(keys.alive("agent", &args.id))?;
+    tracing::info!(id = %args.id, index, neighbours = ?nbrs, pinned, "agent up");
+
+    let startup = Duration::from_secs_f64(scn.raw.time.startup_timeout);
+    let exit = match seen_rx.recv_timeout(startup) {
+        Ok(()) => rx.recv().unwrap_or(AgentExit::WorldLost),
+        Err(_) => AgentExit::NoWorld,
+    };
+    drop(subs);
+    let (ticks, dropped) = {
+        let l = state.lock().unwrap_or_else(|p| p.into_inner());
+        (l.ticks, l.dropped)
+    };
+    tracing::info!(id = %args.id, ticks, dropped, ?exit, "agent done");
+    bus.close();
+    Ok(exit)
+}

@@ -1,0 +1,233 @@
+//! Everything that touches zenoh: session configuration (multicast scouting always off,
+//! loopback by default), express publishers, callback subscribers and liveliness.
+//!
+//! Only this module names zenoh types, so a zenoh version bump touches one file.
+
+use std::sync::Arc;
+
+use serde::Serialize;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+use crate::error::SkeinError;
+use crate::msg::{encode, MAX_MSG};
+
+/// How a process joins the zenoh network.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Role {
+    /// Routes for the others and listens on `listen` (the world's embedded endpoint).
+    Router,
+    /// Connects to `connect` and lets the router route for it.
+    Client,
+    /// Peer-to-peer; listens on `listen` and connects to `connect`.
+    Peer,
+}
+
+/// Session settings. Multicast scouting is always disabled.
+#[derive(Debug, Clone)]
+pub struct BusConfig {
+    pub role: Role,
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    /// `transport.unicast.lowlatency = true` and `qos.enabled = false` (must match on both ends).
+    pub lowlatency: bool,
+    /// User name and password for zenoh's usrpwd authentication.
+    pub credentials: Option<(String, String)>,
+}
+
+impl BusConfig {
+    /// A client of `endpoint` (e.g. `tcp/127.0.0.1:7447`).
+    pub fn client(endpoint: &str, lowlatency: bool) -> Self {
+        Self {
+            role: Role::Client,
+            listen: vec![],
+            connect: vec![endpoint.to_string()],
+            lowlatency,
+            credentials: None,
+        }
+    }
+    /// A router listening on `endpoint`.
+    pub fn router(endpoint: &str, lowlatency: bool) -> Self {
+        Self {
+            role: Role::Router,
+            listen: vec![endpoint.to_string()],
+            connect: vec![],
+            lowlatency,
+            credentials: None,
+        }
+    }
+
+    /// The JSON5 text of the zenoh config; never relies on zenoh's defaults for scouting,
+    /// listen or connect endpoints.
+    pub fn json5(&self) -> String {
+        let mode = match self.role {
+            Role::Router => "router",
+            Role::Client => "client",
+            Role::Peer => "peer",
+        };
+        let list = |v: &[String]| {
+            v.iter()
+                .map(|e| format!("{e:?}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let transport = if self.lowlatency {
+            "unicast: { lowlatency: true, qos: { enabled: false } },"
+        } else {
+            ""
+        };
+        let auth = match &self.credentials {
+            Some((u, p)) => format!(
+                "auth: {{ usrpwd: {{ user: {u:?}, password: {p:?}, dictionary_file: null }} }},"
+            ),
+            None => String::new(),
+        };
+        format!(
+            "{{ mode: {mode:?},
+               listen: {{ endpoints: [{}] }},
+               connect: {{ endpoints: [{}], timeout_ms: -1, exit_on_failure: false }},
+               scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+               transport: {{ {transport} {auth} }} }}",
+            list(&self.listen),
+            list(&self.connect),
+        )
+    }
+}
+
+fn bus_err(e: impl std::fmt::Display) -> SkeinError {
+    SkeinError::Bus(e.to_string())
+}
+
+/// An open zenoh session.
+#[derive(Clone)]
+pub struct Bus {
+    session: zenoh::Session,
+}
+
+/// A publisher with its own encode buffer.
+pub struct Pub {
+    inner: zenoh::pubsub::Publisher<'static>,
+    buf: [u8; MAX_MSG],
+}
+
+/// Keeps a subscription alive; dropping it undeclares.
+pub struct Sub {
+    _inner: zenoh::pubsub::Subscriber<()>,
+}
+
+/// A liveliness token; dropping it (or the process dying) withdraws it.
+pub struct Token {
+    _inner: zenoh::liveliness::LivelinessToken,
+}
+
+impl Bus {
+    pub fn open(cfg: &BusConfig) -> Result<Self, SkeinError> {
+        let mut extra = cfg.clone();
+        if let Some((u, p)) = &cfg.credentials {
+            extra.credentials = Some((u.clone(), p.clone()));
+        }
+        let config = zenoh::Config::from_json5(&extra.json5()).map_err(bus_err)?;
+        let session = zenoh::open(config).wait().map_err(bus_err)?;
+        Ok(Self { session })
+    }
+
+    /// Express, reliable, blocking-congestion publisher: lockstep never loses a message to
+    /// batching or to drop-on-congestion.
+    pub fn publisher(&self, key: String) -> Result<Pub, SkeinError> {
+        let inner = self
+            .session
+            .declare_publisher(key)
+            .express(true)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(bus_err)?;
+        Ok(Pub {
+            inner,
+            buf: [0; MAX_MSG],
+        })
+    }
+
+    /// Subscribe with a callback that gets the key and the payload bytes.
+    pub fn subscribe<F>(&self, key: String, f: F) -> Result<Sub, SkeinError>
+    where
+        F: Fn(&str, &[u8]) + Send + Sync + 'static,
+    {
+        let inner = self
+            .session
+            .declare_subscriber(key)
+            .callback(move |sample| {
+                let bytes = sample.payload().to_bytes();
+                f(sample.key_expr().as_str(), &bytes);
+            })
+            .wait()
+            .map_err(bus_err)?;
+        Ok(Sub { _inner: inner })
+    }
+
+    /// Declare a liveliness token at `key`.
+    pub fn token(&self, key: String) -> Result<Token, SkeinError> {
+        let inner = self
+            .session
+            .liveliness()
+            .declare_token(key)
+            .wait()
+            .map_err(bus_err)?;
+        Ok(Token { _inner: inner })
+    }
+
+    /// Watch liveliness tokens matching `key_expr` (history included): `f(key, alive)`.
+    pub fn watch<F>(&self, key_expr: String, f: F) -> Result<Sub, SkeinError>
+    where
+        F: Fn(&str, bool) + Send + Sync + 'static,
+    {
+        let inner = self
+            .session
+            .liveliness()
+            .declare_subscriber(key_expr)
+            .history(true)
+            .callback(move |sample| f(sample.key_expr().as_str(), sample.kind() == SampleKind::Put))
+            .wait()
+            .map_err(bus_err)?;
+        Ok(Sub { _inner: inner })
+    }
+
+    pub fn close(&self) {
+        let _ = self.session.close().wait();
+    }
+}
+
+impl Pub {
+    /// Encode into the publisher's buffer and send.
+    pub fn send<T: Serialize>(&mut self, msg: &T) -> Result<(), SkeinError> {
+        let n = encode(msg, &mut self.buf)
+            .map_err(|e| SkeinError::Wire(e.to_string()))?
+            .len();
+        self.inner.put(&self.buf[..n]).wait().map_err(bus_err)
+    }
+
+    /// Send raw bytes (tests and fault injection use it to publish garbage).
+    pub fn send_raw(&self, bytes: &[u8]) -> Result<(), SkeinError> {
+        self.inner.put(bytes).wait().map_err(bus_err)
+    }
+}
+
+/// Shared handle type for callbacks that need a publisher.
+pub type SharedPub = Arc<std::sync::Mutex<Pub>>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_is_loopback_without_multicast() {
+        let c = BusConfig::router("tcp/127.0.0.1:7447", true);
+        let j = c.json5();
+        assert!(j.contains("multicast: { enabled: false }"));
+        let z = zenoh::Config::from_json5(&j).expect("valid config");
+        let s = format!("{z:?}");
+        assert!(!s.contains("0.0.0.0") && !s.contains("[::]"), "{s}");
+        zenoh::Config::from_json5(&BusConfig::client("tcp/127.0.0.1:7447", false).json5())
+            .expect("valid");
+    }
+}

@@ -1,0 +1,206 @@
+//! Wire messages: versioned postcard structs exchanged between world, agents and leader.
+//!
+//! Every message starts with a `version` byte. Decoding checks it, and a message that fails
+//! to decode or carries another version is returned as an error so the caller can drop and
+//! count it. All vectors are NED, SI units.
+
+use serde::{Deserialize, Serialize};
+
+/// Wire protocol version; bump on any layout change.
+pub const WIRE_VERSION: u8 = 1;
+
+/// Largest encoded message, bytes. Fixed buffers on the hot path use it.
+pub const MAX_MSG: usize = 512;
+
+/// Maximum number of agents in one run (size of [`AgentSet`]).
+pub const MAX_AGENTS: usize = 256;
+
+/// Fixed-size bitset of agent indices (topology node order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct AgentSet(pub [u64; MAX_AGENTS / 64]);
+
+impl AgentSet {
+    pub fn insert(&mut self, i: usize) {
+        self.0[i / 64] |= 1 << (i % 64);
+    }
+    pub fn remove(&mut self, i: usize) {
+        self.0[i / 64] &= !(1 << (i % 64));
+    }
+    pub fn contains(&self, i: usize) -> bool {
+        i < MAX_AGENTS && self.0[i / 64] & (1 << (i % 64)) != 0
+    }
+    pub fn len(&self) -> usize {
+        self.0.iter().map(|w| w.count_ones() as usize).sum()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    pub fn full(n: usize) -> Self {
+        let mut s = Self::default();
+        for i in 0..n {
+            s.insert(i);
+        }
+        s
+    }
+}
+
+/// Sensed rigid-body state of one vehicle: truth plus the scenario's noise.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RigidSensed {
+    /// Position, NED, m.
+    pub pos: [f64; 3],
+    /// Velocity, NED, m/s.
+    pub vel: [f64; 3],
+    /// Attitude quaternion body→NED, `[w, x, y, z]`.
+    pub quat: [f64; 4],
+    /// Body angular rate, FRD, rad/s.
+    pub omega: [f64; 3],
+}
+
+/// World → agent `i`, once per control tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StateMsg {
+    pub version: u8,
+    pub tick: u64,
+    /// Simulation time, s.
+    pub t: f64,
+    /// Mission phase index (from the leader's schedule).
+    pub phase: u16,
+    /// True when the leader published this tick; pinned agents then wait for it.
+    pub leader_ok: bool,
+    /// Agents whose command for tick − 1 reached the world: their share(tick − 1) is out.
+    pub contributed: AgentSet,
+    pub sensed: RigidSensed,
+}
+
+/// Actuator command for one vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Actuation {
+    /// Commanded rotor speeds, rpm, in the rotor order of eq. 3.12.
+    Rotors([f64; 4]),
+}
+
+impl Actuation {
+    pub fn values(&self) -> &[f64] {
+        match self {
+            Actuation::Rotors(w) => w,
+        }
+    }
+}
+
+/// Agent `i` → world, once per tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CmdMsg {
+    pub version: u8,
+    pub tick: u64,
+    pub agent: u16,
+    pub act: Actuation,
+}
+
+/// Agent `i` → its out-neighbours: the state it shares for consensus.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShareMsg {
+    pub version: u8,
+    pub tick: u64,
+    pub agent: u16,
+    /// Own position estimate, NED, m.
+    pub pos: [f64; 3],
+    /// Own velocity estimate, NED, m/s.
+    pub vel: [f64; 3],
+}
+
+/// Leader → world and pinned agents: virtual leader (x0, v0, f0) at `tick`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LeaderMsg {
+    pub version: u8,
+    pub tick: u64,
+    pub t: f64,
+    pub pos: [f64; 3],
+    pub vel: [f64; 3],
+    pub acc: [f64; 3],
+    /// Heading, rad (NED yaw).
+    pub yaw: f64,
+    pub phase: u16,
+}
+
+/// World → leader: publish the leader state for tick `want`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ClockMsg {
+    pub version: u8,
+    pub want: u64,
+}
+
+/// Why the world ended the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EndReason {
+    Finished,
+    Aborted,
+}
+
+/// World → everyone: the run is over.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EndMsg {
+    pub version: u8,
+    pub tick: u64,
+    pub reason: EndReason,
+}
+
+/// Why a message was dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    #[error("malformed")]
+    Malformed,
+    #[error("wrong_version")]
+    WrongVersion,
+    #[error("encode")]
+    Encode,
+}
+
+/// Encode into a caller-owned buffer, returning the used prefix (no allocation).
+pub fn encode<'a, T: Serialize>(msg: &T, buf: &'a mut [u8]) -> Result<&'a mut [u8], WireError> {
+    postcard::to_slice(msg, buf).map_err(|_| WireError::Encode)
+}
+
+/// Decode and check the version byte.
+pub fn decode<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, WireError> {
+    match bytes.first() {
+        None => return Err(WireError::Malformed),
+        Some(&v) if v != WIRE_VERSION => return Err(WireError::WrongVersion),
+        _ => {}
+    }
+    postcard::from_bytes(bytes).map_err(|_| WireError::Malformed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roundtrip_and_rejects() {
+        let mut s = AgentSet::default();
+        s.insert(3);
+        s.insert(200);
+        let m = StateMsg {
+            version: WIRE_VERSION,
+            tick: 7,
+            t: 0.07,
+            phase: 1,
+            leader_ok: true,
+            contributed: s,
+            sensed: RigidSensed {
+                pos: [1.0, 2.0, -3.0],
+                quat: [1.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            },
+        };
+        let mut buf = [0u8; MAX_MSG];
+        let n = encode(&m, &mut buf).unwrap().len();
+        let back: StateMsg = decode(&buf[..n]).unwrap();
+        assert_eq!(back, m);
+        assert!(back.contributed.contains(200) && !back.contributed.contains(4));
+        assert_eq!(decode::<StateMsg>(&buf[..n / 2]), Err(WireError::Malformed));
+        buf[0] = WIRE_VERSION + 1;
+        assert_eq!(decode::<StateMsg>(&buf[..n]), Err(WireError::WrongVersion));
+        assert_eq!(decode::<StateMsg>(&[]), Err(WireError::Malformed));
+    }
+}

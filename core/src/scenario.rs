@@ -1,0 +1,655 @@
+//! Scenario files (`scenarios/**/*.toml`): vehicles, initial conditions, topology, leader
+//! trajectory and phase schedule, wind, sensor noise, steps, duration, mode, seed, criteria.
+//!
+//! `Scenario::load` validates everything before any process starts; every error names the
+//! file, the line and the field.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::FileError;
+use crate::locate::line_of;
+use crate::params::{MultirotorOverrides, MultirotorParams};
+use crate::topology::{toml_error, Topology};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Simulated duration, s.
+    pub duration: f64,
+    #[serde(default = "one")]
+    pub seed: u64,
+    pub time: TimeSpec,
+    pub topology: TopologySpec,
+    pub vehicle: VehicleSpec,
+    pub initial: InitialSpec,
+    #[serde(default)]
+    pub wind: WindSpec,
+    #[serde(default)]
+    pub noise: NoiseSpec,
+    pub leader: LeaderSpec,
+    #[serde(default)]
+    pub formation: FormationSpec,
+    #[serde(default)]
+    pub phases: Vec<PhaseSpec>,
+    pub control: ControlSpec,
+    #[serde(default)]
+    pub world: WorldSpec,
+    #[serde(default)]
+    pub recording: RecordingSpec,
+    #[serde(default)]
+    pub criteria: CriteriaSpec,
+}
+
+fn one() -> u64 {
+    1
+}
+
+/// Stepping. Both steps in seconds; the control tick must be a whole number of physics steps.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// Control tick, s (e.g. 0.01).
+    pub control_dt: f64,
+    /// Physics step, s (e.g. 0.001).
+    pub physics_dt: f64,
+    #[serde(default)]
+    pub mode: Mode,
+    /// Real-time pacing factor (2.0 = twice as fast as wall clock), for `mode = "realtime"`.
+    #[serde(default = "onef")]
+    pub realtime_factor: f64,
+    /// Wall-clock bound, s, after which a silent agent is treated as hung for that tick.
+    #[serde(default = "agent_timeout")]
+    pub agent_timeout: f64,
+    /// Wall-clock bound, s, for every process to come up.
+    #[serde(default = "startup_timeout")]
+    pub startup_timeout: f64,
+}
+
+fn onef() -> f64 {
+    1.0
+}
+fn agent_timeout() -> f64 {
+    0.5
+}
+fn startup_timeout() -> f64 {
+    60.0
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    #[default]
+    Lockstep,
+    Realtime,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopologySpec {
+    /// Graph file, relative to the scenario file.
+    pub file: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VehicleKind {
+    Multirotor,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleSpec {
+    pub kind: VehicleKind,
+    /// Named parameter set (`f450`, `slung`).
+    pub params: String,
+    #[serde(flatten)]
+    pub overrides: MultirotorOverrides,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// `line` (from `origin` toward East, `spacing` apart, node order) or `explicit` (`positions`).
+    #[serde(default = "line")]
+    pub layout: String,
+    #[serde(default = "two")]
+    pub spacing: f64,
+    /// NED position of the first node, m.
+    #[serde(default)]
+    pub origin: [f64; 3],
+    /// Explicit NED positions, one per topology node, m.
+    #[serde(default)]
+    pub positions: Vec<[f64; 3]>,
+    /// Initial heading, deg.
+    #[serde(default)]
+    pub yaw_deg: f64,
+}
+
+fn line() -> String {
+    "line".into()
+}
+fn two() -> f64 {
+    2.0
+}
+
+/// Steady wind: air velocity in NED, m/s (the direction the air moves toward).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindSpec {
+    #[serde(default)]
+    pub velocity: [f64; 3],
+}
+
+/// Sensor noise standard deviations (Gaussian, white, seeded per agent).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseSpec {
+    /// m.
+    #[serde(default)]
+    pub position: f64,
+    /// m/s.
+    #[serde(default)]
+    pub velocity: f64,
+    /// rad (small rotation about a random axis).
+    #[serde(default)]
+    pub attitude: f64,
+    /// rad/s.
+    #[serde(default)]
+    pub rate: f64,
+}
+
+/// Virtual leader trajectory.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeaderSpec {
+    /// `climb_forward`: climb at `climb_rate` to `altitude`, hold `hold` s, then fly at `speed`
+    /// along `heading_deg`.
+    pub trajectory: String,
+    /// NED start, m.
+    #[serde(default)]
+    pub start: [f64; 3],
+    /// m/s.
+    #[serde(default = "half")]
+    pub climb_rate: f64,
+    /// Target altitude above ground (−z), m.
+    #[serde(default = "ten")]
+    pub altitude: f64,
+    /// Wait before climbing, s.
+    #[serde(default)]
+    pub delay: f64,
+    /// Hold at altitude before moving forward, s.
+    #[serde(default)]
+    pub hold: f64,
+    /// Forward speed, m/s.
+    #[serde(default)]
+    pub speed: f64,
+    /// Heading of the forward leg, deg from North.
+    #[serde(default)]
+    pub heading_deg: f64,
+    /// Length of the forward leg, s; the leader then hovers. Default: forever.
+    pub forward_time: Option<f64>,
+}
+
+fn half() -> f64 {
+    0.5
+}
+fn ten() -> f64 {
+    10.0
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FormationSpec {
+    /// Nominal spacing between neighbouring agents, m.
+    #[serde(default = "two")]
+    pub spacing: f64,
+}
+
+impl Default for FormationSpec {
+    fn default() -> Self {
+        Self { spacing: 2.0 }
+    }
+}
+
+/// One entry of the mission schedule.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseSpec {
+    /// Start time, s.
+    pub at: f64,
+    /// Formation shape: `line`, `square`, `circle`, `triangle`.
+    pub formation: String,
+    /// Topology file for this phase (relative to the scenario); default `[topology].file`.
+    pub topology: Option<PathBuf>,
+}
+
+/// Flight software gains.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSpec {
+    /// `consensus`: second-order leader–follower consensus (eq. 4.6–4.9).
+    pub law: String,
+    /// Position gain k_x, 1/s².
+    pub k_x: f64,
+    /// Velocity gain k_v, 1/s.
+    pub k_v: f64,
+    /// Limit on the commanded acceleration magnitude, m/s².
+    #[serde(default = "a_max")]
+    pub a_max: f64,
+    /// Commanded heading, deg.
+    #[serde(default)]
+    pub yaw_deg: f64,
+    /// Attitude gain k_R per unit inertia, 1/s² (geometric control, §3.1.2).
+    #[serde(default = "k_r")]
+    pub k_r: f64,
+    /// Angular-rate gain k_Ω per unit inertia, 1/s.
+    #[serde(default = "k_om")]
+    pub k_omega: f64,
+}
+
+fn a_max() -> f64 {
+    5.0
+}
+fn k_r() -> f64 {
+    900.0
+}
+fn k_om() -> f64 {
+    42.0
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LossPolicy {
+    #[default]
+    MotorsOff,
+    HoldLast,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    #[serde(default)]
+    pub on_agent_loss: LossPolicy,
+    /// Ground plane at z = 0 (NED).
+    #[serde(default = "yes")]
+    pub ground: bool,
+}
+
+impl Default for WorldSpec {
+    fn default() -> Self {
+        Self {
+            on_agent_loss: LossPolicy::MotorsOff,
+            ground: true,
+        }
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordingSpec {
+    /// Write `recording.rrd`.
+    #[serde(default = "yes")]
+    pub rerun: bool,
+    /// Log to rerun every this many ticks.
+    #[serde(default = "onep")]
+    pub every: u64,
+}
+
+fn onep() -> u64 {
+    1
+}
+
+impl Default for RecordingSpec {
+    fn default() -> Self {
+        Self {
+            rerun: true,
+            every: 1,
+        }
+    }
+}
+
+/// Pass criteria; each present entry becomes a `[criteria]` row of `summary.toml`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CriteriaSpec {
+    /// Max over agents of the final distance to x0 + Δ_i, m.
+    pub final_formation_error: Option<f64>,
+    /// Every vehicle's final altitude must be at least this, m.
+    pub min_final_altitude: Option<f64>,
+    /// Max number of rejected commands.
+    pub commands_rejected: Option<f64>,
+    /// Max number of dropped messages.
+    pub messages_dropped: Option<f64>,
+}
+
+/// A validated scenario with its topologies loaded.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub file: PathBuf,
+    pub raw: RawScenario,
+    pub vehicle: MultirotorParams,
+    /// Topology of `[topology].file`.
+    pub topology: Topology,
+    /// One topology per phase (index-aligned with `phases`); phase 0 exists always.
+    pub phase_topologies: Vec<Topology>,
+    /// Phases, sorted, at least one.
+    pub phases: Vec<PhaseSpec>,
+    /// Control tick count.
+    pub ticks: u64,
+    /// Physics steps per control tick.
+    pub substeps: u32,
+}
+
+impl Scenario {
+    pub fn load(path: &Path) -> Result<Self, FileError> {
+        let src = std::fs::read_to_string(path).map_err(|e| FileError {
+            file: path.to_path_buf(),
+            line: None,
+            field: "-".into(),
+            message: format!("cannot read file: {e}"),
+        })?;
+        Self::parse(&src, path)
+    }
+
+    pub fn parse(src: &str, path: &Path) -> Result<Self, FileError> {
+        let err = |field: &str, message: String| FileError {
+            file: path.to_path_buf(),
+            line: line_of(src, field),
+            field: field.to_string(),
+            message,
+        };
+        if src.trim().is_empty() {
+            return Err(err("name", "file is empty".into()));
+        }
+        let value: toml::Value = toml::from_str(src).map_err(|e| toml_error(path, src, &e))?;
+        if let Some(field) = first_non_finite(&value, String::new()) {
+            return Err(err(&field, "NaN or infinite number".into()));
+        }
+        let raw: RawScenario = toml::from_str(src).map_err(|e| toml_error(path, src, &e))?;
+
+        let pos = |field: &str, v: f64| -> Result<(), FileError> {
+            if v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(field, format!("must be > 0, got {v}")))
+            }
+        };
+        pos("duration", raw.duration)?;
+        pos("time.control_dt", raw.time.control_dt)?;
+        pos("time.physics_dt", raw.time.physics_dt)?;
+        pos("time.realtime_factor", raw.time.realtime_factor)?;
+        pos("time.agent_timeout", raw.time.agent_timeout)?;
+        pos("time.startup_timeout", raw.time.startup_timeout)?;
+        let ratio = raw.time.control_dt / raw.time.physics_dt;
+        let substeps = ratio.round();
+        if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio.max(1.0) {
+            return Err(err(
+                "time.physics_dt",
+                format!("control_dt / physics_dt must be a whole number >= 1, got {ratio}"),
+            ));
+        }
+        let ticks = (raw.duration / raw.time.control_dt).round() as u64;
+
+        let Some(base) = MultirotorParams::named(&raw.vehicle.params) else {
+            return Err(err(
+                "vehicle.params",
+                format!(
+                    "unknown parameter set {:?}; known: {:?}",
+                    raw.vehicle.params,
+                    MultirotorParams::NAMES
+                ),
+            ));
+        };
+        let vehicle = raw.vehicle.overrides.apply(base);
+        for (f, v) in [
+            ("vehicle.mass", vehicle.mass),
+            ("vehicle.arm_length", vehicle.arm_length),
+            ("vehicle.k_f", vehicle.k_f),
+            ("vehicle.k_m", vehicle.k_m),
+            ("vehicle.max_rpm", vehicle.max_rpm),
+            ("vehicle.motor_tau", vehicle.motor_tau),
+        ] {
+            pos(f, v)?;
+        }
+        for (f, v) in [
+            ("vehicle.k_d", vehicle.k_d),
+            ("vehicle.k_z", vehicle.k_z),
+            ("vehicle.k_h", vehicle.k_h),
+        ] {
+            if v < 0.0 {
+                return Err(err(f, format!("must be >= 0, got {v}")));
+            }
+        }
+        let j = crate::math::Mat3::from_fn(|r, c| vehicle.inertia[r][c]);
+        if (j - j.transpose()).amax() > 1e-12 || j.symmetric_eigenvalues().min() <= 0.0 {
+            return Err(err(
+                "vehicle.inertia",
+                "inertia must be symmetric positive definite".into(),
+            ));
+        }
+
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let load_topo = |field: &str, rel: &Path| -> Result<Topology, FileError> {
+            let p = dir.join(rel);
+            if !p.exists() {
+                return Err(err(
+                    field,
+                    format!("topology file {} not found", p.display()),
+                ));
+            }
+            Topology::load(&p)
+        };
+        let topology = load_topo("topology.file", &raw.topology.file)?;
+
+        let n = topology.len();
+        match raw.initial.layout.as_str() {
+            "line" => pos("initial.spacing", raw.initial.spacing)?,
+            "explicit" => {
+                if raw.initial.positions.len() != n {
+                    return Err(err(
+                        "initial.positions",
+                        format!(
+                            "{} positions for {n} topology nodes",
+                            raw.initial.positions.len()
+                        ),
+                    ));
+                }
+            }
+            other => {
+                return Err(err(
+                    "initial.layout",
+                    format!("unknown layout {other:?}; use line or explicit"),
+                ))
+            }
+        }
+        if raw.leader.trajectory != "climb_forward" {
+            return Err(err(
+                "leader.trajectory",
+                format!(
+                    "unknown trajectory {:?}; known: climb_forward",
+                    raw.leader.trajectory
+                ),
+            ));
+        }
+        pos("leader.climb_rate", raw.leader.climb_rate)?;
+        if let Some(f) = raw.leader.forward_time {
+            pos("leader.forward_time", f)?;
+        }
+        if raw.leader.speed < 0.0 || raw.leader.delay < 0.0 || raw.leader.hold < 0.0 {
+            return Err(err(
+                "leader.speed",
+                "speed, delay and hold must be >= 0".into(),
+            ));
+        }
+        pos("formation.spacing", raw.formation.spacing)?;
+        if raw.control.law != "consensus" {
+            return Err(err(
+                "control.law",
+                format!("unknown law {:?}; known: consensus", raw.control.law),
+            ));
+        }
+        for (f, v) in [
+            ("control.k_x", raw.control.k_x),
+            ("control.k_v", raw.control.k_v),
+            ("control.a_max", raw.control.a_max),
+            ("control.k_r", raw.control.k_r),
+            ("control.k_omega", raw.control.k_omega),
+        ] {
+            pos(f, v)?;
+        }
+        for (f, v) in [
+            ("noise.position", raw.noise.position),
+            ("noise.velocity", raw.noise.velocity),
+            ("noise.attitude", raw.noise.attitude),
+            ("noise.rate", raw.noise.rate),
+        ] {
+            if v < 0.0 {
+                return Err(err(f, format!("must be >= 0, got {v}")));
+            }
+        }
+        if raw.recording.every == 0 {
+            return Err(err("recording.every", "must be >= 1".into()));
+        }
+
+        let mut phases = raw.phases.clone();
+        if phases.is_empty() {
+            phases.push(PhaseSpec {
+                at: 0.0,
+                formation: "line".into(),
+                topology: None,
+            });
+        }
+        let mut phase_topologies = Vec::new();
+        let mut last = f64::NEG_INFINITY;
+        for (k, ph) in phases.iter().enumerate() {
+            if ph.at < 0.0 || ph.at <= last {
+                return Err(err(
+                    &format!("phases[{k}].at"),
+                    "phase times must be >= 0 and increasing".into(),
+                ));
+            }
+            last = ph.at;
+            if !crate::formation::SHAPES.contains(&ph.formation.as_str()) {
+                return Err(err(
+                    &format!("phases[{k}].formation"),
+                    format!(
+                        "unknown formation {:?}; known: {:?}",
+                        ph.formation,
+                        crate::formation::SHAPES
+                    ),
+                ));
+            }
+            let t = match &ph.topology {
+                Some(f) => {
+                    let t = load_topo(&format!("phases[{k}].topology"), f)?;
+                    if t.nodes != topology.nodes {
+                        return Err(err(
+                            &format!("phases[{k}].topology"),
+                            format!(
+                                "{} has other nodes than {}",
+                                t.file.display(),
+                                topology.file.display()
+                            ),
+                        ));
+                    }
+                    t
+                }
+                None => topology.clone(),
+            };
+            phase_topologies.push(t);
+        }
+        if phases[0].at > 0.0 {
+            return Err(err(
+                "phases[0].at",
+                "the first phase must start at 0".into(),
+            ));
+        }
+
+        let mut raw = raw;
+        raw.phases = phases.clone();
+        Ok(Scenario {
+            file: path.to_path_buf(),
+            raw,
+            vehicle,
+            topology,
+            phase_topologies,
+            phases,
+            ticks,
+            substeps: substeps as u32,
+        })
+    }
+
+    pub fn n_agents(&self) -> usize {
+        self.topology.len()
+    }
+
+    /// Phase index in force at time `t`.
+    pub fn phase_at(&self, t: f64) -> usize {
+        self.phases
+            .iter()
+            .rposition(|p| p.at <= t + 1e-9)
+            .unwrap_or(0)
+    }
+
+    /// Initial NED positions, one per node.
+    pub fn initial_positions(&self) -> Vec<[f64; 3]> {
+        let i = &self.raw.initial;
+        match i.layout.as_str() {
+            "explicit" => i.positions.clone(),
+            _ => {
+                let n = self.n_agents();
+                (0..n)
+                    .map(|k| [i.origin[0], i.origin[1] + k as f64 * i.spacing, i.origin[2]])
+                    .collect()
+            }
+        }
+    }
+
+    /// Formation offsets Δ_0i (NED, rotated by the leader's forward heading) for `phase`.
+    pub fn offsets_ned(&self, phase: usize) -> Vec<crate::math::Vec3> {
+        let p = &self.phases[phase.min(self.phases.len() - 1)];
+        let yaw = self.raw.leader.heading_deg.to_radians();
+        crate::formation::offsets(&p.formation, self.n_agents(), self.raw.formation.spacing)
+            .iter()
+            .map(|o| crate::formation::to_ned(o, yaw))
+            .collect()
+    }
+
+    /// Union of the topologies of every phase, for viewers.
+    pub fn topologies(&self) -> BTreeMap<String, &Topology> {
+        self.phase_topologies
+            .iter()
+            .map(|t| (t.name.clone(), t))
+            .collect()
+    }
+}
+
+/// Dotted path of the first NaN or infinite float in a TOML value.
+fn first_non_finite(v: &toml::Value, path: String) -> Option<String> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => Some(path),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            first_non_finite(v, p)
+        }),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, v)| first_non_finite(v, format!("{path}[{i}]"))),
+        _ => None,
+    }
+}

@@ -1,0 +1,392 @@
+//! `skein run`: validate, start the world (which hosts the embedded zenoh endpoint on a free
+//! 127.0.0.1 port), the leader and one agent per topology node as child processes; write
+//! `processes.toml`; wait; print a one-screen summary; exit 0/1/2 (SPEC §9).
+
+use std::fs::File;
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use skein_world::viz::VizConfig;
+
+use crate::procs::load;
+
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    pub scenario: PathBuf,
+    /// Run world, leader and agents inside this process (no zenoh).
+    #[arg(long)]
+    pub inproc: bool,
+    /// Override the scenario's duration, s.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run folder (default runs/<scenario>-<timestamp>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Pace to wall time, optionally F times faster.
+    #[arg(long, num_args = 0..=1, default_missing_value = "1.0")]
+    pub realtime: Option<f64>,
+    /// Spawn the rerun viewer (when `rerun` is on PATH) and stream to it.
+    #[arg(long)]
+    pub viewer: bool,
+    /// Stream to a running rerun viewer at this URL.
+    #[arg(long)]
+    pub connect: Option<String>,
+    /// Use this zenoh endpoint (e.g. a zenohd router) instead of the embedded one.
+    #[arg(long)]
+    pub zenoh_connect: Option<String>,
+    /// Do not write recording.rrd.
+    #[arg(long)]
+    pub no_recording: bool,
+    /// Don't write PNG plots at the end.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// A spawned child with its role id.
+pub struct Proc {
+    pub id: String,
+    pub child: Child,
+}
+
+pub fn free_port() -> Result<u16> {
+    let l = TcpListener::bind("127.0.0.1:0").context("no free 127.0.0.1 port")?;
+    Ok(l.local_addr()?.port())
+}
+
+fn now_stamp() -> String {
+    let s = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    // UTC yyyymmdd-hhmmss without a date crate.
+    let (days, rem) = (s / 86_400, s % 86_400);
+    let (y, m, d) = civil_from_days(days as i64);
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+fn spawn(exe: &Path, args: &[String], log: &Path) -> Result<Child> {
+    let f = File::create(log).with_context(|| format!("creating {}", log.display()))?;
+    let f2 = f.try_clone()?;
+    Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::from(f))
+        .stderr(Stdio::from(f2))
+        .spawn()
+        .with_context(|| format!("spawning {}", exe.display()))
+}
+
+pub fn write_processes(path: &Path, procs: &[Proc]) -> Result<()> {
+    let mut s = String::from("# pid of every child process; `kill -9 <pid>` injects a fault\n");
+    for p in procs {
+        s.push_str(&format!("{} = {}\n", p.id, p.child.id()));
+    }
+    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+}
+
+fn wait_port(port: u16, world: &mut Child, timeout: Duration) -> Result<()> {
+    let t0 = Instant::now();
+    while t0.elapsed() < timeout {
+        if let Some(st) = world.try_wait()? {
+            bail!("world exited during startup with {st}");
+        }
+        if TcpStream::connect(("127.0.0.1", port)).is_ok() {
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    bail!("world did not open 127.0.0.1:{port} within {timeout:?}")
+}
+
+pub fn run(a: RunArgs) -> Result<u8> {
+    let scn = load(&a.scenario, a.duration)?;
+    let seed = a.seed.unwrap_or(scn.raw.seed);
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{}", scn.raw.name, now_stamp())));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let run_id = format!("{}-{}-{}", scn.raw.name, now_stamp(), std::process::id());
+    let mut viewer = None;
+    let mut connect = a.connect.clone();
+    if a.viewer && connect.is_none() {
+        match which("rerun") {
+            Some(bin) => {
+                let port = free_port()?;
+                let child = Command::new(bin)
+                    .args(["--port", &port.to_string(), "--bind", "127.0.0.1"])
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .spawn()
+                    .context("spawning rerun")?;
+                viewer = Some(child);
+                std::thread::sleep(Duration::from_millis(1500));
+                connect = Some(format!("rerun+http://127.0.0.1:{port}/proxy"));
+            }
+            None => eprintln!("--viewer: `rerun` is not on PATH (pip install rerun-sdk==0.36.3); recording to file only"),
+        }
+    }
+    println!(
+        "skein run {}: {} agents, {:.1} s ({} ticks of {} s), seed {seed}, {} -> {}",
+        scn.raw.name,
+        scn.n_agents(),
+        scn.raw.duration,
+        scn.ticks,
+        scn.raw.time.control_dt,
+        if a.inproc {
+            "in-process"
+        } else {
+            "distributed"
+        },
+        out.display()
+    );
+    let t0 = Instant::now();
+    let world_ok = if a.inproc {
+        let viz = VizConfig {
+            enabled: scn.raw.recording.rerun && (!a.no_recording || connect.is_some()),
+            save: (!a.no_recording).then(|| out.join("recording.rrd")),
+            connect: connect.clone(),
+            recording_id: run_id.clone(),
+        };
+        crate::inproc::run(&scn, seed, &out, &viz).map(|_| true)?
+    } else {
+        distributed(&a, &scn, seed, &out, &run_id, connect.as_deref())?
+    };
+    let wall = t0.elapsed().as_secs_f64();
+    if let Some(mut v) = viewer {
+        println!("viewer left running (pid {}); close it when done", v.id());
+        let _ = v.try_wait();
+    }
+    if !a.no_plots {
+        if let Err(e) = crate::plot::run(&out) {
+            eprintln!("plots: {e:#}");
+        }
+    }
+    print_summary(&out, wall, world_ok)
+}
+
+fn distributed(
+    a: &RunArgs,
+    scn: &skein_core::scenario::Scenario,
+    seed: u64,
+    out: &Path,
+    run_id: &str,
+    connect: Option<&str>,
+) -> Result<bool> {
+    let exe = std::env::current_exe().context("locating the skein binary")?;
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs)?;
+    let scen = a.scenario.display().to_string();
+    let (world_net, peer_net): (Vec<String>, Vec<String>) = match &a.zenoh_connect {
+        Some(ep) => (
+            vec!["--zenoh-connect".into(), ep.clone()],
+            vec!["--zenoh-connect".into(), ep.clone()],
+        ),
+        None => {
+            let port = free_port()?;
+            let ep = format!("tcp/127.0.0.1:{port}");
+            (
+                vec!["--zenoh-listen".into(), ep.clone(), "--lowlatency".into()],
+                vec!["--zenoh-connect".into(), ep, "--lowlatency".into()],
+            )
+        }
+    };
+    let common = |v: &mut Vec<String>| {
+        v.extend([
+            "--scenario".into(),
+            scen.clone(),
+            "--run-id".into(),
+            run_id.to_string(),
+        ]);
+    };
+    let mut wargs: Vec<String> = vec!["world".into()];
+    common(&mut wargs);
+    wargs.extend(world_net.iter().cloned());
+    wargs.extend([
+        "--out".into(),
+        out.display().to_string(),
+        "--seed".into(),
+        seed.to_string(),
+    ]);
+    if let Some(d) = a.duration {
+        wargs.extend(["--duration".into(), d.to_string()]);
+    }
+    if let Some(f) = a.realtime {
+        wargs.extend(["--realtime".into(), f.to_string()]);
+    }
+    if let Some(c) = connect {
+        wargs.extend(["--connect".into(), c.to_string()]);
+    }
+    if a.no_recording {
+        wargs.push("--no-recording".into());
+    }
+    let mut procs = vec![Proc {
+        id: "world".into(),
+        child: spawn(&exe, &wargs, &logs.join("world.log"))?,
+    }];
+    let ptoml = out.join("processes.toml");
+    write_processes(&ptoml, &procs)?;
+    if a.zenoh_connect.is_none() {
+        let port: u16 = world_net[1]
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(0);
+        if let Err(e) = wait_port(port, &mut procs[0].child, Duration::from_secs(30)) {
+            kill_all(&mut procs);
+            return Err(e);
+        }
+    }
+    let mut largs: Vec<String> = vec!["leader".into()];
+    common(&mut largs);
+    largs.extend(peer_net.iter().cloned());
+    procs.push(Proc {
+        id: "leader".into(),
+        child: spawn(&exe, &largs, &logs.join("leader.log"))?,
+    });
+    for id in &scn.topology.nodes {
+        let mut aargs: Vec<String> = vec!["agent".into(), "--id".into(), id.clone()];
+        common(&mut aargs);
+        aargs.extend(peer_net.iter().cloned());
+        if a.realtime.is_some() {
+            aargs.push("--realtime".into());
+        }
+        procs.push(Proc {
+            id: id.clone(),
+            child: spawn(&exe, &aargs, &logs.join(format!("{id}.log")))?,
+        });
+    }
+    write_processes(&ptoml, &procs)?;
+    println!("processes ({}):", ptoml.display());
+    for p in &procs {
+        print!("  {}={}", p.id, p.child.id());
+    }
+    println!();
+
+    let status = procs[0].child.wait()?;
+    // Everyone else exits on the world's end message or on losing its liveliness token.
+    let t0 = Instant::now();
+    let mut codes = Vec::new();
+    for p in procs.iter_mut().skip(1) {
+        loop {
+            match p.child.try_wait()? {
+                Some(st) => {
+                    codes.push((p.id.clone(), st.code()));
+                    break;
+                }
+                None if t0.elapsed() > Duration::from_secs(5) => {
+                    let _ = p.child.kill();
+                    let _ = p.child.wait();
+                    codes.push((p.id.clone(), None));
+                    eprintln!("{} did not exit after the world; killed", p.id);
+                    break;
+                }
+                None => std::thread::sleep(Duration::from_millis(10)),
+            }
+        }
+    }
+    let bad: Vec<String> = codes
+        .iter()
+        .filter(|(_, c)| *c != Some(0))
+        .map(|(id, c)| format!("{id}:{c:?}"))
+        .collect();
+    if !bad.is_empty() {
+        eprintln!("processes that did not finish cleanly: {}", bad.join(" "));
+    }
+    match status.code() {
+        Some(0) | Some(1) => Ok(true),
+        other => {
+            eprintln!(
+                "world exited with {other:?}; see {}",
+                logs.join("world.log").display()
+            );
+            Ok(false)
+        }
+    }
+}
+
+fn kill_all(procs: &mut [Proc]) {
+    for p in procs {
+        let _ = p.child.kill();
+        let _ = p.child.wait();
+    }
+}
+
+pub fn which(name: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH")?
+        .to_str()?
+        .split(':')
+        .map(|d| Path::new(d).join(name))
+        .find(|p| p.is_file())
+}
+
+/// Print the one-screen summary from summary.toml; the exit code follows the criteria.
+fn print_summary(out: &Path, wall: f64, world_ok: bool) -> Result<u8> {
+    let path = out.join("summary.toml");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        eprintln!(
+            "no summary.toml in {} (the world did not finish)",
+            out.display()
+        );
+        return Ok(1);
+    };
+    let t: toml::Table = text
+        .parse()
+        .with_context(|| format!("parsing {}", path.display()))?;
+    println!("\n== summary ({}) ==", path.display());
+    if let Some(m) = t.get("metrics").and_then(|m| m.as_table()) {
+        for (k, v) in m {
+            println!("  {k:<32} {}", fmt_val(v));
+        }
+    }
+    let mut all = world_ok;
+    if let Some(c) = t.get("criteria").and_then(|m| m.as_table()) {
+        println!("criteria:");
+        for (k, v) in c {
+            let pass = v.get("pass").and_then(|p| p.as_bool()).unwrap_or(false);
+            all &= pass;
+            println!(
+                "  [{}] {k:<28} value {} limit {}",
+                if pass { "PASS" } else { "FAIL" },
+                v.get("value").map_or("-".into(), fmt_val),
+                v.get("limit").map_or("-".into(), fmt_val)
+            );
+        }
+    }
+    println!(
+        "wall time {wall:.1} s; outputs: recording.rrd metrics.csv summary.toml events.log plots/"
+    );
+    println!("result: {}", if all { "PASS" } else { "FAIL" });
+    Ok(if all { 0 } else { 1 })
+}
+
+fn fmt_val(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(f) => format!("{f:.4}"),
+        other => other.to_string(),
+    }
+}

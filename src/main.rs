@@ -1,0 +1,102 @@
+//! `skein`: the command-line front end. `run` launches a scenario (one process per vehicle,
+//! or in-process), `check` validates files, `world`/`agent`/`leader` run one process by hand,
+//! `plot` draws a run's metrics, `bench` measures the runtime.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+mod bench;
+mod check;
+mod inproc;
+mod launcher;
+mod plot;
+mod procs;
+
+#[derive(Parser)]
+#[command(
+    name = "skein",
+    version,
+    about = "Distributed simulation of cooperative aerial teams"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+/// Zenoh endpoint options shared by the per-process commands.
+#[derive(Args, Clone, Debug)]
+pub struct NetOpts {
+    /// Connect to this zenoh endpoint (a zenohd router or the world), e.g. tcp/10.0.0.2:7447.
+    #[arg(long)]
+    pub zenoh_connect: Option<String>,
+    /// Listen on this endpoint and route for the others (default for the world: none).
+    #[arg(long)]
+    pub zenoh_listen: Option<String>,
+    /// Low-latency transport (must match on every process of the run).
+    #[arg(long)]
+    pub lowlatency: bool,
+    /// Run namespace: every key lives under skein/<run-id>/. Defaults to the scenario name.
+    #[arg(long)]
+    pub run_id: Option<String>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scenario: spawn world, leader and one agent per topology node (or --inproc).
+    Run(launcher::RunArgs),
+    /// Validate a topology or scenario file and print its graph spectra.
+    Check {
+        file: PathBuf,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run the world process by hand.
+    World(procs::WorldCmd),
+    /// Run one agent process by hand.
+    Agent(procs::AgentCmd),
+    /// Run the leader process by hand.
+    Leader(procs::LeaderCmd),
+    /// Write PNG time-series plots of a run's metrics.csv.
+    Plot { run_dir: PathBuf },
+    /// Measure lockstep tick cost: distributed vs in-process vs the raw zenoh floor.
+    Bench(bench::BenchArgs),
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                tracing_subscriber::EnvFilter::new("info,zenoh=warn,zenoh_transport=error,re_=warn")
+            }),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Run(a) => launcher::run(a),
+        Cmd::Check { file, json } => check::run(&file, json),
+        Cmd::World(a) => procs::world(a),
+        Cmd::Agent(a) => procs::agent(a),
+        Cmd::Leader(a) => procs::leader(a),
+        Cmd::Plot { run_dir } => plot::run(&run_dir).map(|n| {
+            println!("wrote {n} plots to {}", run_dir.join("plots").display());
+            0
+        }),
+        Cmd::Bench(a) => bench::run(a),
+    };
+    match r {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            // Bad input is exit 2 (SPEC §9); anything else is 1.
+            if let Some(fe) = e.downcast_ref::<skein_core::FileError>() {
+                eprintln!("error: {fe}");
+                return ExitCode::from(2);
+            }
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,13 @@
+//! Skein world: physics, wind, sensing, the clock, outputs and rerun streaming, and the world
+//! process that drives them over zenoh.
+
+pub mod dynamics;
+pub mod integrators;
+pub mod outputs;
+pub mod process;
+pub mod sensing;
+pub mod sim;
+pub mod viz;
+pub mod wind;
+
+pub use sim::WorldCore;

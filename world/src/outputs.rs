@@ -1,0 +1,331 @@
+//! Run-folder outputs written by the world: `metrics.csv` (one row per control tick),
+//! `events.log`, `summary.toml` (metrics against criteria) and the rerun recording. Files are
+//! flushed on a bounded period and on every exit path, so a crash leaves readable outputs.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use skein_core::math::Vec3;
+use skein_core::SkeinError;
+
+use crate::dynamics::Multirotor;
+use crate::sim::{AgentStatus, WorldCore};
+use crate::viz::Viz;
+
+/// Flush period for files and the recording.
+pub const FLUSH_PERIOD: Duration = Duration::from_millis(500);
+
+fn io(path: &Path, e: std::io::Error) -> SkeinError {
+    SkeinError::Other(format!("{}: {e}", path.display()))
+}
+
+/// Wall clock, ms since the Unix epoch.
+pub fn wall_ms() -> u128 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis())
+}
+
+/// Append-only `events.log`: `t=<sim s> wall_ms=<unix ms> <event> <details>`.
+pub struct EventLog {
+    w: BufWriter<File>,
+    path: PathBuf,
+}
+
+impl EventLog {
+    pub fn create(path: &Path) -> Result<Self, SkeinError> {
+        let f = File::options()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| io(path, e))?;
+        Ok(Self {
+            w: BufWriter::new(f),
+            path: path.to_path_buf(),
+        })
+    }
+    pub fn write(&mut self, t: f64, text: &str) {
+        self.write_at(t, wall_ms(), text);
+    }
+    pub fn write_at(&mut self, t: f64, wall: u128, text: &str) {
+        if let Err(e) = writeln!(self.w, "t={t:.3} wall_ms={wall} {text}") {
+            tracing::warn!("{}: {e}", self.path.display());
+        }
+    }
+    pub fn flush(&mut self) {
+        let _ = self.w.flush();
+    }
+}
+
+/// Running statistics the summary needs.
+#[derive(Debug, Default, Clone)]
+struct Stats {
+    err_sq_sum: f64,
+    err_count: u64,
+    max_err_after_settle: f64,
+}
+
+/// Everything the world writes for one run.
+pub struct Outputs {
+    dir: PathBuf,
+    metrics: BufWriter<File>,
+    pub events: EventLog,
+    pub viz: Option<Viz>,
+    last_flush: Instant,
+    stats: Stats,
+    line: String,
+    started: Instant,
+}
+
+impl Outputs {
+    pub fn create(dir: &Path, world: &WorldCore, viz: Option<Viz>) -> Result<Self, SkeinError> {
+        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        let mpath = dir.join("metrics.csv");
+        let f = File::create(&mpath).map_err(|e| io(&mpath, e))?;
+        let mut metrics = BufWriter::new(f);
+        let mut header = String::from("tick,t,phase,leader.x,leader.y,leader.z,formation_error_max,formation_error_mean,altitude_min");
+        for id in &world.scn.topology.nodes {
+            for c in [
+                "x",
+                "y",
+                "z",
+                "vx",
+                "vy",
+                "vz",
+                "roll",
+                "pitch",
+                "yaw",
+                "rpm_mean",
+                "formation_error",
+                "alive",
+            ] {
+                header.push_str(&format!(",{id}.{c}"));
+            }
+        }
+        writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
+        let events = EventLog::create(&dir.join("events.log"))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            metrics,
+            events,
+            viz,
+            last_flush: Instant::now(),
+            stats: Stats::default(),
+            line: String::with_capacity(4096),
+            started: Instant::now(),
+        })
+    }
+
+    /// Write pending world events.
+    pub fn drain_events(&mut self, world: &mut WorldCore) {
+        for e in world.events.drain(..) {
+            self.events.write(e.t, &e.text);
+            if let Some(v) = &self.viz {
+                v.event(e.t, &e.text);
+            }
+        }
+    }
+
+    /// Record the state at the current tick (before integration).
+    pub fn record(&mut self, world: &mut WorldCore) {
+        use std::fmt::Write as _;
+        self.drain_events(world);
+        let n = world.n();
+        let leader = world
+            .leader_state()
+            .map_or(Vec3::zeros(), |l| Vec3::from(l.pos));
+        let mut errs = [0.0f64; skein_core::msg::MAX_AGENTS];
+        let mut alt_min = f64::INFINITY;
+        for (i, e) in errs.iter_mut().enumerate().take(n) {
+            let v = Multirotor::view(&world.bodies[i]);
+            *e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
+            alt_min = alt_min.min(-v.pos.z);
+        }
+        let live: Vec<usize> = (0..n)
+            .filter(|&i| world.status[i] != AgentStatus::Lost)
+            .collect();
+        let emax = live.iter().map(|&i| errs[i]).fold(0.0, f64::max);
+        let emean = live.iter().map(|&i| errs[i]).sum::<f64>() / live.len().max(1) as f64;
+        let t = world.t();
+        if t >= self.settle_time(world) {
+            self.stats.err_sq_sum += live.iter().map(|&i| errs[i] * errs[i]).sum::<f64>();
+            self.stats.err_count += live.len() as u64;
+            self.stats.max_err_after_settle = self.stats.max_err_after_settle.max(emax);
+        }
+        self.line.clear();
+        let _ = write!(
+            self.line,
+            "{},{},{},{},{},{},{},{},{}",
+            world.tick,
+            t,
+            world.phase(),
+            leader.x,
+            leader.y,
+            leader.z,
+            emax,
+            emean,
+            alt_min
+        );
+        for (i, e) in errs.iter().enumerate().take(n) {
+            let v = Multirotor::view(&world.bodies[i]);
+            let (roll, pitch, yaw) = v.q.euler_angles();
+            let alive = u8::from(world.status[i] != AgentStatus::Lost);
+            let _ = write!(
+                self.line,
+                ",{},{},{},{},{},{},{},{},{},{},{},{}",
+                v.pos.x,
+                v.pos.y,
+                v.pos.z,
+                v.vel.x,
+                v.vel.y,
+                v.vel.z,
+                roll,
+                pitch,
+                yaw,
+                v.rpm.mean(),
+                e,
+                alive
+            );
+        }
+        let _ = writeln!(self.metrics, "{}", self.line);
+        if let Some(v) = &mut self.viz {
+            v.log_tick(world, &errs[..n]);
+        }
+        if self.last_flush.elapsed() >= FLUSH_PERIOD {
+            self.flush();
+        }
+    }
+
+    /// Time after which the formation is judged settled: the last 20% of the run.
+    fn settle_time(&self, world: &WorldCore) -> f64 {
+        0.8 * world.scn.raw.duration
+    }
+
+    pub fn flush(&mut self) {
+        let _ = self.metrics.flush();
+        self.events.flush();
+        if let Some(v) = &self.viz {
+            v.flush();
+        }
+        self.last_flush = Instant::now();
+    }
+
+    /// Final metrics and criteria → `summary.toml`. Returns whether every criterion passed.
+    pub fn finish(
+        &mut self,
+        world: &mut WorldCore,
+        extra: &[(&str, f64)],
+    ) -> Result<bool, SkeinError> {
+        self.drain_events(world);
+        let n = world.n();
+        let live: Vec<usize> = (0..n)
+            .filter(|&i| world.status[i] != AgentStatus::Lost)
+            .collect();
+        let mut final_err: f64 = 0.0;
+        let mut final_err_mean = 0.0;
+        let mut alt_min = f64::INFINITY;
+        for &i in &live {
+            let v = Multirotor::view(&world.bodies[i]);
+            let e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
+            final_err = final_err.max(e);
+            final_err_mean += e / live.len() as f64;
+            alt_min = alt_min.min(-v.pos.z);
+        }
+        let c = world.counters;
+        let wall = self.started.elapsed().as_secs_f64();
+        let sim = world.t();
+        let mut metrics: Vec<(String, f64)> = vec![
+            ("ticks".into(), world.tick as f64),
+            ("sim_time_s".into(), sim),
+            ("final_formation_error".into(), final_err),
+            ("final_formation_error_mean".into(), final_err_mean),
+            (
+                "rms_formation_error_settled".into(),
+                (self.stats.err_sq_sum / self.stats.err_count.max(1) as f64).sqrt(),
+            ),
+            (
+                "max_formation_error_settled".into(),
+                self.stats.max_err_after_settle,
+            ),
+            (
+                "min_final_altitude".into(),
+                if live.is_empty() { 0.0 } else { alt_min },
+            ),
+            ("agents_alive".into(), live.len() as f64),
+            ("commands_rejected".into(), c.commands_rejected as f64),
+            ("messages_dropped".into(), c.messages_dropped as f64),
+            ("late_commands".into(), c.late_commands as f64),
+            ("wall_time_s".into(), wall),
+            (
+                "realtime_factor".into(),
+                if wall > 0.0 { sim / wall } else { 0.0 },
+            ),
+        ];
+        metrics.extend(extra.iter().map(|(k, v)| (k.to_string(), *v)));
+        let get = |k: &str| {
+            metrics
+                .iter()
+                .find(|(m, _)| m == k)
+                .map_or(f64::NAN, |(_, v)| *v)
+        };
+        let cr = &world.scn.raw.criteria;
+        // (name, value, limit, pass)
+        let mut crit: Vec<(&str, f64, f64, bool)> = Vec::new();
+        if let Some(l) = cr.final_formation_error {
+            let v = get("final_formation_error");
+            crit.push(("final_formation_error", v, l, v <= l));
+        }
+        if let Some(l) = cr.min_final_altitude {
+            let v = get("min_final_altitude");
+            crit.push(("all_airborne", v, l, v >= l && live.len() == n));
+        }
+        if let Some(l) = cr.commands_rejected {
+            let v = get("commands_rejected");
+            crit.push(("commands_rejected", v, l, v <= l));
+        }
+        if let Some(l) = cr.messages_dropped {
+            let v = get("messages_dropped");
+            crit.push(("messages_dropped", v, l, v <= l));
+        }
+        let pass = crit.iter().all(|c| c.3);
+        let mut s = String::new();
+        s.push_str(&format!(
+            "scenario = {:?}\nticks = {}\npass = {pass}\n\n[metrics]\n",
+            world.scn.raw.name, world.tick
+        ));
+        for (k, v) in &metrics {
+            s.push_str(&format!("{k} = {}\n", toml_f64(*v)));
+        }
+        s.push_str("\n[criteria]\n");
+        for (k, v, l, p) in &crit {
+            s.push_str(&format!(
+                "{k} = {{ value = {}, limit = {}, pass = {p} }}\n",
+                toml_f64(*v),
+                toml_f64(*l)
+            ));
+        }
+        let path = self.dir.join("summary.toml");
+        std::fs::write(&path, s).map_err(|e| io(&path, e))?;
+        self.flush();
+        Ok(pass)
+    }
+}
+
+/// TOML float literal (TOML has `nan` and `inf`).
+fn toml_f64(v: f64) -> String {
+    if v.is_nan() {
+        "nan".into()
+    } else if v.is_infinite() {
+        if v > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        }
+    } else if v.fract() == 0.0 && v.abs() < 1e15 {
+        format!("{v:.1}")
+    } else {
+        format!("{v}")
+    }
+}

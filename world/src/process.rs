@@ -1,0 +1,379 @@
+//! The world process: owns the clock. Each tick it publishes every live agent's sensed state,
+//! asks the leader for the next tick, waits for every live agent's command (bounded by the
+//! scenario's `agent_timeout`), integrates, and records. Liveliness tokens tell it who is up.
+//!
+//! Lockstep (default) waits for every live agent; real-time mode paces ticks to the wall
+//! clock and holds a late agent's previous command.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use skein_core::bus::{Bus, BusConfig, Pub};
+use skein_core::keys::Keys;
+use skein_core::msg::{
+    decode, AgentSet, ClockMsg, CmdMsg, EndMsg, EndReason, LeaderMsg, WIRE_VERSION,
+};
+use skein_core::scenario::Scenario;
+use skein_core::SkeinError;
+
+use crate::outputs::{wall_ms, Outputs};
+use crate::sim::{AgentStatus, WorldCore};
+use crate::viz::{Viz, VizConfig};
+
+pub struct WorldArgs {
+    pub scenario: Scenario,
+    pub seed: u64,
+    pub run_id: String,
+    pub out: PathBuf,
+    pub bus: BusConfig,
+    /// Real-time pacing factor; `None` = lockstep.
+    pub realtime: Option<f64>,
+    pub viz: VizConfig,
+}
+
+/// Shared between zenoh callbacks and the world's main thread.
+struct Inbox {
+    tick: u64,
+    cmds: Vec<Option<CmdMsg>>,
+    got: AgentSet,
+    /// Agents the tick waits for.
+    expect: AgentSet,
+    leader: Option<LeaderMsg>,
+    leader_alive: bool,
+    alive: Vec<bool>,
+    /// Liveliness changes not yet applied: (index, alive, wall_ms).
+    changes: Vec<(usize, bool, u128)>,
+    leader_changes: Vec<(bool, u128)>,
+    dropped: Vec<&'static str>,
+    spoofed: u64,
+}
+
+impl Inbox {
+    fn complete(&self) -> bool {
+        self.expect
+            .0
+            .iter()
+            .zip(self.got.0.iter())
+            .all(|(e, g)| e & !g == 0)
+    }
+}
+
+/// Run the world until the scenario ends. Returns whether every criterion passed.
+pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
+    let scn = args.scenario.clone();
+    let n = scn.n_agents();
+    let keys = Keys::new(&args.run_id);
+    let bus = Bus::open(&args.bus)?;
+    let _token = bus.token(keys.alive("world", "world"))?;
+
+    let inbox = Arc::new((
+        Mutex::new(Inbox {
+            tick: 0,
+            cmds: vec![None; n],
+            got: AgentSet::default(),
+            expect: AgentSet::default(),
+            leader: None,
+            leader_alive: false,
+            alive: vec![false; n],
+            changes: Vec::new(),
+            leader_changes: Vec::new(),
+            dropped: Vec::new(),
+            spoofed: 0,
+        }),
+        Condvar::new(),
+    ));
+    let index: Arc<HashMap<String, usize>> = Arc::new(
+        scn.topology
+            .nodes
+            .iter()
+            .enumerate()
+            .map(|(i, id)| (id.clone(), i))
+            .collect(),
+    );
+
+    let mut subs = Vec::new();
+    {
+        let (ib, index) = (inbox.clone(), index.clone());
+        subs.push(bus.subscribe(keys.cmd_all(), move |key, bytes| {
+            let (m, cv) = &*ib;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            let Some(&i) = index.get(Keys::last(key)) else {
+                b.dropped.push("unknown_agent");
+                return;
+            };
+            match decode::<CmdMsg>(bytes) {
+                Ok(c) if c.agent as usize != i => b.spoofed += 1,
+                Ok(c) if c.tick == b.tick && b.cmds[i].is_none() => {
+                    b.cmds[i] = Some(c);
+                    b.got.insert(i);
+                    if b.complete() {
+                        cv.notify_one();
+                    }
+                }
+                Ok(_) => {} // late or duplicate: counted by the core as late
+                Err(e) => b
+                    .dropped
+                    .push(if e == skein_core::msg::WireError::WrongVersion {
+                        "cmd_wrong_version"
+                    } else {
+                        "cmd_malformed"
+                    }),
+            }
+        })?);
+    }
+    {
+        let ib = inbox.clone();
+        subs.push(bus.subscribe(keys.leader(), move |_, bytes| {
+            let (m, cv) = &*ib;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            match decode::<LeaderMsg>(bytes) {
+                Ok(l) => {
+                    if l.tick == b.tick {
+                        b.leader = Some(l);
+                        cv.notify_one();
+                    }
+                }
+                Err(_) => b.dropped.push("leader_malformed"),
+            }
+        })?);
+    }
+    {
+        let (ib, index) = (inbox.clone(), index.clone());
+        subs.push(bus.watch(keys.alive_all("agent"), move |key, alive| {
+            let (m, cv) = &*ib;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(&i) = index.get(Keys::last(key)) {
+                b.alive[i] = alive;
+                b.changes.push((i, alive, wall_ms()));
+                if alive {
+                    b.expect.insert(i);
+                } else {
+                    b.expect.remove(i);
+                }
+                cv.notify_one();
+            }
+        })?);
+    }
+    {
+        let ib = inbox.clone();
+        subs.push(bus.watch(keys.alive_all("leader"), move |_, alive| {
+            let (m, cv) = &*ib;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            b.leader_alive = alive;
+            b.leader_changes.push((alive, wall_ms()));
+            cv.notify_one();
+        })?);
+    }
+    let mut state_pubs: Vec<Pub> = scn
+        .topology
+        .nodes
+        .iter()
+        .map(|id| bus.publisher(keys.state(id)))
+        .collect::<Result<_, _>>()?;
+    let mut clock_pub = bus.publisher(keys.clock())?;
+    let mut end_pub = bus.publisher(keys.end())?;
+
+    let mut world = WorldCore::new(scn.clone(), args.seed);
+    let viz = if args.viz.enabled {
+        Some(Viz::new(&args.viz, &world)?)
+    } else {
+        None
+    };
+    let mut out = Outputs::create(&args.out, &world, viz)?;
+    out.events.write(
+        0.0,
+        &format!("world_started run={} agents={n}", args.run_id),
+    );
+
+    // Wait for every agent and the leader.
+    let startup = Duration::from_secs_f64(scn.raw.time.startup_timeout);
+    let t0 = Instant::now();
+    {
+        let (m, cv) = &*inbox;
+        let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+        while !(b.leader_alive && b.alive.iter().all(|&a| a)) {
+            let left = startup.saturating_sub(t0.elapsed());
+            if left.is_zero() {
+                let missing: Vec<&str> = (0..n)
+                    .filter(|&i| !b.alive[i])
+                    .map(|i| scn.topology.nodes[i].as_str())
+                    .collect();
+                let msg = format!(
+                    "startup timeout: missing agents {missing:?}, leader up: {}",
+                    b.leader_alive
+                );
+                drop(b);
+                out.events.write(0.0, &format!("aborted {msg}"));
+                out.flush();
+                let _ = end_pub.send(&EndMsg {
+                    version: WIRE_VERSION,
+                    tick: 0,
+                    reason: EndReason::Aborted,
+                });
+                return Err(SkeinError::Other(msg));
+            }
+            b = cv
+                .wait_timeout(b, left)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
+    }
+    tracing::info!(
+        agents = n,
+        startup_ms = t0.elapsed().as_millis() as u64,
+        "all processes up; running"
+    );
+    let _ = clock_pub.send(&ClockMsg {
+        version: WIRE_VERSION,
+        want: 0,
+    });
+
+    let agent_timeout = Duration::from_secs_f64(scn.raw.time.agent_timeout);
+    let dt = scn.raw.time.control_dt;
+    let pace = args.realtime.map(|f| Duration::from_secs_f64(dt / f));
+    let run_start = Instant::now();
+    let mut last_wall = Instant::now();
+
+    while !world.done() {
+        let k = world.tick;
+        // 1. Leader for this tick (published one tick ahead, so normally already here).
+        let leader = {
+            let (m, cv) = &*inbox;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            let deadline = Instant::now() + agent_timeout;
+            while pace.is_none() && b.leader.is_none() && b.leader_alive {
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    break;
+                }
+                b = cv
+                    .wait_timeout(b, left)
+                    .unwrap_or_else(|p| p.into_inner())
+                    .0;
+            }
+            apply_changes(&mut b, &mut world, &mut out);
+            b.leader.take()
+        };
+        if leader.is_none() && k > 0 && world.leader_state().is_some_and(|l| l.tick + 1 == k) {
+            out.events.write(world.t(), "leader_silent");
+        }
+        world.begin_tick(leader);
+
+        // 2. States out, then ask the leader for the next tick.
+        for i in 0..n {
+            if world.status[i] != AgentStatus::Lost {
+                let msg = world.sense(i);
+                if let Err(e) = state_pubs[i].send(&msg) {
+                    tracing::warn!("state publish failed: {e}");
+                }
+            }
+        }
+        let _ = clock_pub.send(&ClockMsg {
+            version: WIRE_VERSION,
+            want: k + 1,
+        });
+
+        // 3. Commands in.
+        let deadline = match pace {
+            Some(p) => run_start + p * (k as u32 + 1),
+            None => Instant::now() + agent_timeout,
+        };
+        let cmds = {
+            let (m, cv) = &*inbox;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            while !b.complete() {
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    break;
+                }
+                b = cv
+                    .wait_timeout(b, left)
+                    .unwrap_or_else(|p| p.into_inner())
+                    .0;
+            }
+            if let Some(p) = pace {
+                // Real time: use what arrived, then sleep out the tick.
+                let _ = p;
+            }
+            let cmds: Vec<Option<CmdMsg>> = b.cmds.iter_mut().map(Option::take).collect();
+            b.got = AgentSet::default();
+            b.tick = k + 1;
+            apply_changes(&mut b, &mut world, &mut out);
+            cmds
+        };
+        for (i, c) in cmds.iter().enumerate() {
+            if let Some(c) = c {
+                let _ = world.accept(i, c);
+            }
+        }
+        out.record(&mut world);
+        world.end_tick();
+        if let Some(p) = pace {
+            let target = run_start + p * (k as u32 + 1);
+            if let Some(d) = target.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+        }
+        if last_wall.elapsed() > Duration::from_secs(5) {
+            tracing::info!(tick = world.tick, t = world.t(), "running");
+            last_wall = Instant::now();
+        }
+    }
+    let _ = end_pub.send(&EndMsg {
+        version: WIRE_VERSION,
+        tick: world.tick,
+        reason: EndReason::Finished,
+    });
+    let pass = out.finish(&mut world, &[])?;
+    out.events.write(world.t(), "world_finished");
+    out.flush();
+    drop(subs);
+    bus.close();
+    Ok(pass)
+}
+
+/// Apply liveliness changes and dropped-message counts at a tick boundary.
+fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
+    for (i, alive, wall) in b.changes.drain(..) {
+        let before = world.status[i];
+        world.set_status(
+            i,
+            if alive {
+                AgentStatus::Alive
+            } else {
+                AgentStatus::Lost
+            },
+        );
+        // Write lost/joined with the wall time of detection, not of this tick.
+        for e in world.events.drain(..) {
+            out.events.write_at(e.t, wall, &e.text);
+        }
+        let _ = before;
+    }
+    for (alive, wall) in b.leader_changes.drain(..) {
+        out.events.write_at(
+            world.t(),
+            wall,
+            if alive {
+                "leader_joined"
+            } else {
+                "leader_lost"
+            },
+        );
+    }
+    for why in b.dropped.drain(..) {
+        world.counters.messages_dropped += 1;
+        out.events
+            .write(world.t(), &format!("message_dropped {why}"));
+    }
+    if b.spoofed > 0 {
+        world.counters.commands_rejected += b.spoofed;
+        out.events.write(
+            world.t(),
+            &format!("command_rejected - spoofed_sender count={}", b.spoofed),
+        );
+        b.spoofed = 0;
+    }
+}

@@ -1,0 +1,268 @@
+//! The world's simulation core: every vehicle's true state, the applied commands, wind,
+//! sensing and the clock. Both the world process and the in-process runner drive it through
+//! the same calls, in the same order, so their trajectories are bit-identical:
+//!
+//!   begin_tick(leader) → sense(i) for each agent → accept(i, cmd) … → end_tick()
+
+use skein_core::math::{Vec3, GRAVITY};
+use skein_core::msg::{Actuation, AgentSet, CmdMsg, LeaderMsg, StateMsg, WIRE_VERSION};
+use skein_core::scenario::{LossPolicy, Scenario};
+
+use crate::dynamics::{MrInput, MrState, Multirotor};
+use crate::integrators::rk4_step;
+use crate::sensing::Sensor;
+use crate::wind::{Steady, Wind};
+
+/// Liveness of an agent as the world sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AgentStatus {
+    /// Not yet seen.
+    Pending,
+    Alive,
+    Lost,
+}
+
+/// Why a command was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reject {
+    NonFinite,
+    OutOfRange,
+    WrongTick,
+    WrongAgent,
+}
+
+impl Reject {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Reject::NonFinite => "non_finite",
+            Reject::OutOfRange => "out_of_range",
+            Reject::WrongTick => "wrong_tick",
+            Reject::WrongAgent => "wrong_agent",
+        }
+    }
+}
+
+/// Counters reported in the summary.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Counters {
+    pub commands_rejected: u64,
+    pub messages_dropped: u64,
+    pub late_commands: u64,
+}
+
+/// A world event, timestamped with simulation time.
+#[derive(Debug, Clone)]
+pub struct Event {
+    pub t: f64,
+    pub text: String,
+}
+
+pub struct WorldCore {
+    pub scn: Scenario,
+    pub model: Multirotor,
+    wind: Box<dyn Wind>,
+    pub bodies: Vec<MrState>,
+    /// Rotor command in force per agent, rpm.
+    pub applied: Vec<[f64; 4]>,
+    sensors: Vec<Sensor>,
+    pub tick: u64,
+    pub status: Vec<AgentStatus>,
+    /// Commands received for the current tick.
+    pub received: AgentSet,
+    /// Agents whose command for the previous tick arrived.
+    pub contributed: AgentSet,
+    pub leader: Option<LeaderMsg>,
+    last_leader: Option<LeaderMsg>,
+    pub counters: Counters,
+    pub events: Vec<Event>,
+    /// Offsets Δ_0i per phase, NED.
+    offsets: Vec<Vec<Vec3>>,
+}
+
+impl WorldCore {
+    pub fn new(scn: Scenario, seed: u64) -> Self {
+        let model = Multirotor::new(scn.vehicle, scn.raw.world.ground);
+        let yaw = scn.raw.initial.yaw_deg.to_radians();
+        let bodies = scn
+            .initial_positions()
+            .iter()
+            .map(|p| model.rest_state(*p, yaw))
+            .collect();
+        let n = scn.n_agents();
+        let sensors = (0..n)
+            .map(|i| Sensor::new(seed, i, scn.raw.noise.clone()))
+            .collect();
+        let w = scn.raw.wind.velocity;
+        let offsets = (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect();
+        Self {
+            model,
+            wind: Box::new(Steady(Vec3::new(w[0], w[1], w[2]))),
+            bodies,
+            applied: vec![[0.0; 4]; n],
+            sensors,
+            tick: 0,
+            status: vec![AgentStatus::Pending; n],
+            received: AgentSet::default(),
+            contributed: AgentSet::default(),
+            leader: None,
+            last_leader: None,
+            counters: Counters::default(),
+            events: Vec::new(),
+            offsets,
+            scn,
+        }
+    }
+
+    pub fn n(&self) -> usize {
+        self.bodies.len()
+    }
+    pub fn t(&self) -> f64 {
+        self.tick as f64 * self.scn.raw.time.control_dt
+    }
+    pub fn done(&self) -> bool {
+        self.tick >= self.scn.ticks
+    }
+
+    fn event(&mut self, text: String) {
+        let t = self.t();
+        self.events.push(Event { t, text });
+    }
+
+    pub fn set_status(&mut self, i: usize, s: AgentStatus) {
+        if self.status[i] == s {
+            return;
+        }
+        let id = self.scn.topology.nodes[i].clone();
+        match s {
+            AgentStatus::Alive => self.event(format!("agent_joined {id}")),
+            AgentStatus::Lost => {
+                self.event(format!("agent_lost {id}"));
+                if self.scn.raw.world.on_agent_loss == LossPolicy::MotorsOff {
+                    self.applied[i] = [0.0; 4];
+                }
+            }
+            AgentStatus::Pending => {}
+        }
+        self.status[i] = s;
+    }
+
+    /// Start tick `self.tick` with the leader's state for it (None if the leader is silent).
+    pub fn begin_tick(&mut self, leader: Option<LeaderMsg>) {
+        if leader.is_some() {
+            self.last_leader = leader;
+        }
+        self.leader = leader;
+        self.received = AgentSet::default();
+    }
+
+    /// Leader state in force (the last one heard).
+    pub fn leader_state(&self) -> Option<&LeaderMsg> {
+        self.last_leader.as_ref()
+    }
+
+    /// Current phase index.
+    pub fn phase(&self) -> usize {
+        self.last_leader
+            .map_or(0, |l| l.phase as usize)
+            .min(self.offsets.len() - 1)
+    }
+
+    /// Desired NED position of agent `i` now: x0 + Δ_0i.
+    pub fn reference(&self, i: usize) -> Option<Vec3> {
+        let l = self.last_leader?;
+        Some(Vec3::new(l.pos[0], l.pos[1], l.pos[2]) + self.offsets[self.phase()][i])
+    }
+
+    /// Sensed state message for agent `i` at the current tick.
+    pub fn sense(&mut self, i: usize) -> StateMsg {
+        let v = Multirotor::view(&self.bodies[i]);
+        let sensed = self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega);
+        StateMsg {
+            version: WIRE_VERSION,
+            tick: self.tick,
+            t: self.t(),
+            phase: self.phase() as u16,
+            leader_ok: self.leader.is_some(),
+            contributed: self.contributed,
+            sensed,
+        }
+    }
+
+    /// Validate and apply agent `i`'s command for the current tick. A rejected command
+    /// leaves the previous one in force and is counted and logged.
+    pub fn accept(&mut self, i: usize, cmd: &CmdMsg) -> Result<(), Reject> {
+        let r = self.check(i, cmd);
+        match r {
+            Ok(()) => {
+                let Actuation::Rotors(w) = cmd.act;
+                self.applied[i] = w;
+                self.received.insert(i);
+            }
+            Err(Reject::WrongTick) => self.counters.late_commands += 1,
+            Err(why) => {
+                // The agent did run this tick; its share is out even though the command is bad.
+                if why != Reject::WrongAgent {
+                    self.received.insert(i);
+                }
+                self.counters.commands_rejected += 1;
+                let id = self.scn.topology.nodes.get(i).cloned().unwrap_or_default();
+                self.event(format!("command_rejected {id} {}", why.as_str()));
+            }
+        }
+        r
+    }
+
+    fn check(&self, i: usize, cmd: &CmdMsg) -> Result<(), Reject> {
+        if i >= self.n() || cmd.agent as usize != i {
+            return Err(Reject::WrongAgent);
+        }
+        if cmd.tick != self.tick {
+            return Err(Reject::WrongTick);
+        }
+        let vals = cmd.act.values();
+        if !vals.iter().all(|x| x.is_finite()) {
+            return Err(Reject::NonFinite);
+        }
+        // Above ω_max the motor saturates; beyond twice that the command is nonsense.
+        let max = 2.0 * self.model.p.max_rpm;
+        if vals.iter().any(|&x| !(0.0..=max).contains(&x)) {
+            return Err(Reject::OutOfRange);
+        }
+        Ok(())
+    }
+
+    /// Close the tick: agents that sent nothing keep their previous command (a lost agent
+    /// follows `on_agent_loss`), then integrate one control tick of physics.
+    pub fn end_tick(&mut self) {
+        self.contributed = self.received;
+        let h = self.scn.raw.time.physics_dt;
+        let t0 = self.t();
+        let max = self.model.p.max_rpm;
+        for i in 0..self.n() {
+            let cmd = self.applied[i].map(|w| w.clamp(0.0, max));
+            let mut x = self.bodies[i];
+            for s in 0..self.scn.substeps {
+                let t = t0 + s as f64 * h;
+                let pos = Vec3::new(x[0], x[1], x[2]);
+                let u = MrInput {
+                    rpm_cmd: cmd,
+                    wind: self.wind.velocity(t, &pos),
+                };
+                x = rk4_step(&self.model, t, &x, &u, h);
+            }
+            self.bodies[i] = x;
+        }
+        self.tick += 1;
+    }
+
+    /// Wind at agent `i`.
+    pub fn wind_at(&self, i: usize) -> Vec3 {
+        let x = &self.bodies[i];
+        self.wind.velocity(self.t(), &Vec3::new(x[0], x[1], x[2]))
+    }
+
+    /// Hover rotor speed, rpm.
+    pub fn hover_rpm(&self) -> f64 {
+        (self.model.p.mass * GRAVITY / 4.0 / self.model.p.k_f).sqrt()
+    }
+}

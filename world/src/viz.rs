@@ -1,0 +1,228 @@
+//! Everything that touches rerun. The 3-D scene is NED (`ViewCoordinates::FRD` on `world`):
+//! vehicles with attitude, the leader, a wind arrow and the live communication graph (edges
+//! between live neighbours of the current phase). Time series go under `plots/…`.
+//!
+//! All processes of a run share one recording id, so agents can log into the same recording.
+
+use std::path::PathBuf;
+
+use skein_core::SkeinError;
+
+use crate::dynamics::Multirotor;
+use crate::sim::{AgentStatus, WorldCore};
+
+/// Where the recording goes.
+#[derive(Debug, Clone, Default)]
+pub struct VizConfig {
+    pub enabled: bool,
+    /// `recording.rrd` path.
+    pub save: Option<PathBuf>,
+    /// Live viewer URL, e.g. `rerun+http://127.0.0.1:9876/proxy`.
+    pub connect: Option<String>,
+    /// Shared recording id (the run id).
+    pub recording_id: String,
+}
+
+pub struct Viz {
+    rec: rerun::RecordingStream,
+    every: u64,
+    ids: Vec<String>,
+    /// Per phase: undirected edge list (i, j), i < j, or directed (j → i).
+    edges: Vec<Vec<(usize, usize)>>,
+    strips: Vec<[[f32; 3]; 2]>,
+}
+
+fn rr_err(e: impl std::fmt::Display) -> SkeinError {
+    SkeinError::Other(format!("rerun: {e}"))
+}
+
+const PALETTE: [[u8; 3]; 8] = [
+    [230, 25, 75],
+    [60, 180, 75],
+    [255, 225, 25],
+    [0, 130, 200],
+    [245, 130, 48],
+    [145, 30, 180],
+    [70, 240, 240],
+    [240, 50, 230],
+];
+
+fn color(i: usize) -> rerun::Color {
+    let c = PALETTE[i % PALETTE.len()];
+    rerun::Color::from_rgb(c[0], c[1], c[2])
+}
+
+impl Viz {
+    pub fn new(cfg: &VizConfig, world: &WorldCore) -> Result<Self, SkeinError> {
+        let builder =
+            rerun::RecordingStreamBuilder::new("skein").recording_id(cfg.recording_id.clone());
+        let rec = match (&cfg.save, &cfg.connect) {
+            (Some(path), Some(url)) => {
+                let uri: rerun::external::re_uri::ProxyUri = url.parse().map_err(rr_err)?;
+                let file = rerun::sink::FileSink::new(path).map_err(rr_err)?;
+                builder
+                    .set_sinks((file, rerun::sink::GrpcSink::new(uri)))
+                    .map_err(rr_err)?
+            }
+            (Some(path), None) => builder.save(path).map_err(rr_err)?,
+            (None, Some(url)) => builder.connect_grpc_opts(url.clone()).map_err(rr_err)?,
+            (None, None) => builder.buffered().map_err(rr_err)?,
+        };
+        let scn = &world.scn;
+        let ids = scn.topology.nodes.clone();
+        let edges = scn
+            .phase_topologies
+            .iter()
+            .map(|t| {
+                let mut e = Vec::new();
+                for (i, l) in t.in_nbrs.iter().enumerate() {
+                    for &(j, _) in l {
+                        if !t.undirected || j < i {
+                            e.push((j, i));
+                        }
+                    }
+                }
+                e
+            })
+            .collect();
+        let v = Self {
+            rec,
+            every: scn.raw.recording.every,
+            ids,
+            edges,
+            strips: Vec::new(),
+        };
+        v.log_static(world).map_err(rr_err)?;
+        Ok(v)
+    }
+
+    fn log_static(&self, world: &WorldCore) -> rerun::RecordingStreamResult<()> {
+        let rec = &self.rec;
+        rec.log_static("world", &rerun::ViewCoordinates::FRD())?;
+        let l = world.model.p.arm_length as f32;
+        for (i, id) in self.ids.iter().enumerate() {
+            // Body: a flat box spanning the arms, plus a nose arrow so heading is visible.
+            rec.log_static(
+                format!("world/vehicles/{id}/body"),
+                &rerun::Boxes3D::from_half_sizes([(l, l, 0.03)])
+                    .with_colors([color(i)])
+                    .with_labels([id.as_str()]),
+            )?;
+            rec.log_static(
+                format!("world/vehicles/{id}/nose"),
+                &rerun::Arrows3D::from_vectors([(l * 1.5, 0.0, 0.0)]).with_colors([color(i)]),
+            )?;
+        }
+        let w = world.wind_at(0);
+        rec.log_static(
+            "world/wind",
+            &rerun::Arrows3D::from_vectors([(w.x as f32, w.y as f32, w.z as f32)])
+                .with_origins([(0.0, 0.0, -1.0)])
+                .with_colors([rerun::Color::from_rgb(120, 120, 255)])
+                .with_labels([format!("wind {:.1} m/s", w.norm())]),
+        )?;
+        // Ground grid as line strips, 1 m cells over the run's footprint.
+        let mut strips = Vec::new();
+        for k in -20..=20 {
+            let k = k as f32 * 2.0;
+            strips.push(vec![[k, -40.0, 0.0], [k, 40.0, 0.0]]);
+            strips.push(vec![[-40.0, k, 0.0], [40.0, k, 0.0]]);
+        }
+        rec.log_static(
+            "world/ground",
+            &rerun::LineStrips3D::new(strips)
+                .with_colors([rerun::Color::from_rgb(80, 80, 80)])
+                .with_radii([0.01]),
+        )?;
+        Ok(())
+    }
+
+    /// Log the current tick: transforms, leader, graph, time series.
+    pub fn log_tick(&mut self, world: &WorldCore, form_err: &[f64]) {
+        if world.tick % self.every != 0 {
+            return;
+        }
+        if let Err(e) = self.try_log_tick(world, form_err) {
+            tracing::warn!("rerun log failed: {e}");
+        }
+    }
+
+    fn try_log_tick(
+        &mut self,
+        world: &WorldCore,
+        form_err: &[f64],
+    ) -> rerun::RecordingStreamResult<()> {
+        let rec = &self.rec;
+        rec.set_time_sequence("tick", world.tick as i64);
+        rec.set_duration_secs("sim_time", world.t());
+        let mut pos = Vec::with_capacity(self.ids.len());
+        for (i, id) in self.ids.iter().enumerate() {
+            let v = Multirotor::view(&world.bodies[i]);
+            let p = [v.pos.x as f32, v.pos.y as f32, v.pos.z as f32];
+            pos.push(p);
+            let q = v.q;
+            rec.log(
+                format!("world/vehicles/{id}"),
+                &rerun::Transform3D::from_translation_rotation(
+                    p,
+                    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+                ),
+            )?;
+            let e = form_err[i];
+            if e.is_finite() {
+                rec.log(
+                    format!("plots/formation_error/{id}"),
+                    &rerun::Scalars::single(e),
+                )?;
+            }
+            rec.log(
+                format!("plots/altitude/{id}"),
+                &rerun::Scalars::single(-v.pos.z),
+            )?;
+            rec.log(
+                format!("plots/rotor_rpm/{id}"),
+                &rerun::Scalars::single(v.rpm.mean()),
+            )?;
+        }
+        if let Some(l) = world.leader_state() {
+            rec.log(
+                "world/leader",
+                &rerun::Points3D::new([[l.pos[0] as f32, l.pos[1] as f32, l.pos[2] as f32]])
+                    .with_radii([0.15])
+                    .with_colors([rerun::Color::from_rgb(255, 255, 255)])
+                    .with_labels(["leader"]),
+            )?;
+        }
+        // Live graph: edges of the current phase whose two ends are alive and heard last tick.
+        self.strips.clear();
+        let phase = world.phase().min(self.edges.len() - 1);
+        for &(j, i) in &self.edges[phase] {
+            let up = |k: usize| world.status[k] != AgentStatus::Lost;
+            if up(i) && up(j) {
+                self.strips.push([pos[j], pos[i]]);
+            }
+        }
+        rec.log(
+            "world/graph",
+            &rerun::LineStrips3D::new(self.strips.iter().map(|s| s.to_vec()))
+                .with_colors([rerun::Color::from_rgb(200, 200, 200)])
+                .with_radii([0.02]),
+        )?;
+        Ok(())
+    }
+
+    pub fn event(&self, t: f64, text: &str) {
+        self.rec.set_duration_secs("sim_time", t);
+        let _ = self.rec.log("events", &rerun::TextLog::new(text));
+    }
+
+    pub fn flush(&self) {
+        let _ = self.rec.flush_blocking();
+    }
+}
+
+impl Drop for Viz {
+    fn drop(&mut self) {
+        let _ = self.rec.flush_blocking();
+    }
+}
