@@ -75,7 +75,7 @@ pub fn bus_config(net: &NetOpts, default_listen: bool) -> Result<BusConfig> {
     Ok(cfg)
 }
 
-pub fn load(path: &PathBuf, duration: Option<f64>) -> Result<Scenario> {
+pub fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Scenario> {
     let mut scn = Scenario::load(path)?;
     if let Some(d) = duration {
         if !(d > 0.0 && d.is_finite()) {

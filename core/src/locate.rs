@@ -5,85 +5,50 @@ use toml_edit::{ImDocument, Item, Value};
 /// Line of `path` in `src`, or of the nearest existing ancestor. `None` for an unparsable file.
 pub fn line_of(src: &str, path: &str) -> Option<usize> {
     let doc = ImDocument::parse(src).ok()?;
-    let mut best = None;
-    let mut item: Option<&Item> = Some(doc.as_item());
-    let mut value: Option<&Value> = None;
+    let mut best: Option<std::ops::Range<usize>> = None;
+    let mut node = Node::Item(doc.as_item());
     for seg in segments(path) {
-        match seg {
-            Seg::Key(k) => {
-                if let Some(v) = value {
-                    value = v.as_inline_table().and_then(|t| t.get(k));
-                    if let Some(v) = value {
-                        best = v.span().or(best.take());
-                    } else {
-                        break;
-                    }
-                } else if let Some(it) = item {
-                    let next = it.as_table_like().and_then(|t| {
-                        let (key, it) = t.get_key_value(k)?;
-                        best = key.span().or(best.take());
-                        Some(it)
-                    });
-                    match next {
-                        Some(Item::Value(v)) => {
-                            value = Some(v);
-                            item = None;
-                        }
-                        Some(other) => {
-                            best = other.span().or(best.take());
-                            item = Some(other);
-                        }
-                        None => break,
-                    }
-                }
+        let next = match (node, seg) {
+            (Node::Item(Item::ArrayOfTables(a)), Seg::Index(i)) => a.get(i).map(Node::Table),
+            (Node::Item(Item::Table(t)), Seg::Key(k)) | (Node::Table(t), Seg::Key(k)) => {
+                t.get_key_value(k).map(|(key, it)| {
+                    best = key.span().or(best.take());
+                    Node::Item(it)
+                })
             }
-            Seg::Index(i) => {
-                if let Some(v) = value {
-                    value = v.as_array().and_then(|a| a.get(i));
-                    match value {
-                        Some(v) => best = v.span().or(best.take()),
-                        None => break,
-                    }
-                } else if let Some(Item::ArrayOfTables(a)) = item {
-                    match a.get(i) {
-                        Some(t) => {
-                            best = t.span().or(best.take());
-                            item = None;
-                            // Continue into the table as an item.
-                            return finish_in_table(src, t, path, i, best);
-                        }
-                        None => break,
-                    }
-                } else {
-                    break;
-                }
+            (Node::Item(Item::Value(v)), seg) | (Node::Value(v), seg) => match seg {
+                Seg::Key(k) => v.as_inline_table().and_then(|t| t.get(k)).map(Node::Value),
+                Seg::Index(i) => v.as_array().and_then(|a| a.get(i)).map(Node::Value),
+            },
+            _ => None,
+        };
+        let Some(n) = next else { break };
+        if let Some(sp) = n.span() {
+            // Keys give the better line for tables; values for inline items.
+            if !matches!(n, Node::Item(Item::Table(_))) || best.is_none() {
+                best = Some(sp);
             }
         }
+        node = n;
     }
     best.map(|s| offset_to_line(src, s.start))
 }
 
-fn finish_in_table(
-    src: &str,
-    t: &toml_edit::Table,
-    path: &str,
-    index: usize,
-    best: Option<std::ops::Range<usize>>,
-) -> Option<usize> {
-    // Remaining path after the array index.
-    let marker = format!("[{index}]");
-    let rest = path
-        .split_once(&marker)
-        .map(|(_, r)| r.trim_start_matches('.'));
-    let mut best = best;
-    if let Some(rest) = rest {
-        if let Some(first) = rest.split(['.', '[']).next().filter(|s| !s.is_empty()) {
-            if let Some((k, _)) = t.get_key_value(first) {
-                best = k.span().or(best.take());
-            }
+#[derive(Clone, Copy)]
+enum Node<'a> {
+    Item(&'a Item),
+    Table(&'a toml_edit::Table),
+    Value(&'a Value),
+}
+
+impl Node<'_> {
+    fn span(&self) -> Option<std::ops::Range<usize>> {
+        match *self {
+            Node::Item(Item::Value(v)) | Node::Value(v) => v.span(),
+            Node::Item(i) => i.span(),
+            Node::Table(t) => t.span(),
         }
     }
-    best.map(|s| offset_to_line(src, s.start))
 }
 
 enum Seg<'a> {

@@ -40,7 +40,8 @@ struct Inbox {
     got: AgentSet,
     /// Agents the tick waits for.
     expect: AgentSet,
-    leader: Option<LeaderMsg>,
+    /// Leader messages by tick % 4 (the leader runs one tick ahead).
+    leader: [Option<LeaderMsg>; 4],
     leader_alive: bool,
     alive: Vec<bool>,
     /// Liveliness changes not yet applied: (index, alive, wall_ms).
@@ -74,7 +75,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             cmds: vec![None; n],
             got: AgentSet::default(),
             expect: AgentSet::default(),
-            leader: None,
+            leader: [None; 4],
             leader_alive: false,
             alive: vec![false; n],
             changes: Vec::new(),
@@ -130,8 +131,8 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
             match decode::<LeaderMsg>(bytes) {
                 Ok(l) => {
+                    b.leader[(l.tick % 4) as usize] = Some(l);
                     if l.tick == b.tick {
-                        b.leader = Some(l);
                         cv.notify_one();
                     }
                 }
@@ -243,7 +244,9 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             let (m, cv) = &*inbox;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
             let deadline = Instant::now() + agent_timeout;
-            while pace.is_none() && b.leader.is_none() && b.leader_alive {
+            let slot = (k % 4) as usize;
+            let have = |b: &Inbox| b.leader[slot].is_some_and(|l| l.tick == k);
+            while pace.is_none() && !have(&b) && b.leader_alive {
                 let left = deadline.saturating_duration_since(Instant::now());
                 if left.is_zero() {
                     break;
@@ -254,7 +257,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                     .0;
             }
             apply_changes(&mut b, &mut world, &mut out);
-            b.leader.take()
+            b.leader[slot].take().filter(|l| l.tick == k)
         };
         if leader.is_none() && k > 0 && world.leader_state().is_some_and(|l| l.tick + 1 == k) {
             out.events.write(world.t(), "leader_silent");
@@ -262,10 +265,10 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         world.begin_tick(leader);
 
         // 2. States out, then ask the leader for the next tick.
-        for i in 0..n {
+        for (i, p) in state_pubs.iter_mut().enumerate() {
             if world.status[i] != AgentStatus::Lost {
                 let msg = world.sense(i);
-                if let Err(e) = state_pubs[i].send(&msg) {
+                if let Err(e) = p.send(&msg) {
                     tracing::warn!("state publish failed: {e}");
                 }
             }
@@ -292,10 +295,6 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                     .wait_timeout(b, left)
                     .unwrap_or_else(|p| p.into_inner())
                     .0;
-            }
-            if let Some(p) = pace {
-                // Real time: use what arrived, then sleep out the tick.
-                let _ = p;
             }
             let cmds: Vec<Option<CmdMsg>> = b.cmds.iter_mut().map(Option::take).collect();
             b.got = AgentSet::default();
@@ -337,7 +336,6 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
 /// Apply liveliness changes and dropped-message counts at a tick boundary.
 fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
     for (i, alive, wall) in b.changes.drain(..) {
-        let before = world.status[i];
         world.set_status(
             i,
             if alive {
@@ -350,7 +348,6 @@ fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
         for e in world.events.drain(..) {
             out.events.write_at(e.t, wall, &e.text);
         }
-        let _ = before;
     }
     for (alive, wall) in b.leader_changes.drain(..) {
         out.events.write_at(

@@ -139,7 +139,7 @@ impl Viz {
 
     /// Log the current tick: transforms, leader, graph, time series.
     pub fn log_tick(&mut self, world: &WorldCore, form_err: &[f64]) {
-        if world.tick % self.every != 0 {
+        if !world.tick.is_multiple_of(self.every) {
             return;
         }
         if let Err(e) = self.try_log_tick(world, form_err) {

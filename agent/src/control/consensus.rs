@@ -131,11 +131,14 @@ mod tests {
     fn hstar_matches_scalar_roots() {
         // For L + G = μ (1×1), H* eigenvalues are the roots of s² + k_v μ s + k_x μ.
         let mu = 0.5;
-        let (kx, kv) = (2.0, 3.0);
+        let (kx, kv) = (1.0, 4.0);
         let ev = hstar_eigenvalues(&DMatrix::from_element(1, 1, mu), kx, kv);
         let disc = (kv * mu).powi(2) - 4.0 * kx * mu;
         let r1 = (-kv * mu - disc.sqrt()) / 2.0;
         let r2 = (-kv * mu + disc.sqrt()) / 2.0;
-        assert!((ev[0].0 - r1).abs() < 1e-12 && (ev[1].0 - r2).abs() < 1e-12);
+        assert!(
+            disc > 0.0 && (ev[0].0 - r1).abs() < 1e-9 && (ev[1].0 - r2).abs() < 1e-9,
+            "{ev:?}"
+        );
     }
 }
