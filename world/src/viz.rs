@@ -52,10 +52,45 @@ fn color(i: usize) -> rerun::Color {
     rerun::Color::from_rgb(c[0], c[1], c[2])
 }
 
+/// Default layout: the 3-D scene large, the time series stacked beside it, events below.
+fn blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{
+        Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+    };
+    Blueprint::new(
+        Horizontal::new([
+            Vertical::new([
+                Spatial3DView::new("swarm (NED)")
+                    .with_origin("/world")
+                    .into(),
+                TextLogView::new("events").with_origin("/events").into(),
+            ])
+            .with_row_shares([4.0f32, 1.0])
+            .into(),
+            Vertical::new([
+                TimeSeriesView::new("formation error [m]")
+                    .with_origin("/plots/formation_error")
+                    .into(),
+                TimeSeriesView::new("altitude [m]")
+                    .with_origin("/plots/altitude")
+                    .into(),
+                TimeSeriesView::new("mean rotor speed [rpm]")
+                    .with_origin("/plots/rotor_rpm")
+                    .into(),
+            ])
+            .into(),
+        ])
+        .with_column_shares([3.0f32, 2.0]),
+    )
+}
+
 impl Viz {
     pub fn new(cfg: &VizConfig, world: &WorldCore) -> Result<Self, SkeinError> {
-        let builder =
-            rerun::RecordingStreamBuilder::new("skein").recording_id(cfg.recording_id.clone());
+        let builder = rerun::RecordingStreamBuilder::new("skein")
+            .recording_id(cfg.recording_id.clone())
+            .send_properties(true)
+            .recording_name(world.scn.raw.name.clone())
+            .with_default_blueprint(blueprint());
         let rec = match (&cfg.save, &cfg.connect) {
             (Some(path), Some(url)) => {
                 let uri: rerun::external::re_uri::ProxyUri = url.parse().map_err(rr_err)?;
@@ -120,19 +155,6 @@ impl Viz {
                 .with_origins([(0.0, 0.0, -1.0)])
                 .with_colors([rerun::Color::from_rgb(120, 120, 255)])
                 .with_labels([format!("wind {:.1} m/s", w.norm())]),
-        )?;
-        // Ground grid as line strips, 1 m cells over the run's footprint.
-        let mut strips = Vec::new();
-        for k in -20..=20 {
-            let k = k as f32 * 2.0;
-            strips.push(vec![[k, -40.0, 0.0], [k, 40.0, 0.0]]);
-            strips.push(vec![[-40.0, k, 0.0], [40.0, k, 0.0]]);
-        }
-        rec.log_static(
-            "world/ground",
-            &rerun::LineStrips3D::new(strips)
-                .with_colors([rerun::Color::from_rgb(80, 80, 80)])
-                .with_radii([0.01]),
         )?;
         Ok(())
     }
