@@ -275,6 +275,15 @@ fn distributed(
         if a.realtime.is_some() {
             aargs.push("--realtime".into());
         }
+        if scn.raw.recording.agents && scn.raw.recording.rerun {
+            if let Some(c) = connect {
+                aargs.extend(["--rerun-connect".into(), c.to_string()]);
+            } else if !a.no_recording {
+                let dir = out.join("agents");
+                std::fs::create_dir_all(&dir)?;
+                aargs.extend(["--rerun-save".into(), dir.join(format!("{id}.rrd")).display().to_string()]);
+            }
+        }
         procs.push(Proc {
             id: id.clone(),
             child: spawn(&exe, &aargs, &logs.join(format!("{id}.log")))?,

@@ -63,6 +63,8 @@ enum Cmd {
     Plot { run_dir: PathBuf },
     /// Measure lockstep tick cost: distributed vs in-process vs the raw zenoh floor.
     Bench(bench::BenchArgs),
+    #[command(hide = true)]
+    BenchFloorAgent(bench::FloorArgs),
 }
 
 fn main() -> ExitCode {
@@ -86,6 +88,7 @@ fn main() -> ExitCode {
             0
         }),
         Cmd::Bench(a) => bench::run(a),
+        Cmd::BenchFloorAgent(a) => bench::floor_agent(a),
     };
     match r {
         Ok(code) => ExitCode::from(code),

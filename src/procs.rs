@@ -50,6 +50,12 @@ pub struct AgentCmd {
     /// Use the latest data instead of waiting (the world's real-time mode).
     #[arg(long)]
     pub realtime: bool,
+    /// Save this agent's own estimates to an .rrd with the run's recording id.
+    #[arg(long)]
+    pub rerun_save: Option<PathBuf>,
+    /// Stream this agent's own estimates to a live viewer (rerun+http://HOST:PORT/proxy).
+    #[arg(long)]
+    pub rerun_connect: Option<String>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -126,6 +132,12 @@ pub fn agent(a: AgentCmd) -> Result<u8> {
         bus: bus_config(&a.net, false)?,
         scenario: scn,
         id: a.id.clone(),
+        telemetry: skein_agent::telemetry::TelemetryConfig {
+            save: a.rerun_save.clone(),
+            connect: a.rerun_connect.clone(),
+            recording_id: run_id.clone(),
+            every: 2,
+        },
         run_id,
         realtime,
     })?;

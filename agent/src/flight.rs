@@ -12,7 +12,7 @@ use crate::control::se3::{Se3Controller, Se3Gains};
 
 /// Internal signals of one update, for logging.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Telemetry {
+pub struct Signals {
     pub e_x: Vec3,
     pub e_v: Vec3,
     /// Commanded acceleration k_x e_x + k_v e_v (saturated), m/s².
@@ -34,7 +34,7 @@ pub struct FlightSoftware {
     offsets: Vec<Vec<skein_core::math::Vec3>>,
     yaw: f64,
     last_leader: Option<LeaderMsg>,
-    pub telemetry: Telemetry,
+    pub signals: Signals,
 }
 
 impl FlightSoftware {
@@ -67,7 +67,7 @@ impl FlightSoftware {
             offsets: (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect(),
             yaw: c.yaw_deg.to_radians(),
             last_leader: None,
-            telemetry: Telemetry::default(),
+            signals: Signals::default(),
         }
     }
 
@@ -168,7 +168,7 @@ impl FlightSoftware {
         let (u, acc) = consensus::control(&ex, &ev, &Vec3::zeros(), &self.gains);
         let w = self.se3.update(&u, self.yaw, &q, &omega);
         let rpm = self.alloc.rotor_speeds(w.thrust, &w.moment);
-        self.telemetry = Telemetry {
+        self.signals = Signals {
             e_x: ex,
             e_v: ev,
             acc_cmd: acc,

@@ -4,5 +4,6 @@
 pub mod control;
 pub mod flight;
 pub mod process;
+pub mod telemetry;
 
 pub use flight::FlightSoftware;

@@ -15,6 +15,7 @@ use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 
 use crate::flight::FlightSoftware;
+use crate::telemetry::{Telemetry, TelemetryConfig};
 
 /// Ring depth for buffered shares and leader messages, in ticks.
 const RING: usize = 8;
@@ -37,6 +38,8 @@ pub struct AgentArgs {
     pub bus: BusConfig,
     /// Realtime mode: step on every state with the latest shares instead of waiting.
     pub realtime: bool,
+    /// Log the flight software's own estimates into the shared recording.
+    pub telemetry: TelemetryConfig,
 }
 
 struct Loop {
@@ -51,6 +54,7 @@ struct Loop {
     realtime: bool,
     dropped: u64,
     ticks: u64,
+    telemetry: Option<Telemetry>,
 }
 
 impl Loop {
@@ -95,6 +99,9 @@ impl Loop {
             tracing::warn!("cmd publish failed: {e}");
         }
         self.ticks += 1;
+        if let Some(t) = &self.telemetry {
+            t.log(st.tick, st.t, &self.fsw.signals);
+        }
     }
 }
 
@@ -125,6 +132,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         realtime: args.realtime,
         dropped: 0,
         ticks: 0,
+        telemetry: Telemetry::new(&args.telemetry, &args.id)?,
     }));
     let (tx, rx) = mpsc::channel::<AgentExit>();
 
@@ -199,7 +207,10 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     };
     drop(subs);
     let (ticks, dropped) = {
-        let l = state.lock().unwrap_or_else(|p| p.into_inner());
+        let mut l = state.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(t) = l.telemetry.take() {
+            t.flush();
+        }
         (l.ticks, l.dropped)
     };
     tracing::info!(id = %args.id, ticks, dropped, ?exit, "agent done");

@@ -303,6 +303,9 @@ pub struct RecordingSpec {
     /// Log to rerun every this many ticks.
     #[serde(default = "onep")]
     pub every: u64,
+    /// Agents also record their own estimates (`agents/<id>.rrd`, same recording id).
+    #[serde(default)]
+    pub agents: bool,
 }
 
 fn onep() -> u64 {
@@ -314,6 +317,7 @@ impl Default for RecordingSpec {
         Self {
             rerun: true,
             every: 1,
+            agents: false,
         }
     }
 }
