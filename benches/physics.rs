@@ -133,3 +133,19 @@ fn multirotor_rk4_step(bencher: Bencher) {
         ))
     });
 }
+
+/// The world's per-tick bookkeeping on the lockstep critical path: `Outputs::record` for 8
+/// agents (one metrics.csv row of 9 + 12·8 numbers, buffered; no rerun).
+#[divan::bench]
+fn outputs_record_8_agents(bencher: Bencher) {
+    let scn = scenario();
+    let leader = LeaderCore::new(&scn);
+    let mut w = hovering_world(&scn);
+    w.begin_tick(Some(leader.sample(0)));
+    let dir = std::env::temp_dir().join(format!("skein-bench-outputs-{}", std::process::id()));
+    let mut out =
+        skein_world::outputs::Outputs::create(&dir, &w, None).expect("temp outputs folder");
+    bencher.bench_local(|| out.record(black_box(&mut w)));
+    drop(out);
+    let _ = std::fs::remove_dir_all(&dir);
+}

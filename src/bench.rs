@@ -70,6 +70,10 @@ pub struct BenchArgs {
     /// Skip the zenoh floor.
     #[arg(long)]
     pub no_floor: bool,
+    /// Diagnostic: floor agents also publish a 48-byte share each tick that the hub routes
+    /// to their two ring neighbours (the share traffic of a ring run, without any work).
+    #[arg(long)]
+    pub floor_shares: bool,
 }
 
 /// The floor's agent side, spawned by `skein bench` (hidden subcommand).
@@ -83,6 +87,9 @@ pub struct FloorArgs {
     pub prefix: String,
     #[arg(long)]
     pub index: usize,
+    /// Ring size: publish a share to, and hear shares from, the two ring neighbours.
+    #[arg(long)]
+    pub ring: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -118,6 +125,8 @@ struct Row {
 
 #[derive(Serialize)]
 struct Report {
+    /// The floor included ring-neighbour share traffic (`--floor-shares`).
+    floor_shares: bool,
     ticks: u64,
     control_dt_s: f64,
     physics_dt_s: f64,
@@ -161,11 +170,7 @@ fn topology_text(g: Graph, n: usize) -> String {
             .join(", ")
     );
     for (a, b) in edges {
-        let _ = writeln!(
-            s,
-            "  {{ from = {:?}, to = {:?} }},",
-            nodes[a], nodes[b]
-        );
+        let _ = writeln!(s, "  {{ from = {:?}, to = {:?} }},", nodes[a], nodes[b]);
     }
     s.push_str("]\n");
     s
@@ -277,6 +282,14 @@ pub fn run(a: BenchArgs) -> Result<u8> {
         out.display()
     );
 
+    // Progress lines go above the bar, or to stderr when there is no terminal.
+    let note = |s: String| {
+        if pb.is_hidden() {
+            eprintln!("{s}");
+        } else {
+            pb.println(s);
+        }
+    };
     let mut floors: BTreeMap<usize, f64> = BTreeMap::new();
     let mut rows = Vec::new();
     for c in &cases {
@@ -284,13 +297,13 @@ pub fn run(a: BenchArgs) -> Result<u8> {
         pb.set_message(format!("{label}: in-process"));
         let inproc = inproc_us(&c.scenario, ticks)?;
         pb.inc(1);
-        pb.println(format!("{label}: in-process {inproc:.1} µs/tick"));
+        note(format!("{label}: in-process {inproc:.1} µs/tick"));
 
         if !a.no_floor && !floors.contains_key(&c.n) {
             pb.set_message(format!("N={}: zenoh floor", c.n));
-            let f = floor_us(&exe, c.n, ticks, &work)?;
+            let f = floor_us(&exe, c.n, ticks, &work, a.floor_shares)?;
             pb.inc(1);
-            pb.println(format!("N={}: floor {f:.1} µs/tick", c.n));
+            note(format!("N={}: floor {f:.1} µs/tick", c.n));
             floors.insert(c.n, f);
         }
         let floor = floors.get(&c.n).copied().unwrap_or(f64::NAN);
@@ -301,7 +314,7 @@ pub fn run(a: BenchArgs) -> Result<u8> {
             pb.set_message(format!("{label}: distributed"));
             let r = distributed_us(&exe, c, ticks, &out)?;
             pb.inc(1);
-            pb.println(format!("{label}: distributed {:.1} µs/tick ({})", r.0, r.1));
+            note(format!("{label}: distributed {:.1} µs/tick ({})", r.0, r.1));
             r
         };
         let rt = |us: f64| 10_000.0 / us;
@@ -323,6 +336,7 @@ pub fn run(a: BenchArgs) -> Result<u8> {
     let table = render(&rows, ticks);
     println!("{table}");
     let report = Report {
+        floor_shares: a.floor_shares,
         ticks,
         control_dt_s: 0.01,
         physics_dt_s: 0.001,
@@ -378,7 +392,15 @@ fn render(rows: &[Row], ticks: u64) -> String {
     let _ = writeln!(
         s,
         "{:<5} {:>4} {:>11} {:>8} {:>11} {:>8} {:>10} {:>10} {:>11}",
-        "graph", "N", "dist µs", "dist RT", "inproc µs", "inp RT", "floor µs", "dist/flr", "dist/inp"
+        "graph",
+        "N",
+        "dist µs",
+        "dist RT",
+        "inproc µs",
+        "inp RT",
+        "floor µs",
+        "dist/flr",
+        "dist/inp"
     );
     for r in rows {
         let _ = writeln!(
@@ -432,10 +454,7 @@ fn skein_run(exe: &Path, scenario: &Path, ticks: u64, dir: &Path) -> Result<(f64
         .args(["--duration", &dur, "--no-plots", "--no-recording", "--out"])
         .arg(dir)
         // The same filter as the default, without colours so the world log parses.
-        .env(
-            "RUST_LOG",
-            "info,zenoh=warn,zenoh_transport=error,re_=warn",
-        )
+        .env("RUST_LOG", "info,zenoh=warn,zenoh_transport=error,re_=warn")
         .env("NO_COLOR", "1")
         .stdin(Stdio::null())
         .stdout(Stdio::from(log))
@@ -455,7 +474,10 @@ fn skein_run(exe: &Path, scenario: &Path, ticks: u64, dir: &Path) -> Result<(f64
         .get("metrics")
         .and_then(|m| m.as_table())
         .context("summary.toml has no [metrics]")?;
-    let num = |k: &str| m.get(k).and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+    let num = |k: &str| {
+        m.get(k)
+            .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
+    };
     let wall = num("wall_time_s").context("summary.toml has no wall_time_s")?;
     let got = num("ticks").unwrap_or(0.0) as u64;
     if got != ticks {
@@ -506,10 +528,15 @@ fn distributed_us(exe: &Path, c: &Case, ticks: u64, out: &Path) -> Result<(f64, 
     let scn2 = c.scenario.with_extension("2x.toml");
     let text = std::fs::read_to_string(&c.scenario)?;
     let mut t: toml::Table = text.parse()?;
-    let d = t.get("duration").and_then(toml::Value::as_float).unwrap_or(0.0);
+    let d = t
+        .get("duration")
+        .and_then(toml::Value::as_float)
+        .unwrap_or(0.0);
     t.insert("duration".into(), (2.0 * d).into());
     std::fs::write(&scn2, toml::to_string(&t)?)?;
-    let dir2 = out.join("runs").join(format!("{}{}-2x", c.graph.name(), c.n));
+    let dir2 = out
+        .join("runs")
+        .join(format!("{}{}-2x", c.graph.name(), c.n));
     let (wall2, _) = skein_run(exe, &scn2, 2 * ticks, &dir2)?;
     Ok((
         (wall2 - wall) * 1e6 / ticks as f64,
@@ -533,7 +560,7 @@ fn kill_children(children: &mut [Child]) {
     }
 }
 
-fn floor_us(exe: &Path, n: usize, ticks: u64, work: &Path) -> Result<f64> {
+fn floor_us(exe: &Path, n: usize, ticks: u64, work: &Path, shares: bool) -> Result<f64> {
     let port = crate::launcher::free_port()?;
     let ep = format!("tcp/127.0.0.1:{port}");
     let prefix = format!("skein-bench/floor-{}-{n}", std::process::id());
@@ -589,6 +616,11 @@ fn floor_us(exe: &Path, n: usize, ticks: u64, work: &Path) -> Result<f64> {
         let child = Command::new(exe)
             .args(["bench-floor-agent", "--connect", &ep, "--prefix", &prefix])
             .args(["--index", &i.to_string()])
+            .args(if shares {
+                vec!["--ring".to_string(), n.to_string()]
+            } else {
+                vec![]
+            })
             .env("NO_COLOR", "1")
             .stdin(Stdio::null())
             .stdout(Stdio::from(log))
@@ -613,7 +645,10 @@ fn floor_us(exe: &Path, n: usize, ticks: u64, work: &Path) -> Result<f64> {
                 if left.is_zero() {
                     bail!("floor: only {} of {n} agents came up in 60 s", b.alive);
                 }
-                b = cv.wait_timeout(b, left).unwrap_or_else(|p| p.into_inner()).0;
+                b = cv
+                    .wait_timeout(b, left)
+                    .unwrap_or_else(|p| p.into_inner())
+                    .0;
             }
         }
         let mut buf = [0u8; FLOOR_STATE_BYTES];
@@ -638,7 +673,10 @@ fn floor_us(exe: &Path, n: usize, ticks: u64, work: &Path) -> Result<f64> {
                 if left.is_zero() {
                     bail!("floor: tick {k}: {} of {n} replies after 5 s", b.got);
                 }
-                b = cv.wait_timeout(b, left).unwrap_or_else(|p| p.into_inner()).0;
+                b = cv
+                    .wait_timeout(b, left)
+                    .unwrap_or_else(|p| p.into_inner())
+                    .0;
             }
         }
         Ok(t0.elapsed().as_secs_f64() * 1e6 / ticks as f64)
@@ -673,14 +711,30 @@ pub fn floor_agent(a: FloorArgs) -> Result<u8> {
         bus.publisher(format!("{}/c/{}", a.prefix, a.index))?,
         [0u8; FLOOR_REPLY_BYTES],
     ));
+    let share = match a.ring {
+        Some(n) if n > 1 => Some(bus.publisher(format!("{}/sh/{}", a.prefix, a.index))?),
+        _ => None,
+    };
     let (tx, rx) = mpsc::channel::<()>();
     let mut subs = Vec::new();
+    if let Some(n) = a.ring.filter(|&n| n > 1) {
+        let mut nbrs = vec![(a.index + 1) % n, (a.index + n - 1) % n];
+        nbrs.dedup();
+        for j in nbrs {
+            subs.push(bus.subscribe(format!("{}/sh/{j}", a.prefix), |_, b| {
+                std::hint::black_box(b);
+            })?);
+        }
+    }
     subs.push(
         bus.subscribe(format!("{}/s/{}", a.prefix, a.index), move |_, bytes| {
             let mut r = reply.lock().unwrap_or_else(|p| p.into_inner());
             let (p, buf) = &mut *r;
             if let Some(k) = bytes.get(..8) {
                 buf[..8].copy_from_slice(k);
+                if let Some(s) = &share {
+                    let _ = s.send_raw(&buf[..]);
+                }
                 let _ = p.send_raw(&buf[..]);
             }
         })?,

@@ -40,6 +40,14 @@ impl Keys {
     pub fn end(&self) -> String {
         format!("{}/end", self.root)
     }
+    /// Agent → world: events an agent observed (edges dropped and restored).
+    pub fn event(&self, id: &str) -> String {
+        format!("{}/event/{id}", self.root)
+    }
+    /// All agent event keys.
+    pub fn event_all(&self) -> String {
+        format!("{}/event/*", self.root)
+    }
     /// Liveliness token of a process (`role` is `world`, `leader` or `agent`).
     pub fn alive(&self, role: &str, id: &str) -> String {
         format!("{}/alive/{role}/{id}", self.root)

@@ -145,6 +145,27 @@ pub struct EndMsg {
     pub reason: EndReason,
 }
 
+/// What an agent observed about one of its links.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LinkEvent {
+    /// The in-neighbour's liveliness token vanished: agent `agent` no longer hears `other`.
+    EdgeDropped,
+    /// The in-neighbour is back.
+    EdgeRestored,
+    /// The leader's token vanished; the agent dead-reckons its last leader state.
+    LeaderLost,
+}
+
+/// Agent → world: an observation for `events.log`, stamped with the agent's wall clock.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EventMsg {
+    pub version: u8,
+    pub agent: u16,
+    pub other: u16,
+    pub wall_ms: u64,
+    pub kind: LinkEvent,
+}
+
 /// Why a message was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum WireError {

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use skein_core::bus::{Bus, BusConfig, Pub};
 use skein_core::keys::Keys;
 use skein_core::msg::{
-    decode, AgentSet, ClockMsg, CmdMsg, EndMsg, EndReason, LeaderMsg, WIRE_VERSION,
+    decode, AgentSet, ClockMsg, CmdMsg, EndMsg, EndReason, EventMsg, LeaderMsg, LinkEvent, WIRE_VERSION,
 };
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
@@ -49,6 +49,12 @@ struct Inbox {
     leader_changes: Vec<(bool, u128)>,
     dropped: Vec<&'static str>,
     spoofed: u64,
+    /// Agents that missed a tick's deadline: not waited for until they answer on time again.
+    hung: AgentSet,
+    /// (index, hung, wall_ms) transitions.
+    hung_changes: Vec<(usize, bool, u128)>,
+    /// Observations reported by agents.
+    agent_events: Vec<EventMsg>,
 }
 
 impl Inbox {
@@ -82,6 +88,9 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             leader_changes: Vec::new(),
             dropped: Vec::new(),
             spoofed: 0,
+            hung: AgentSet::default(),
+            hung_changes: Vec::new(),
+            agent_events: Vec::new(),
         }),
         Condvar::new(),
     ));
@@ -109,6 +118,14 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                 Ok(c) if c.tick == b.tick && b.cmds[i].is_none() => {
                     b.cmds[i] = Some(c);
                     b.got.insert(i);
+                    if b.hung.contains(i) {
+                        // Back on time: wait for it again from now on.
+                        b.hung.remove(i);
+                        if b.alive[i] {
+                            b.expect.insert(i);
+                        }
+                        b.hung_changes.push((i, false, wall_ms()));
+                    }
                     if b.complete() {
                         cv.notify_one();
                     }
@@ -150,6 +167,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                 b.changes.push((i, alive, wall_ms()));
                 if alive {
                     b.expect.insert(i);
+                    b.hung.remove(i);
                 } else {
                     b.expect.remove(i);
                 }
@@ -165,6 +183,17 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             b.leader_alive = alive;
             b.leader_changes.push((alive, wall_ms()));
             cv.notify_one();
+        })?);
+    }
+    {
+        let ib = inbox.clone();
+        subs.push(bus.subscribe(keys.event_all(), move |_, bytes| {
+            let (m, _) = &*ib;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            match decode::<EventMsg>(bytes) {
+                Ok(e) => b.agent_events.push(e),
+                Err(_) => b.dropped.push("event_malformed"),
+            }
         })?);
     }
     let mut state_pubs: Vec<Pub> = scn
@@ -289,6 +318,17 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             while !b.complete() {
                 let left = deadline.saturating_duration_since(Instant::now());
                 if left.is_zero() {
+                    if pace.is_none() {
+                        // Lockstep: whoever is still silent is hung; stop waiting for it.
+                        let now = wall_ms();
+                        for i in 0..n {
+                            if b.expect.contains(i) && !b.got.contains(i) {
+                                b.expect.remove(i);
+                                b.hung.insert(i);
+                                b.hung_changes.push((i, true, now));
+                            }
+                        }
+                    }
                     break;
                 }
                 b = cv
@@ -359,6 +399,20 @@ fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
                 "leader_lost"
             },
         );
+    }
+    let name = |i: usize| world.scn.topology.nodes.get(i).cloned().unwrap_or_else(|| format!("#{i}"));
+    for (i, hung, wall) in b.hung_changes.drain(..) {
+        let what = if hung { "agent_hung" } else { "agent_resumed" };
+        out.events.write_at(world.t(), wall, &format!("{what} {}", name(i)));
+    }
+    for e in b.agent_events.drain(..) {
+        let (i, j) = (name(e.agent as usize), name(e.other as usize));
+        let text = match e.kind {
+            LinkEvent::EdgeDropped => format!("edge_dropped {i} {j}"),
+            LinkEvent::EdgeRestored => format!("edge_restored {i} {j}"),
+            LinkEvent::LeaderLost => format!("leader_lost_by {i}"),
+        };
+        out.events.write_at(world.t(), e.wall_ms as u128, &text);
     }
     for why in b.dropped.drain(..) {
         world.counters.messages_dropped += 1;
