@@ -36,11 +36,7 @@ pub struct EventLog {
 
 impl EventLog {
     pub fn create(path: &Path) -> Result<Self, SkeinError> {
-        let f = File::options()
-            .create(true)
-            .append(true)
-            .open(path)
-            .map_err(|e| io(path, e))?;
+        let f = File::create(path).map_err(|e| io(path, e))?;
         Ok(Self {
             w: BufWriter::new(f),
             path: path.to_path_buf(),
