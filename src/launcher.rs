@@ -268,8 +268,14 @@ fn distributed(
         id: "leader".into(),
         child: spawn(&exe, &largs, &logs.join("leader.log"))?,
     });
-    for id in &scn.topology.nodes {
-        let mut aargs: Vec<String> = vec!["agent".into(), "--id".into(), id.clone()];
+    // `gen` counts starts of the same agent, so a restarted agent gets its own log and rrd.
+    let agent_args = |id: &str, gen: usize| -> Result<Vec<String>> {
+        let suffix = if gen == 0 {
+            String::new()
+        } else {
+            format!("-{gen}")
+        };
+        let mut aargs: Vec<String> = vec!["agent".into(), "--id".into(), id.to_string()];
         common(&mut aargs);
         aargs.extend(peer_net.iter().cloned());
         if a.realtime.is_some() {
@@ -281,13 +287,26 @@ fn distributed(
             } else if !a.no_recording {
                 let dir = out.join("agents");
                 std::fs::create_dir_all(&dir)?;
-                aargs.extend(["--rerun-save".into(), dir.join(format!("{id}.rrd")).display().to_string()]);
+                let file = dir.join(format!("{id}{suffix}.rrd"));
+                aargs.extend(["--rerun-save".into(), file.display().to_string()]);
             }
         }
-        procs.push(Proc {
-            id: id.clone(),
-            child: spawn(&exe, &aargs, &logs.join(format!("{id}.log")))?,
-        });
+        Ok(aargs)
+    };
+    let spawn_agent = |id: &str, gen: usize| -> Result<Proc> {
+        let suffix = if gen == 0 {
+            String::new()
+        } else {
+            format!("-{gen}")
+        };
+        let log = logs.join(format!("{id}{suffix}.log"));
+        Ok(Proc {
+            id: id.to_string(),
+            child: spawn(&exe, &agent_args(id, gen)?, &log)?,
+        })
+    };
+    for id in &scn.topology.nodes {
+        procs.push(spawn_agent(id, 0)?);
     }
     write_processes(&ptoml, &procs)?;
     println!("processes ({}):", ptoml.display());
@@ -296,11 +315,66 @@ fn distributed(
     }
     println!();
 
-    let status = procs[0].child.wait()?;
+    let mut killed: Vec<u32> = Vec::new();
+    let status = if scn.raw.faults.is_empty() {
+        procs[0].child.wait()?
+    } else {
+        let endpoint = peer_net[1].clone();
+        let bus = skein_core::bus::BusConfig::client(&endpoint, a.zenoh_connect.is_none());
+        let mut runner = crate::faults::FaultRunner::new(scn, run_id, &bus)?;
+        let mut gens: std::collections::HashMap<String, usize> = Default::default();
+        let status = loop {
+            if let Some(st) = procs[0].child.try_wait()? {
+                break st;
+            }
+            let mut respawn = |id: &str| -> Result<Proc> {
+                let g = gens.entry(id.to_string()).or_insert(0);
+                *g += 1;
+                spawn_agent(id, *g)
+            };
+            let before = procs.len();
+            runner.poll(&mut procs, &mut respawn)?;
+            if procs.len() != before {
+                write_processes(&ptoml, &procs)?;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        };
+        runner.release(&procs);
+        for (t, what, id) in &runner.done {
+            println!("fault at t={t:.2} s: {what} {id}");
+        }
+        if runner
+            .done
+            .iter()
+            .any(|(_, w, id)| *w == "kill" && id == "world")
+        {
+            // The world cannot log its own death; the launcher appends it.
+            let mut log = std::fs::OpenOptions::new()
+                .append(true)
+                .create(true)
+                .open(out.join("events.log"))?;
+            use std::io::Write as _;
+            let wall = std::time::SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map_or(0, |d| d.as_millis());
+            let _ = writeln!(
+                log,
+                "t={:.3} wall_ms={wall} world_lost killed_by_fault",
+                runner.sim_time()
+            );
+        }
+        killed = runner.killed.clone();
+        runner.close();
+        status
+    };
     // Everyone else exits on the world's end message or on losing its liveliness token.
     let t0 = Instant::now();
     let mut codes = Vec::new();
-    for p in procs.iter_mut().skip(1) {
+    for p in procs
+        .iter_mut()
+        .skip(1)
+        .filter(|p| !killed.contains(&p.child.id()))
+    {
         loop {
             match p.child.try_wait()? {
                 Some(st) => {

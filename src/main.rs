@@ -9,6 +9,7 @@ use clap::{Args, Parser, Subcommand};
 
 mod bench;
 mod check;
+mod faults;
 mod inproc;
 mod launcher;
 mod plot;

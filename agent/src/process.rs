@@ -10,7 +10,9 @@ use std::time::Duration;
 
 use skein_core::bus::{Bus, BusConfig, Pub};
 use skein_core::keys::Keys;
-use skein_core::msg::{decode, EndMsg, EventMsg, LeaderMsg, LinkEvent, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::msg::{
+    decode, EndMsg, EventMsg, LeaderMsg, LinkEvent, ShareMsg, StateMsg, WIRE_VERSION,
+};
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 
@@ -106,7 +108,9 @@ impl Loop {
 }
 
 fn now_ms() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
 }
 
 /// Run one agent until the world ends the run or disappears.
@@ -205,12 +209,16 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let event_pub = Arc::new(Mutex::new(bus.publisher(keys.event(&args.id))?));
     {
         let ev = event_pub.clone();
-        let index_of: std::collections::HashMap<String, usize> =
-            nbrs.iter().map(|&j| (scn.topology.nodes[j].clone(), j)).collect();
+        let index_of: std::collections::HashMap<String, usize> = nbrs
+            .iter()
+            .map(|&j| (scn.topology.nodes[j].clone(), j))
+            .collect();
         let me = index as u16;
         let seen = Mutex::new(vec![false; n]);
         subs.push(bus.watch(keys.alive_all("agent"), move |key, alive| {
-            let Some(&j) = index_of.get(Keys::last(key)) else { return };
+            let Some(&j) = index_of.get(Keys::last(key)) else {
+                return;
+            };
             let mut seen = seen.lock().unwrap_or_else(|p| p.into_inner());
             let kind = match (alive, seen[j]) {
                 (true, false) => {
@@ -220,7 +228,13 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
                 (true, true) => LinkEvent::EdgeRestored,
                 (false, _) => LinkEvent::EdgeDropped,
             };
-            let msg = EventMsg { version: WIRE_VERSION, agent: me, other: j as u16, wall_ms: now_ms(), kind };
+            let msg = EventMsg {
+                version: WIRE_VERSION,
+                agent: me,
+                other: j as u16,
+                wall_ms: now_ms(),
+                kind,
+            };
             let _ = ev.lock().unwrap_or_else(|p| p.into_inner()).send(&msg);
         })?);
     }
@@ -229,8 +243,13 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         let me = index as u16;
         subs.push(bus.watch(keys.alive_all("leader"), move |_, alive| {
             if !alive {
-                let msg =
-                    EventMsg { version: WIRE_VERSION, agent: me, other: 0, wall_ms: now_ms(), kind: LinkEvent::LeaderLost };
+                let msg = EventMsg {
+                    version: WIRE_VERSION,
+                    agent: me,
+                    other: 0,
+                    wall_ms: now_ms(),
+                    kind: LinkEvent::LeaderLost,
+                };
                 let _ = ev.lock().unwrap_or_else(|p| p.into_inner()).send(&msg);
             }
         })?);

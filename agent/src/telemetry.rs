@@ -34,7 +34,11 @@ impl Telemetry {
             (Some(p), None) => b.save(p).map_err(|e| err(&e))?,
             (None, None) => return Ok(None),
         };
-        Ok(Some(Self { rec, base: format!("plots/agents/{id}"), every: cfg.every.max(1) }))
+        Ok(Some(Self {
+            rec,
+            base: format!("plots/agents/{id}"),
+            every: cfg.every.max(1),
+        }))
     }
 
     pub fn log(&self, tick: u64, t: f64, s: &Signals) {
@@ -45,10 +49,21 @@ impl Telemetry {
         self.rec.set_time_sequence("tick", tick as i64);
         self.rec.set_duration_secs("sim_time", t);
         let b = &self.base;
-        let _ = self.rec.log(format!("{b}/e_x"), &rerun::Scalars::new([s.e_x.x, s.e_x.y, s.e_x.z]));
-        let _ = self.rec.log(format!("{b}/e_v"), &rerun::Scalars::new([s.e_v.x, s.e_v.y, s.e_v.z]));
-        let _ = self.rec.log(format!("{b}/acc_cmd"), &rerun::Scalars::new([s.acc_cmd.x, s.acc_cmd.y, s.acc_cmd.z]));
-        let _ = self.rec.log(format!("{b}/thrust"), &rerun::Scalars::single(s.thrust));
+        let _ = self.rec.log(
+            format!("{b}/e_x"),
+            &rerun::Scalars::new([s.e_x.x, s.e_x.y, s.e_x.z]),
+        );
+        let _ = self.rec.log(
+            format!("{b}/e_v"),
+            &rerun::Scalars::new([s.e_v.x, s.e_v.y, s.e_v.z]),
+        );
+        let _ = self.rec.log(
+            format!("{b}/acc_cmd"),
+            &rerun::Scalars::new([s.acc_cmd.x, s.acc_cmd.y, s.acc_cmd.z]),
+        );
+        let _ = self
+            .rec
+            .log(format!("{b}/thrust"), &rerun::Scalars::single(s.thrust));
     }
 
     pub fn flush(&self) {

@@ -48,6 +48,10 @@ impl Keys {
     pub fn event_all(&self) -> String {
         format!("{}/event/*", self.root)
     }
+    /// Launcher → world: injected faults.
+    pub fn fault(&self) -> String {
+        format!("{}/fault", self.root)
+    }
     /// Liveliness token of a process (`role` is `world`, `leader` or `agent`).
     pub fn alive(&self, role: &str, id: &str) -> String {
         format!("{}/alive/{role}/{id}", self.root)

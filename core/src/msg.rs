@@ -166,6 +166,28 @@ pub struct EventMsg {
     pub kind: LinkEvent,
 }
 
+/// What the launcher did to a process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FaultKind {
+    Kill,
+    Restart,
+    Stop,
+    Continue,
+}
+
+/// Target index of the leader in a [`FaultMsg`].
+pub const FAULT_TARGET_LEADER: u16 = u16::MAX;
+
+/// Launcher → world: a fault was injected (for `events.log`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FaultMsg {
+    pub version: u8,
+    pub wall_ms: u64,
+    pub kind: FaultKind,
+    /// Agent index, or [`FAULT_TARGET_LEADER`].
+    pub target: u16,
+}
+
 /// Why a message was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum WireError {

@@ -44,6 +44,46 @@ pub struct RawScenario {
     pub recording: RecordingSpec,
     #[serde(default)]
     pub criteria: CriteriaSpec,
+    /// Scheduled faults, carried out by the launcher on the real processes.
+    #[serde(default)]
+    pub faults: Vec<FaultSpec>,
+}
+
+/// One scheduled fault: exactly one of `kill`, `restart`, `stop` (with `for`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultSpec {
+    /// Simulation time, s.
+    pub at: f64,
+    /// SIGKILL this process (`uavN`, `leader` or `world`).
+    pub kill: Option<String>,
+    /// Start this agent again with the same id.
+    pub restart: Option<String>,
+    /// SIGSTOP this process, then SIGCONT after `for` seconds of wall time.
+    pub stop: Option<String>,
+    #[serde(rename = "for")]
+    pub duration: Option<f64>,
+}
+
+/// A validated fault action.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FaultAction {
+    Kill(String),
+    Restart(String),
+    Stop(String, f64),
+}
+
+impl FaultSpec {
+    pub fn action(&self) -> Option<FaultAction> {
+        match (&self.kill, &self.restart, &self.stop) {
+            (Some(k), None, None) => Some(FaultAction::Kill(k.clone())),
+            (None, Some(r), None) => Some(FaultAction::Restart(r.clone())),
+            (None, None, Some(s)) => {
+                Some(FaultAction::Stop(s.clone(), self.duration.unwrap_or(0.0)))
+            }
+            _ => None,
+        }
+    }
 }
 
 fn one() -> u64 {
@@ -577,6 +617,38 @@ impl Scenario {
                 "phases[0].at",
                 "the first phase must start at 0".into(),
             ));
+        }
+
+        for (k, f) in raw.faults.iter().enumerate() {
+            let field = |s: &str| format!("faults[{k}].{s}");
+            if !(f.at >= 0.0) {
+                return Err(err(&field("at"), format!("must be >= 0, got {}", f.at)));
+            }
+            let Some(action) = f.action() else {
+                return Err(err(
+                    &field("at"),
+                    "give exactly one of kill, restart, stop".into(),
+                ));
+            };
+            let (name, target) = match &action {
+                FaultAction::Kill(t) => ("kill", t),
+                FaultAction::Restart(t) => ("restart", t),
+                FaultAction::Stop(t, d) => {
+                    if !(*d > 0.0) {
+                        return Err(err(&field("for"), "stop needs `for` > 0 (seconds)".into()));
+                    }
+                    ("stop", t)
+                }
+            };
+            let known = topology.index_of(target).is_some()
+                || (target == "leader" && !matches!(action, FaultAction::Restart(_)))
+                || (target == "world" && matches!(action, FaultAction::Kill(_)));
+            if !known {
+                return Err(err(
+                    &field(name),
+                    format!("unknown process {target:?} for {name}"),
+                ));
+            }
         }
 
         let mut raw = raw;

@@ -13,7 +13,8 @@ use std::time::{Duration, Instant};
 use skein_core::bus::{Bus, BusConfig, Pub};
 use skein_core::keys::Keys;
 use skein_core::msg::{
-    decode, AgentSet, ClockMsg, CmdMsg, EndMsg, EndReason, EventMsg, LeaderMsg, LinkEvent, WIRE_VERSION,
+    decode, AgentSet, ClockMsg, CmdMsg, EndMsg, EndReason, EventMsg, FaultKind, FaultMsg,
+    LeaderMsg, LinkEvent, FAULT_TARGET_LEADER, WIRE_VERSION,
 };
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
@@ -55,6 +56,7 @@ struct Inbox {
     hung_changes: Vec<(usize, bool, u128)>,
     /// Observations reported by agents.
     agent_events: Vec<EventMsg>,
+    faults: Vec<FaultMsg>,
 }
 
 impl Inbox {
@@ -91,6 +93,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             hung: AgentSet::default(),
             hung_changes: Vec::new(),
             agent_events: Vec::new(),
+            faults: Vec::new(),
         }),
         Condvar::new(),
     ));
@@ -165,10 +168,9 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             if let Some(&i) = index.get(Keys::last(key)) {
                 b.alive[i] = alive;
                 b.changes.push((i, alive, wall_ms()));
-                if alive {
-                    b.expect.insert(i);
-                    b.hung.remove(i);
-                } else {
+                // A joiner is waited for from the next tick on, once it has been sent a state
+                // (apply_changes); a dead agent is not waited for from now on.
+                if !alive {
                     b.expect.remove(i);
                 }
                 cv.notify_one();
@@ -193,6 +195,17 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             match decode::<EventMsg>(bytes) {
                 Ok(e) => b.agent_events.push(e),
                 Err(_) => b.dropped.push("event_malformed"),
+            }
+        })?);
+    }
+    {
+        let ib = inbox.clone();
+        subs.push(bus.subscribe(keys.fault(), move |_, bytes| {
+            let (m, _) = &*ib;
+            let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
+            match decode::<FaultMsg>(bytes) {
+                Ok(f) => b.faults.push(f),
+                Err(_) => b.dropped.push("fault_malformed"),
             }
         })?);
     }
@@ -375,7 +388,12 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
 
 /// Apply liveliness changes and dropped-message counts at a tick boundary.
 fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
-    for (i, alive, wall) in b.changes.drain(..) {
+    let changes: Vec<(usize, bool, u128)> = b.changes.drain(..).collect();
+    for (i, alive, wall) in changes {
+        if alive && b.alive[i] {
+            b.expect.insert(i);
+            b.hung.remove(i);
+        }
         world.set_status(
             i,
             if alive {
@@ -400,10 +418,37 @@ fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
             },
         );
     }
-    let name = |i: usize| world.scn.topology.nodes.get(i).cloned().unwrap_or_else(|| format!("#{i}"));
+    let name = |i: usize| {
+        world
+            .scn
+            .topology
+            .nodes
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| format!("#{i}"))
+    };
     for (i, hung, wall) in b.hung_changes.drain(..) {
         let what = if hung { "agent_hung" } else { "agent_resumed" };
-        out.events.write_at(world.t(), wall, &format!("{what} {}", name(i)));
+        out.events
+            .write_at(world.t(), wall, &format!("{what} {}", name(i)));
+    }
+    for f in b.faults.drain(..) {
+        let target = if f.target == FAULT_TARGET_LEADER {
+            "leader".to_string()
+        } else {
+            name(f.target as usize)
+        };
+        let what = match f.kind {
+            FaultKind::Kill => "kill",
+            FaultKind::Restart => "restart",
+            FaultKind::Stop => "stop",
+            FaultKind::Continue => "continue",
+        };
+        out.events.write_at(
+            world.t(),
+            f.wall_ms as u128,
+            &format!("fault_injected {what} {target}"),
+        );
     }
     for e in b.agent_events.drain(..) {
         let (i, j) = (name(e.agent as usize), name(e.other as usize));

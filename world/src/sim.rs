@@ -168,9 +168,11 @@ impl WorldCore {
     }
 
     /// Desired NED position of agent `i` now: x0 + Δ_0i.
+    /// While the leader is silent its last state is dead-reckoned, as the pinned agents do.
     pub fn reference(&self, i: usize) -> Option<Vec3> {
         let l = self.last_leader?;
-        Some(Vec3::new(l.pos[0], l.pos[1], l.pos[2]) + self.offsets[self.phase()][i])
+        let x0 = Vec3::from(l.pos) + Vec3::from(l.vel) * (self.t() - l.t);
+        Some(x0 + self.offsets[self.phase()][i])
     }
 
     /// Sensed state message for agent `i` at the current tick.
