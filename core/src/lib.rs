@@ -1,6 +1,7 @@
 //! Skein shared crate: wire messages, key expressions, topology and scenario file schemas,
 //! SO(3)/S² maths, and the one module that touches zenoh (`bus`).
 
+pub mod auth;
 pub mod bus;
 pub mod error;
 pub mod formation;

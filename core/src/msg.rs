@@ -95,6 +95,8 @@ pub struct CmdMsg {
     pub tick: u64,
     pub agent: u16,
     pub act: Actuation,
+    /// Sender tag (see `auth`); 0 when the run has no keys.
+    pub tag: u64,
 }
 
 /// Agent `i` → its out-neighbours: the state it shares for consensus.
