@@ -72,6 +72,14 @@ fn world_control_tick_8_agents(bencher: Bencher) {
                 tick: k,
                 agent: i as u16,
                 act: Actuation::Rotors(black_box([hover; 4])),
+                share: ShareMsg {
+                    version: WIRE_VERSION,
+                    tick: k,
+                    agent: i as u16,
+                    pos: [0.0; 3],
+                    vel: [0.0; 3],
+                },
+                tag: 0,
             };
             let _ = black_box(w.accept(i, &cmd));
         }

@@ -20,7 +20,9 @@ const REFERENCE: &str = concat!(
 const SHIPPED: [&str; 5] = ["line", "circle", "triangle", "square", "full"];
 
 fn topo_path(name: &str) -> PathBuf {
-    common::root().join("topologies").join(format!("{name}.toml"))
+    common::root()
+        .join("topologies")
+        .join(format!("{name}.toml"))
 }
 
 fn reference() -> toml::Table {
@@ -29,9 +31,16 @@ fn reference() -> toml::Table {
 }
 
 fn ref_entry(r: &toml::Table, name: &str) -> (Vec<f64>, f64) {
-    let t = r[name].as_table().unwrap_or_else(|| panic!("[{name}] in reference"));
+    let t = r[name]
+        .as_table()
+        .unwrap_or_else(|| panic!("[{name}] in reference"));
     let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64)).unwrap();
-    let ev = t["eigenvalues"].as_array().unwrap().iter().map(num).collect();
+    let ev = t["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(num)
+        .collect();
     (ev, num(&t["vol"]))
 }
 
@@ -53,7 +62,12 @@ fn spectrum_bounded(t: &Topology) -> Spectrum {
         let _ = tx.send(t2.spectrum());
     });
     rx.recv_timeout(Duration::from_secs(10))
-        .unwrap_or_else(|_| panic!("Topology::spectrum did not return within 10 s for {}", t.name))
+        .unwrap_or_else(|_| {
+            panic!(
+                "Topology::spectrum did not return within 10 s for {}",
+                t.name
+            )
+        })
 }
 
 #[test]
@@ -64,7 +78,10 @@ fn shipped_topologies_match_table_4_5() {
         assert_eq!(t.len(), 8, "{name}: 8 nodes");
         assert!(t.undirected, "{name}: undirected");
         assert_eq!(t.pin[0], 1.0, "{name}: uav1 pinned");
-        assert!(t.pin[1..].iter().all(|&g| g == 0.0), "{name}: only uav1 pinned");
+        assert!(
+            t.pin[1..].iter().all(|&g| g == 0.0),
+            "{name}: only uav1 pinned"
+        );
         let (want, vol) = ref_entry(&r, name);
         let s = spectrum_bounded(&t);
         assert_close(name, &s.eigenvalues, &want, 5e-5);
@@ -81,7 +98,12 @@ fn check_json_reports_spectrum() {
     for name in SHIPPED {
         let rel = format!("topologies/{name}.toml");
         let o = run(&["check", &rel, "--json"], Duration::from_secs(20));
-        assert_eq!(o.code, Some(0), "skein check {rel} --json: {}", o.describe());
+        assert_eq!(
+            o.code,
+            Some(0),
+            "skein check {rel} --json: {}",
+            o.describe()
+        );
         let line = o
             .stdout
             .lines()
@@ -96,9 +118,19 @@ fn check_json_reports_spectrum() {
             .map(|x| x.as_f64().expect("number"))
             .collect();
         assert_close(&format!("{name} (json)"), &ev, &want, 5e-5);
-        assert!((v["fiedler"].as_f64().unwrap() - want[1]).abs() < 5e-5, "{name} fiedler");
-        assert!((v["vol"].as_f64().unwrap() - vol).abs() < 5e-5, "{name} vol");
-        assert_eq!(v["reachable"], serde_json::Value::Bool(true), "{name} reachable");
+        assert!(
+            (v["fiedler"].as_f64().unwrap() - want[1]).abs() < 5e-5,
+            "{name} fiedler"
+        );
+        assert!(
+            (v["vol"].as_f64().unwrap() - vol).abs() < 5e-5,
+            "{name} vol"
+        );
+        assert_eq!(
+            v["reachable"],
+            serde_json::Value::Bool(true),
+            "{name} reachable"
+        );
     }
 }
 
@@ -106,8 +138,17 @@ fn check_json_reports_spectrum() {
 fn check_text_output_for_topology() {
     let o = run(&["check", "topologies/line.toml"], Duration::from_secs(20));
     assert_eq!(o.code, Some(0), "{}", o.describe());
-    for needle in ["eigenvalues: [0.0000, 0.1522, 0.5858", "fiedler", "VolG: 14", "reachable from leader: true"] {
-        assert!(o.stdout.contains(needle), "missing {needle:?} in\n{}", o.stdout);
+    for needle in [
+        "eigenvalues: [0.0000, 0.1522, 0.5858",
+        "fiedler",
+        "VolG: 14",
+        "reachable from leader: true",
+    ] {
+        assert!(
+            o.stdout.contains(needle),
+            "missing {needle:?} in\n{}",
+            o.stdout
+        );
     }
 }
 
@@ -119,7 +160,10 @@ fn jacobi_eigenvalues(m: &[Vec<f64>]) -> Vec<f64> {
     let mut a: Vec<Vec<f64>> = m.to_vec();
     for i in 0..n {
         for j in 0..n {
-            assert!((a[i][j] - a[j][i]).abs() < 1e-12, "jacobi needs a symmetric matrix");
+            assert!(
+                (a[i][j] - a[j][i]).abs() < 1e-12,
+                "jacobi needs a symmetric matrix"
+            );
         }
     }
     let off = |a: &Vec<Vec<f64>>| -> f64 {
@@ -133,7 +177,12 @@ fn jacobi_eigenvalues(m: &[Vec<f64>]) -> Vec<f64> {
         }
         s.sqrt()
     };
-    let scale = a.iter().flatten().map(|x| x.abs()).fold(0.0, f64::max).max(1.0);
+    let scale = a
+        .iter()
+        .flatten()
+        .map(|x| x.abs())
+        .fold(0.0, f64::max)
+        .max(1.0);
     for _sweep in 0..100 {
         if off(&a) < 1e-15 * scale {
             break;
@@ -172,8 +221,17 @@ fn jacobi_eigenvalues(m: &[Vec<f64>]) -> Vec<f64> {
 #[test]
 fn jacobi_self_test() {
     // [[2,1],[1,2]] has eigenvalues 1 and 3; diag stays put.
-    assert_close("2x2", &jacobi_eigenvalues(&[vec![2.0, 1.0], vec![1.0, 2.0]]), &[1.0, 3.0], 1e-14);
-    let d = vec![vec![3.0, 0.0, 0.0], vec![0.0, -1.0, 0.0], vec![0.0, 0.0, 2.0]];
+    assert_close(
+        "2x2",
+        &jacobi_eigenvalues(&[vec![2.0, 1.0], vec![1.0, 2.0]]),
+        &[1.0, 3.0],
+        1e-14,
+    );
+    let d = vec![
+        vec![3.0, 0.0, 0.0],
+        vec![0.0, -1.0, 0.0],
+        vec![0.0, 0.0, 2.0],
+    ];
     assert_close("diag", &jacobi_eigenvalues(&d), &[-1.0, 2.0, 3.0], 1e-14);
 }
 
@@ -191,7 +249,10 @@ fn node(i: usize) -> String {
 /// Topology TOML in the schema of `topologies/full.toml`; weights printed round-trip exact.
 fn topo_toml(name: &str, n: usize, undirected: bool, pinned: &[usize], edges: &[Edge]) -> String {
     let nodes: Vec<String> = (0..n).map(|i| format!("\"{}\"", node(i))).collect();
-    let pins: Vec<String> = pinned.iter().map(|&i| format!("{} = 1.0", node(i))).collect();
+    let pins: Vec<String> = pinned
+        .iter()
+        .map(|&i| format!("{} = 1.0", node(i)))
+        .collect();
     let mut s = format!(
         "name = \"{name}\"\nundirected = {undirected}\nnodes = [{}]\npinned = {{ {} }}\nedges = [\n",
         nodes.join(", "),
@@ -237,14 +298,22 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, p_extra: f64) -> Vec<Edge> {
     for i in 1..n {
         let j = rng.random_range(0..i);
         has.insert((j.min(i), j.max(i)));
-        edges.push(Edge { from: j, to: i, w: rng.random_range(0.1..5.0) });
+        edges.push(Edge {
+            from: j,
+            to: i,
+            w: rng.random_range(0.1..5.0),
+        });
     }
     for i in 0..n {
         for j in i + 1..n {
             if !has.contains(&(i, j)) && rng.random_bool(p_extra) {
                 // Random orientation in the file: undirected = true makes it symmetric anyway.
                 let (from, to) = if rng.random_bool(0.5) { (i, j) } else { (j, i) };
-                edges.push(Edge { from, to, w: rng.random_range(0.1..5.0) });
+                edges.push(Edge {
+                    from,
+                    to,
+                    w: rng.random_range(0.1..5.0),
+                });
             }
         }
     }
@@ -254,7 +323,15 @@ fn random_graph(rng: &mut ChaCha8Rng, n: usize, p_extra: f64) -> Vec<Edge> {
 #[test]
 fn random_weighted_graphs_match_jacobi() {
     let dir = TempDir::new("spectra-random");
-    let cases = [(1u64, 2usize, 0.0), (2, 5, 0.5), (3, 8, 0.3), (4, 12, 0.4), (5, 17, 0.2), (6, 25, 0.6), (7, 40, 0.1)];
+    let cases = [
+        (1u64, 2usize, 0.0),
+        (2, 5, 0.5),
+        (3, 8, 0.3),
+        (4, 12, 0.4),
+        (5, 17, 0.2),
+        (6, 25, 0.6),
+        (7, 40, 0.1),
+    ];
     for (seed, n, p) in cases {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let edges = random_graph(&mut rng, n, p);
@@ -273,7 +350,12 @@ fn random_weighted_graphs_match_jacobi() {
         let mut lg = laplacian(n, true, &edges);
         lg[pin][pin] += 1.0;
         let want_lg = jacobi_eigenvalues(&lg);
-        assert!((s.lambda_min_lg - want_lg[0]).abs() < 1e-9, "{name}: λmin(L+G) {} vs {}", s.lambda_min_lg, want_lg[0]);
+        assert!(
+            (s.lambda_min_lg - want_lg[0]).abs() < 1e-9,
+            "{name}: λmin(L+G) {} vs {}",
+            s.lambda_min_lg,
+            want_lg[0]
+        );
         assert!(s.lambda_min_lg > 0.0, "{name}: L+G positive definite");
     }
 }
@@ -287,25 +369,43 @@ fn closed_forms_path_cycle_complete() {
         let unit = |from, to| Edge { from, to, w: 1.0 };
 
         let path: Vec<Edge> = (1..n).map(|i| unit(i - 1, i)).collect();
-        let mut want: Vec<f64> = (0..n).map(|k| 2.0 - 2.0 * (PI * k as f64 / nf).cos()).collect();
+        let mut want: Vec<f64> = (0..n)
+            .map(|k| 2.0 - 2.0 * (PI * k as f64 / nf).cos())
+            .collect();
         want.sort_by(f64::total_cmp);
-        let t = load_written(&dir, &format!("path{n}"), &topo_toml("path", n, true, &[0], &path));
+        let t = load_written(
+            &dir,
+            &format!("path{n}"),
+            &topo_toml("path", n, true, &[0], &path),
+        );
         let s = spectrum_bounded(&t);
         assert_close(&format!("P{n}"), &s.eigenvalues, &want, 1e-9);
         assert!((s.vol - 2.0 * (nf - 1.0)).abs() < 1e-12);
 
         let cycle: Vec<Edge> = (0..n).map(|i| unit(i, (i + 1) % n)).collect();
-        let mut want: Vec<f64> = (0..n).map(|k| 2.0 - 2.0 * (2.0 * PI * k as f64 / nf).cos()).collect();
+        let mut want: Vec<f64> = (0..n)
+            .map(|k| 2.0 - 2.0 * (2.0 * PI * k as f64 / nf).cos())
+            .collect();
         want.sort_by(f64::total_cmp);
-        let t = load_written(&dir, &format!("cycle{n}"), &topo_toml("cycle", n, true, &[0], &cycle));
+        let t = load_written(
+            &dir,
+            &format!("cycle{n}"),
+            &topo_toml("cycle", n, true, &[0], &cycle),
+        );
         let s = spectrum_bounded(&t);
         assert_close(&format!("C{n}"), &s.eigenvalues, &want, 1e-9);
         assert!((s.vol - 2.0 * nf).abs() < 1e-12);
 
-        let complete: Vec<Edge> = (0..n).flat_map(|i| (i + 1..n).map(move |j| unit(i, j))).collect();
+        let complete: Vec<Edge> = (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| unit(i, j)))
+            .collect();
         let mut want = vec![nf; n];
         want[0] = 0.0;
-        let t = load_written(&dir, &format!("complete{n}"), &topo_toml("complete", n, true, &[0], &complete));
+        let t = load_written(
+            &dir,
+            &format!("complete{n}"),
+            &topo_toml("complete", n, true, &[0], &complete),
+        );
         let s = spectrum_bounded(&t);
         assert_close(&format!("K{n}"), &s.eigenvalues, &want, 1e-9);
         assert!((s.vol - nf * (nf - 1.0)).abs() < 1e-12);
@@ -322,12 +422,26 @@ fn assert_trace_identity(name: &str, t: &Topology, n: usize, edges: &[Edge]) -> 
     let tr = trace(&l);
     let vol: f64 = edges.iter().map(|e| e.w).sum();
     assert!((tr - vol).abs() < 1e-12);
-    assert!((s.vol - vol).abs() < 1e-9, "{name}: vol {} vs Σw {vol}", s.vol);
+    assert!(
+        (s.vol - vol).abs() < 1e-9,
+        "{name}: vol {} vs Σw {vol}",
+        s.vol
+    );
     let sum: f64 = s.eigenvalues.iter().sum();
-    assert!((sum - tr).abs() < 1e-8, "{name}: Σ Re λ = {sum}, trace(L) = {tr}");
+    assert!(
+        (sum - tr).abs() < 1e-8,
+        "{name}: Σ Re λ = {sum}, trace(L) = {tr}"
+    );
     let isum: f64 = s.imag.iter().sum();
-    assert!(isum.abs() < 1e-8, "{name}: imaginary parts come in conjugate pairs, Σ = {isum}");
-    assert!(s.eigenvalues.iter().any(|x| x.abs() < 1e-9), "{name}: L has eigenvalue 0: {:?}", s.eigenvalues);
+    assert!(
+        isum.abs() < 1e-8,
+        "{name}: imaginary parts come in conjugate pairs, Σ = {isum}"
+    );
+    assert!(
+        s.eigenvalues.iter().any(|x| x.abs() < 1e-9),
+        "{name}: L has eigenvalue 0: {:?}",
+        s.eigenvalues
+    );
     let mut sorted = s.eigenvalues.clone();
     sorted.sort_by(f64::total_cmp);
     assert_eq!(sorted, s.eigenvalues, "{name}: ascending by real part");
@@ -346,12 +460,20 @@ fn directed_graphs_trace_identity() {
         for i in 1..n {
             let j = rng.random_range(0..i);
             has.insert((j, i));
-            edges.push(Edge { from: j, to: i, w: rng.random_range(0.2..3.0) });
+            edges.push(Edge {
+                from: j,
+                to: i,
+                w: rng.random_range(0.2..3.0),
+            });
         }
         for i in 0..n {
             for j in 0..n {
                 if i != j && !has.contains(&(i, j)) && rng.random_bool(0.3) {
-                    edges.push(Edge { from: i, to: j, w: rng.random_range(0.2..3.0) });
+                    edges.push(Edge {
+                        from: i,
+                        to: j,
+                        w: rng.random_range(0.2..3.0),
+                    });
                 }
             }
         }
@@ -362,7 +484,13 @@ fn directed_graphs_trace_identity() {
     }
     // Directed cycle 0→1→…→5→0: eigenvalues 1 − e^{2πik/n}, complex, distinct.
     let n = 6;
-    let cycle: Vec<Edge> = (0..n).map(|i| Edge { from: i, to: (i + 1) % n, w: 1.0 }).collect();
+    let cycle: Vec<Edge> = (0..n)
+        .map(|i| Edge {
+            from: i,
+            to: (i + 1) % n,
+            w: 1.0,
+        })
+        .collect();
     let t = load_written(&dir, "dcycle", &topo_toml("dcycle", n, false, &[0], &cycle));
     let s = assert_trace_identity("dcycle", &t, n, &cycle);
     let mut re: Vec<f64> = (0..n)
@@ -370,7 +498,10 @@ fn directed_graphs_trace_identity() {
         .collect();
     re.sort_by(f64::total_cmp);
     assert_close("directed C6 (real parts)", &s.eigenvalues, &re, 1e-9);
-    assert!(s.imag.iter().any(|x| x.abs() > 0.5), "directed C6 has complex eigenvalues");
+    assert!(
+        s.imag.iter().any(|x| x.abs() > 0.5),
+        "directed C6 has complex eigenvalues"
+    );
 }
 
 #[test]
@@ -380,16 +511,38 @@ fn directed_tree_with_repeated_eigenvalues() {
     // the case a non-symmetric QR iteration finds hardest.
     let dir = TempDir::new("spectra-defective");
     let n = 6;
-    let star: Vec<Edge> = (1..n).map(|i| Edge { from: 0, to: i, w: 1.0 }).collect();
+    let star: Vec<Edge> = (1..n)
+        .map(|i| Edge {
+            from: 0,
+            to: i,
+            w: 1.0,
+        })
+        .collect();
     let t = load_written(&dir, "dstar", &topo_toml("dstar", n, false, &[0], &star));
     let s = assert_trace_identity("dstar", &t, n, &star);
-    assert_close("directed star", &s.eigenvalues, &[0.0, 1.0, 1.0, 1.0, 1.0, 1.0], 1e-6);
-    let path: Vec<Edge> = (1..n).map(|i| Edge { from: i - 1, to: i, w: 2.0 }).collect();
+    assert_close(
+        "directed star",
+        &s.eigenvalues,
+        &[0.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+        1e-6,
+    );
+    let path: Vec<Edge> = (1..n)
+        .map(|i| Edge {
+            from: i - 1,
+            to: i,
+            w: 2.0,
+        })
+        .collect();
     let t = load_written(&dir, "dpath", &topo_toml("dpath", n, false, &[0], &path));
     let s = assert_trace_identity("dpath", &t, n, &path);
     // Defective (a single Jordan block for eigenvalue 2): the computed eigenvalues are only
     // accurate to about eps^(1/5), so compare loosely.
-    assert_close("directed path", &s.eigenvalues, &[0.0, 2.0, 2.0, 2.0, 2.0, 2.0], 1e-2);
+    assert_close(
+        "directed path",
+        &s.eigenvalues,
+        &[0.0, 2.0, 2.0, 2.0, 2.0, 2.0],
+        1e-2,
+    );
 }
 
 /// The spectrum is a property of the graph, not of the file: shuffling the edge list and
@@ -406,6 +559,11 @@ fn spectrum_independent_of_edge_order() {
         std::mem::swap(&mut e.from, &mut e.to);
     }
     let b = load_written(&dir, "b", &topo_toml("b", n, true, &[3], &edges));
-    assert_close("reordered", &spectrum_bounded(&b).eigenvalues, &spectrum_bounded(&a).eigenvalues, 1e-12);
+    assert_close(
+        "reordered",
+        &spectrum_bounded(&b).eigenvalues,
+        &spectrum_bounded(&a).eigenvalues,
+        1e-12,
+    );
     assert_eq!(a.in_nbrs, b.in_nbrs, "same in-neighbour lists");
 }

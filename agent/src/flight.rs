@@ -175,18 +175,20 @@ impl FlightSoftware {
             thrust: w.thrust,
             leader_extrapolated: extrapolated,
         };
-        let cmd = CmdMsg {
-            version: WIRE_VERSION,
-            tick: st.tick,
-            agent: self.index as u16,
-            act: Actuation::Rotors(rpm),
-        };
         let share = ShareMsg {
             version: WIRE_VERSION,
             tick: st.tick,
             agent: self.index as u16,
             pos: s.pos,
             vel: s.vel,
+        };
+        let cmd = CmdMsg {
+            version: WIRE_VERSION,
+            tick: st.tick,
+            agent: self.index as u16,
+            act: Actuation::Rotors(rpm),
+            share,
+            tag: 0,
         };
         (cmd, share)
     }

@@ -51,8 +51,11 @@ struct Loop {
     shares: Vec<[Option<ShareMsg>; RING]>,
     leader: [Option<LeaderMsg>; RING],
     scratch: Vec<ShareMsg>,
+    /// Shares relayed in the state frame (`shares = "world"`).
+    relayed: Vec<ShareMsg>,
+    via_world: bool,
     cmd_pub: Pub,
-    share_pub: Pub,
+    share_pub: Option<Pub>,
     realtime: bool,
     dropped: u64,
     ticks: u64,
@@ -60,6 +63,36 @@ struct Loop {
 }
 
 impl Loop {
+    /// A state frame arrived with everything the tick needs (`shares = "world"`).
+    fn step_relayed(&mut self, st: StateMsg) {
+        let leader = if self.fsw.pinned(st.phase as usize) {
+            st.leader
+        } else {
+            None
+        };
+        let (cmd, _) = self.fsw.update(&st, &self.relayed, leader.as_ref());
+        self.publish(&st, &cmd, None);
+    }
+
+    fn publish(&mut self, st: &StateMsg, cmd: &skein_core::msg::CmdMsg, share: Option<&ShareMsg>) {
+        // Share first: it reaches neighbours through the router before the world sees the
+        // command, so a neighbour never waits for it after state(k+1) arrives.
+        if let (Some(p), Some(s)) = (self.share_pub.as_mut(), share) {
+            if let Err(e) = p.send(s) {
+                tracing::warn!("share publish failed: {e}");
+            }
+        }
+        if let Err(e) = self.cmd_pub.send(cmd) {
+            tracing::warn!("cmd publish failed: {e}");
+        }
+        self.ticks += 1;
+        if let Some(t) = &self.telemetry {
+            t.log(st.tick, st.t, &self.fsw.signals);
+        }
+    }
+
+    /// Direct shares: step once state(k), every contributing in-neighbour's share(k−1) and,
+    /// when pinned, leader(k) are in.
     fn try_step(&mut self) {
         let Some(st) = self.pending else { return };
         let phase = st.phase as usize;
@@ -92,18 +125,7 @@ impl Loop {
         };
         self.pending = None;
         let (cmd, share) = self.fsw.update(&st, &self.scratch, leader.as_ref());
-        // Share first: it reaches neighbours through the router before the world sees the
-        // command, so a neighbour never waits for it after state(k+1) arrives.
-        if let Err(e) = self.share_pub.send(&share) {
-            tracing::warn!("share publish failed: {e}");
-        }
-        if let Err(e) = self.cmd_pub.send(&cmd) {
-            tracing::warn!("cmd publish failed: {e}");
-        }
-        self.ticks += 1;
-        if let Some(t) = &self.telemetry {
-            t.log(st.tick, st.t, &self.fsw.signals);
-        }
+        self.publish(&st, &cmd, Some(&share));
     }
 }
 
@@ -129,14 +151,21 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let nbrs = fsw.all_in_neighbours();
     let pinned = fsw.ever_pinned();
     let n = scn.n_agents();
+    let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
     let state = Arc::new(Mutex::new(Loop {
         fsw,
         pending: None,
         shares: vec![[None; RING]; n],
         leader: [None; RING],
         scratch: Vec::with_capacity(n),
+        relayed: Vec::with_capacity(n),
+        via_world,
         cmd_pub: bus.publisher(keys.cmd(&args.id))?,
-        share_pub: bus.publisher(keys.share(&args.id))?,
+        share_pub: if via_world {
+            None
+        } else {
+            Some(bus.publisher(keys.share(&args.id))?)
+        },
         realtime: args.realtime,
         dropped: 0,
         ticks: 0,
@@ -149,7 +178,9 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         let st = state.clone();
         subs.push(bus.subscribe(keys.state(&args.id), move |_, bytes| {
             let mut l = st.lock().unwrap_or_else(|p| p.into_inner());
-            match decode::<StateMsg>(bytes) {
+            let l = &mut *l;
+            match skein_core::msg::decode_frame(bytes, &mut l.relayed) {
+                Ok(m) if l.via_world => l.step_relayed(m),
                 Ok(m) => {
                     l.pending = Some(m);
                     l.try_step();
@@ -158,7 +189,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
             }
         })?);
     }
-    for &j in &nbrs {
+    for &j in nbrs.iter().filter(|_| !via_world) {
         let st = state.clone();
         let key = keys.share(&scn.topology.nodes[j]);
         subs.push(bus.subscribe(key, move |_, bytes| {
@@ -172,7 +203,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
             }
         })?);
     }
-    if pinned {
+    if pinned && !via_world {
         let st = state.clone();
         subs.push(bus.subscribe(keys.leader(), move |_, bytes| {
             let mut l = st.lock().unwrap_or_else(|p| p.into_inner());

@@ -36,7 +36,10 @@ impl AgentKey {
         if s.len() != 32 {
             return None;
         }
-        Some(Self([u64::from_str_radix(&s[..16], 16).ok()?, u64::from_str_radix(&s[16..], 16).ok()?]))
+        Some(Self([
+            u64::from_str_radix(&s[..16], 16).ok()?,
+            u64::from_str_radix(&s[16..], 16).ok()?,
+        ]))
     }
 
     /// Tag of a command (its own `tag` field excluded).
@@ -63,12 +66,19 @@ pub fn load_keys(path: &Path) -> Result<BTreeMap<String, AgentKey>, FileError> {
         field: field.into(),
         message,
     };
-    let src = std::fs::read_to_string(path).map_err(|e| err(None, "-", format!("cannot read file: {e}")))?;
-    let t: toml::Table = src.parse().map_err(|e: toml::de::Error| err(None, "-", e.to_string()))?;
+    let src = std::fs::read_to_string(path)
+        .map_err(|e| err(None, "-", format!("cannot read file: {e}")))?;
+    let t: toml::Table = src
+        .parse()
+        .map_err(|e: toml::de::Error| err(None, "-", e.to_string()))?;
     let mut out = BTreeMap::new();
     for (id, v) in t {
         let key = v.as_str().and_then(AgentKey::from_hex).ok_or_else(|| {
-            err(crate::locate::line_of(&src, &id), &id, "expected a string of 32 hex digits".into())
+            err(
+                crate::locate::line_of(&src, &id),
+                &id,
+                "expected a string of 32 hex digits".into(),
+            )
         })?;
         out.insert(id, key);
     }
@@ -79,7 +89,12 @@ pub fn load_keys(path: &Path) -> Result<BTreeMap<String, AgentKey>, FileError> {
 pub fn save_keys(path: &Path, keys: &BTreeMap<String, AgentKey>) -> std::io::Result<()> {
     use std::io::Write;
     use std::os::unix::fs::OpenOptionsExt;
-    let mut f = std::fs::OpenOptions::new().write(true).create(true).truncate(true).mode(0o600).open(path)?;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)?;
     writeln!(f, "# per-run agent command keys; keep private")?;
     for (id, k) in keys {
         writeln!(f, "{id} = \"{}\"", k.to_hex())?;
@@ -95,7 +110,13 @@ mod tests {
     #[test]
     fn tags_bind_key_tick_agent_and_values() {
         let k = AgentKey([1, 2]);
-        let mut c = CmdMsg { version: WIRE_VERSION, tick: 5, agent: 3, act: Actuation::Rotors([1.0; 4]), tag: 0 };
+        let mut c = CmdMsg {
+            version: WIRE_VERSION,
+            tick: 5,
+            agent: 3,
+            act: Actuation::Rotors([1.0; 4]),
+            tag: 0,
+        };
         c.tag = k.tag(&c);
         assert!(k.verify(&c));
         assert!(!AgentKey([1, 3]).verify(&c));

@@ -108,7 +108,7 @@ pub struct Bus {
 /// A publisher with its own encode buffer.
 pub struct Pub {
     inner: zenoh::pubsub::Publisher<'static>,
-    buf: [u8; MAX_MSG],
+    buf: Box<[u8]>,
 }
 
 /// Keeps a subscription alive; dropping it undeclares.
@@ -144,7 +144,7 @@ impl Bus {
             .map_err(bus_err)?;
         Ok(Pub {
             inner,
-            buf: [0; MAX_MSG],
+            buf: vec![0; MAX_MSG].into_boxed_slice(),
         })
     }
 
@@ -203,6 +203,17 @@ impl Pub {
         let n = encode(msg, &mut self.buf)
             .map_err(|e| SkeinError::Wire(e.to_string()))?
             .len();
+        self.inner.put(&self.buf[..n]).wait().map_err(bus_err)
+    }
+
+    /// Encode a state frame (header plus shares) and send it.
+    pub fn send_frame(
+        &mut self,
+        head: &crate::msg::StateMsg,
+        shares: &[crate::msg::ShareMsg],
+    ) -> Result<(), SkeinError> {
+        let n = crate::msg::encode_frame(head, shares, &mut self.buf)
+            .map_err(|e| SkeinError::Wire(e.to_string()))?;
         self.inner.put(&self.buf[..n]).wait().map_err(bus_err)
     }
 

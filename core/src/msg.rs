@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 pub const WIRE_VERSION: u8 = 1;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
-pub const MAX_MSG: usize = 512;
+pub const MAX_MSG: usize = 16 * 1024;
 
 /// Maximum number of agents in one run (size of [`AgentSet`]).
 pub const MAX_AGENTS: usize = 256;
@@ -71,6 +71,10 @@ pub struct StateMsg {
     /// Agents whose command for tick − 1 reached the world: their share(tick − 1) is out.
     pub contributed: AgentSet,
     pub sensed: RigidSensed,
+    /// Leader(tick) relayed by the world to a pinned agent (`shares = "world"` mode).
+    pub leader: Option<LeaderMsg>,
+    /// Number of in-neighbour [`ShareMsg`]s appended after this header (`shares = "world"`).
+    pub n_shares: u16,
 }
 
 /// Actuator command for one vehicle.
@@ -95,6 +99,9 @@ pub struct CmdMsg {
     pub tick: u64,
     pub agent: u16,
     pub act: Actuation,
+    /// The agent's share for this tick; the world relays it to out-neighbours with the next
+    /// state (`shares = "world"` mode).
+    pub share: ShareMsg,
     /// Sender tag (see `auth`); 0 when the run has no keys.
     pub tag: u64,
 }
@@ -206,6 +213,49 @@ pub fn encode<'a, T: Serialize>(msg: &T, buf: &'a mut [u8]) -> Result<&'a mut [u
     postcard::to_slice(msg, buf).map_err(|_| WireError::Encode)
 }
 
+/// Encode a state frame: the header followed by `shares`, into a caller-owned buffer.
+pub fn encode_frame(
+    head: &StateMsg,
+    shares: &[ShareMsg],
+    buf: &mut [u8],
+) -> Result<usize, WireError> {
+    let mut off = postcard::to_slice(head, buf)
+        .map_err(|_| WireError::Encode)?
+        .len();
+    for s in shares {
+        off += postcard::to_slice(s, &mut buf[off..])
+            .map_err(|_| WireError::Encode)?
+            .len();
+    }
+    Ok(off)
+}
+
+/// Decode a state frame; the shares go into `shares` (cleared first, reused: no allocation
+/// once it has grown).
+pub fn decode_frame(bytes: &[u8], shares: &mut Vec<ShareMsg>) -> Result<StateMsg, WireError> {
+    match bytes.first() {
+        None => return Err(WireError::Malformed),
+        Some(&v) if v != WIRE_VERSION => return Err(WireError::WrongVersion),
+        _ => {}
+    }
+    let (head, mut rest) =
+        postcard::take_from_bytes::<StateMsg>(bytes).map_err(|_| WireError::Malformed)?;
+    shares.clear();
+    for _ in 0..head.n_shares {
+        let (s, r) =
+            postcard::take_from_bytes::<ShareMsg>(rest).map_err(|_| WireError::Malformed)?;
+        if s.version != WIRE_VERSION {
+            return Err(WireError::WrongVersion);
+        }
+        shares.push(s);
+        rest = r;
+    }
+    if !rest.is_empty() {
+        return Err(WireError::Malformed);
+    }
+    Ok(head)
+}
+
 /// Decode and check the version byte.
 pub fn decode<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, WireError> {
     match bytes.first() {
@@ -237,6 +287,8 @@ mod tests {
                 quat: [1.0, 0.0, 0.0, 0.0],
                 ..Default::default()
             },
+            leader: None,
+            n_shares: 0,
         };
         let mut buf = [0u8; MAX_MSG];
         let n = encode(&m, &mut buf).unwrap().len();
@@ -247,5 +299,23 @@ mod tests {
         buf[0] = WIRE_VERSION + 1;
         assert_eq!(decode::<StateMsg>(&buf[..n]), Err(WireError::WrongVersion));
         assert_eq!(decode::<StateMsg>(&[]), Err(WireError::Malformed));
+        // A frame with two shares round-trips; a truncated one is malformed.
+        let sh = |a: u16| ShareMsg {
+            version: WIRE_VERSION,
+            tick: 6,
+            agent: a,
+            pos: [a as f64; 3],
+            vel: [0.5; 3],
+        };
+        let head = StateMsg { n_shares: 2, ..m };
+        let mut buf = [0u8; MAX_MSG];
+        let n = encode_frame(&head, &[sh(1), sh(4)], &mut buf).unwrap();
+        let mut out = Vec::new();
+        assert_eq!(decode_frame(&buf[..n], &mut out).unwrap(), head);
+        assert_eq!(out, vec![sh(1), sh(4)]);
+        assert_eq!(
+            decode_frame(&buf[..n - 3], &mut out),
+            Err(WireError::Malformed)
+        );
     }
 }

@@ -43,6 +43,8 @@ pub struct RawScenario {
     #[serde(default)]
     pub recording: RecordingSpec,
     #[serde(default)]
+    pub network: NetworkSpec,
+    #[serde(default)]
     pub criteria: CriteriaSpec,
     /// Scheduled faults, carried out by the launcher on the real processes.
     #[serde(default)]
@@ -332,6 +334,27 @@ impl Default for WorldSpec {
 
 fn yes() -> bool {
     true
+}
+
+/// How neighbour shares travel.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShareRoute {
+    /// Shares ride on the command to the world, which delivers each agent's in-neighbour
+    /// shares (and the leader, to pinned agents) inside its next state message: one message
+    /// each way per agent per tick, and the world is where links can be degraded.
+    #[default]
+    World,
+    /// Agents publish `share/<id>` and subscribe to their in-neighbours' share keys and, when
+    /// pinned, to `leader/state`.
+    Direct,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkSpec {
+    #[serde(default)]
+    pub shares: ShareRoute,
 }
 
 #[derive(Debug, Clone, Deserialize)]

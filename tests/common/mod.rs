@@ -127,8 +127,18 @@ pub fn wait(mut child: Child, timeout: Duration) -> Out {
             String::from_utf8_lossy(&s).into_owned()
         })
     };
-    let so = reader(child.stdout.take().map(|r| Box::new(r) as Box<dyn Read + Send>));
-    let se = reader(child.stderr.take().map(|r| Box::new(r) as Box<dyn Read + Send>));
+    let so = reader(
+        child
+            .stdout
+            .take()
+            .map(|r| Box::new(r) as Box<dyn Read + Send>),
+    );
+    let se = reader(
+        child
+            .stderr
+            .take()
+            .map(|r| Box::new(r) as Box<dyn Read + Send>),
+    );
     let mut timed_out = false;
     let status = loop {
         if let Some(st) = child.try_wait().expect("try_wait") {

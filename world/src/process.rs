@@ -219,6 +219,9 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
     let mut end_pub = bus.publisher(keys.end())?;
 
     let mut world = WorldCore::new(scn.clone(), args.seed);
+    let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
+    let mut shares_prev: Vec<Option<skein_core::msg::ShareMsg>> = vec![None; n];
+    let mut relay: Vec<skein_core::msg::ShareMsg> = Vec::with_capacity(n);
     let viz = if args.viz.enabled {
         Some(Viz::new(&args.viz, &world)?)
     } else {
@@ -306,11 +309,21 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         }
         world.begin_tick(leader);
 
-        // 2. States out, then ask the leader for the next tick.
+        // 2. States out (with the in-neighbours' shares of k−1 and, for pinned agents, the
+        // leader, when shares ride through the world), then ask the leader for the next tick.
+        let topo = &scn.phase_topologies[world.phase().min(scn.phase_topologies.len() - 1)];
         for (i, p) in state_pubs.iter_mut().enumerate() {
             if world.status[i] != AgentStatus::Lost {
-                let msg = world.sense(i);
-                if let Err(e) = p.send(&msg) {
+                let mut msg = world.sense(i);
+                relay.clear();
+                if via_world {
+                    relay.extend(topo.in_nbrs[i].iter().filter_map(|&(j, _)| shares_prev[j]));
+                    msg.n_shares = relay.len() as u16;
+                    if topo.pin[i] > 0.0 {
+                        msg.leader = world.leader;
+                    }
+                }
+                if let Err(e) = p.send_frame(&msg, &relay) {
                     tracing::warn!("state publish failed: {e}");
                 }
             }
@@ -359,6 +372,13 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             if let Some(c) = c {
                 let _ = world.accept(i, c);
             }
+        }
+        for (i, s) in shares_prev.iter_mut().enumerate() {
+            // Relay only what a contributing agent sent, and never a non-finite share.
+            *s = cmds[i]
+                .filter(|_| world.received.contains(i))
+                .map(|c| c.share)
+                .filter(|s| s.pos.iter().chain(&s.vel).all(|x| x.is_finite()));
         }
         out.record(&mut world);
         world.end_tick();

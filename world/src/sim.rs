@@ -187,6 +187,8 @@ impl WorldCore {
             leader_ok: self.leader.is_some(),
             contributed: self.contributed,
             sensed,
+            leader: None,
+            n_shares: 0,
         }
     }
 
