@@ -43,6 +43,11 @@ pub struct RunArgs {
     /// Do not write recording.rrd.
     #[arg(long)]
     pub no_recording: bool,
+    /// Zenoh user/password authentication plus per-agent access control, with per-run
+    /// credentials: a process without agent i's credentials can neither publish `cmd/i` nor
+    /// read another agent's state.
+    #[arg(long)]
+    pub secure: bool,
     /// Don't write PNG plots at the end.
     #[arg(long)]
     pub no_plots: bool,
@@ -87,11 +92,14 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (if m <= 2 { y + 1 } else { y }, m, d)
 }
 
-fn spawn(exe: &Path, args: &[String], log: &Path) -> Result<Child> {
+fn spawn_env(exe: &Path, args: &[String], log: &Path, env: &[(&str, String)]) -> Result<Child> {
     let f = File::create(log).with_context(|| format!("creating {}", log.display()))?;
     let f2 = f.try_clone()?;
-    Command::new(exe)
-        .args(args)
+    let mut cmd = Command::new(exe);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::from(f))
         .stderr(Stdio::from(f2))
@@ -206,6 +214,16 @@ fn distributed(
             vec!["--zenoh-connect".into(), ep.clone()],
             vec!["--zenoh-connect".into(), ep.clone()],
         ),
+        None if a.secure => {
+            // The launcher hosts the router so that every process, the world included, is an
+            // authenticated remote face that access control applies to.
+            let port = free_port()?;
+            let ep = format!("tcp/127.0.0.1:{port}");
+            (
+                vec!["--zenoh-connect".into(), ep.clone()],
+                vec!["--zenoh-connect".into(), ep],
+            )
+        }
         None => {
             let port = free_port()?;
             let ep = format!("tcp/127.0.0.1:{port}");
@@ -223,8 +241,74 @@ fn distributed(
             run_id.to_string(),
         ]);
     };
+    // Per-run command keys: only agent i can command vehicle i.
+    let mut keys = std::collections::BTreeMap::new();
+    for id in &scn.topology.nodes {
+        keys.insert(
+            id.clone(),
+            skein_core::auth::AgentKey::random().context("reading /dev/urandom")?,
+        );
+    }
+    let secrets = out.join("secrets.toml");
+    skein_core::auth::save_keys(&secrets, &keys)
+        .with_context(|| format!("writing {}", secrets.display()))?;
+    // --secure: one zenoh user per process, random passwords, a dictionary only the world reads.
+    let mut passwords = std::collections::BTreeMap::new();
+    if a.secure {
+        for id in scn
+            .topology
+            .nodes
+            .iter()
+            .map(String::as_str)
+            .chain(["world", "leader", "launcher"])
+        {
+            passwords.insert(
+                id.to_string(),
+                skein_core::auth::AgentKey::random()?.to_hex(),
+            );
+        }
+        let dict = out.join("secure-dictionary.txt");
+        let text: String = passwords
+            .iter()
+            .map(|(u, p)| format!("{u}:{p}\n"))
+            .collect();
+        {
+            use std::io::Write as _;
+            use std::os::unix::fs::OpenOptionsExt as _;
+            let mut f = std::fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .truncate(true)
+                .mode(0o600)
+                .open(&dict)?;
+            f.write_all(text.as_bytes())?;
+        }
+    }
+    let creds = |user: &str| -> Vec<(&'static str, String)> {
+        match passwords.get(user) {
+            Some(p) => vec![
+                ("SKEIN_ZENOH_USER", user.to_string()),
+                ("SKEIN_ZENOH_PASSWORD", p.clone()),
+            ],
+            None => vec![],
+        }
+    };
     let mut wargs: Vec<String> = vec!["world".into()];
     common(&mut wargs);
+    wargs.extend(["--keys".into(), secrets.display().to_string()]);
+    let _router = if a.secure && a.zenoh_connect.is_none() {
+        let dict = out.join("secure-dictionary.txt");
+        let ep = world_net[1].clone();
+        let mut cfg = skein_core::bus::BusConfig::router(&ep, false);
+        let root = format!("skein/{run_id}");
+        cfg.secure_router = Some((
+            dict,
+            skein_core::bus::acl_json5(&root, &crate::procs::grants(scn, run_id)),
+        ));
+        Some(skein_core::bus::Bus::open(&cfg).context("opening the secure router")?)
+    } else {
+        None
+    };
     wargs.extend(world_net.iter().cloned());
     wargs.extend([
         "--out".into(),
@@ -246,11 +330,22 @@ fn distributed(
     }
     let mut procs = vec![Proc {
         id: "world".into(),
-        child: spawn(&exe, &wargs, &logs.join("world.log"))?,
+        child: spawn_env(&exe, &wargs, &logs.join("world.log"), &creds("world"))?,
     }];
+    // How to join this run by hand (restart an agent, attach a tool).
+    let endpoint = peer_net[1].clone();
+    std::fs::write(
+        out.join("run.toml"),
+        format!(
+            "# join this run by hand: skein agent --id <id> --scenario {scen} --run-id {run_id} --zenoh-connect {endpoint}{} --key-file {}\nrun_id = {run_id:?}\nzenoh = {endpoint:?}\nlowlatency = {}\nscenario = {scen:?}\n",
+            if a.zenoh_connect.is_none() && !a.secure { " --lowlatency" } else { "" },
+            out.join("secrets.toml").display(),
+            a.zenoh_connect.is_none() && !a.secure,
+        ),
+    )?;
     let ptoml = out.join("processes.toml");
     write_processes(&ptoml, &procs)?;
-    if a.zenoh_connect.is_none() {
+    if a.zenoh_connect.is_none() && !a.secure {
         let port: u16 = world_net[1]
             .rsplit(':')
             .next()
@@ -266,7 +361,7 @@ fn distributed(
     largs.extend(peer_net.iter().cloned());
     procs.push(Proc {
         id: "leader".into(),
-        child: spawn(&exe, &largs, &logs.join("leader.log"))?,
+        child: spawn_env(&exe, &largs, &logs.join("leader.log"), &creds("leader"))?,
     });
     // `gen` counts starts of the same agent, so a restarted agent gets its own log and rrd.
     let agent_args = |id: &str, gen: usize| -> Result<Vec<String>> {
@@ -300,9 +395,13 @@ fn distributed(
             format!("-{gen}")
         };
         let log = logs.join(format!("{id}{suffix}.log"));
+        let mut env = creds(id);
+        if let Some(k) = keys.get(id) {
+            env.push(("SKEIN_AGENT_KEY", k.to_hex()));
+        }
         Ok(Proc {
             id: id.to_string(),
-            child: spawn(&exe, &agent_args(id, gen)?, &log)?,
+            child: spawn_env(&exe, &agent_args(id, gen)?, &log, &env)?,
         })
     };
     for id in &scn.topology.nodes {
@@ -320,7 +419,10 @@ fn distributed(
         procs[0].child.wait()?
     } else {
         let endpoint = peer_net[1].clone();
-        let bus = skein_core::bus::BusConfig::client(&endpoint, a.zenoh_connect.is_none());
+        let mut bus = skein_core::bus::BusConfig::client(&endpoint, a.zenoh_connect.is_none());
+        if let Some(p) = passwords.get("launcher") {
+            bus.credentials = Some(("launcher".into(), p.clone()));
+        }
         let mut runner = crate::faults::FaultRunner::new(scn, run_id, &bus)?;
         let mut gens: std::collections::HashMap<String, usize> = Default::default();
         let status = loop {

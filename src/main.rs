@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand};
 mod bench;
 mod check;
 mod faults;
+mod inject;
 mod inproc;
 mod launcher;
 mod plot;
@@ -62,6 +63,9 @@ enum Cmd {
     Leader(procs::LeaderCmd),
     /// Write PNG time-series plots of a run's metrics.csv.
     Plot { run_dir: PathBuf },
+    /// Misbehave on purpose: forged, malformed or eavesdropping traffic (for testing defences).
+    #[command(hide = true)]
+    Inject(inject::InjectArgs),
     /// Measure lockstep tick cost: distributed vs in-process vs the raw zenoh floor.
     Bench(bench::BenchArgs),
     #[command(hide = true)]
@@ -89,6 +93,7 @@ fn main() -> ExitCode {
             0
         }),
         Cmd::Bench(a) => bench::run(a),
+        Cmd::Inject(a) => inject::run(a),
         Cmd::BenchFloorAgent(a) => bench::floor_agent(a),
     };
     match r {

@@ -36,6 +36,13 @@ pub struct WorldCmd {
     /// Do not write recording.rrd.
     #[arg(long)]
     pub no_recording: bool,
+    /// Per-agent command keys (`secrets.toml`); commands that fail their tag are ignored.
+    #[arg(long)]
+    pub keys: Option<PathBuf>,
+    /// `--secure`: zenoh user:password dictionary; the world then enforces per-agent access
+    /// control on every key of the run.
+    #[arg(long)]
+    pub secure_dict: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -56,6 +63,12 @@ pub struct AgentCmd {
     /// Stream this agent's own estimates to a live viewer (rerun+http://HOST:PORT/proxy).
     #[arg(long)]
     pub rerun_connect: Option<String>,
+    /// Read this agent's command key from a `secrets.toml` (else from $SKEIN_AGENT_KEY).
+    #[arg(long)]
+    pub key_file: Option<PathBuf>,
+    /// Fault injection: publish a NaN command at this tick (also $SKEIN_INJECT_NAN_AT).
+    #[arg(long, hide = true)]
+    pub inject_nan_at: Option<u64>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -78,7 +91,60 @@ pub fn bus_config(net: &NetOpts, default_listen: bool) -> Result<BusConfig> {
         cfg.connect.push(c.clone());
         cfg.role = Role::Router;
     }
+    // `--secure` runs hand each child its zenoh credentials in the environment.
+    if let (Ok(u), Ok(p)) = (
+        std::env::var("SKEIN_ZENOH_USER"),
+        std::env::var("SKEIN_ZENOH_PASSWORD"),
+    ) {
+        cfg.credentials = Some((u, p));
+    }
     Ok(cfg)
+}
+
+/// `--secure` grants for a run: each agent may publish only its own cmd/share/event keys and
+/// receive only its own state, its in-neighbours' shares and (if pinned) the leader.
+pub fn grants(scn: &Scenario, run_id: &str) -> Vec<skein_core::bus::Grant> {
+    use skein_core::bus::Grant;
+    let k = skein_core::keys::Keys::new(run_id);
+    let mut g = Vec::new();
+    for (i, id) in scn.topology.nodes.iter().enumerate() {
+        let mut subscribe = vec![k.state(id), k.end()];
+        let mut nbrs: Vec<usize> = scn
+            .phase_topologies
+            .iter()
+            .flat_map(|t| t.in_nbrs[i].iter().map(|&(j, _)| j))
+            .collect();
+        nbrs.sort_unstable();
+        nbrs.dedup();
+        subscribe.extend(nbrs.iter().map(|&j| k.share(&scn.topology.nodes[j])));
+        if scn.phase_topologies.iter().any(|t| t.pin[i] > 0.0) {
+            subscribe.push(k.leader());
+        }
+        g.push(Grant {
+            user: id.clone(),
+            publish: vec![k.cmd(id), k.share(id), k.event(id)],
+            subscribe,
+        });
+    }
+    g.push(Grant {
+        user: "world".into(),
+        publish: [k.clock(), k.end()]
+            .into_iter()
+            .chain(scn.topology.nodes.iter().map(|id| k.state(id)))
+            .collect(),
+        subscribe: vec![k.cmd_all(), k.leader(), k.event_all(), k.fault()],
+    });
+    g.push(Grant {
+        user: "leader".into(),
+        publish: vec![k.leader()],
+        subscribe: vec![k.clock(), k.end()],
+    });
+    g.push(Grant {
+        user: "launcher".into(),
+        publish: vec![k.fault()],
+        subscribe: vec![k.clock()],
+    });
+    g
 }
 
 pub fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Scenario> {
@@ -111,8 +177,31 @@ pub fn world(a: WorldCmd) -> Result<u8> {
         connect: a.connect.clone(),
         recording_id: run_id.clone(),
     };
-    let bus = bus_config(&a.net, true)?;
+    let mut bus = bus_config(&a.net, true)?;
+    if let Some(dict) = &a.secure_dict {
+        let root = format!("skein/{run_id}");
+        bus.secure_router = Some((
+            dict.clone(),
+            skein_core::bus::acl_json5(&root, &grants(&scn, &run_id)),
+        ));
+    }
+    let keys = match &a.keys {
+        Some(p) => {
+            let map = skein_core::auth::load_keys(p)?;
+            let v: Option<Vec<_>> = scn
+                .topology
+                .nodes
+                .iter()
+                .map(|id| map.get(id).copied())
+                .collect();
+            Some(v.ok_or_else(|| {
+                anyhow::anyhow!("{}: a key is missing for some agent", p.display())
+            })?)
+        }
+        None => None,
+    };
     let pass = skein_world::process::run(skein_world::process::WorldArgs {
+        keys,
         scenario: scn,
         seed,
         run_id,
@@ -128,7 +217,26 @@ pub fn agent(a: AgentCmd) -> Result<u8> {
     let scn = load(&a.scenario, None)?;
     let run_id = run_id(&a.net, &scn);
     let realtime = a.realtime || scn.raw.time.mode == skein_core::scenario::Mode::Realtime;
+    let key = match (&a.key_file, std::env::var("SKEIN_AGENT_KEY")) {
+        (Some(p), _) => Some(
+            *skein_core::auth::load_keys(p)?
+                .get(&a.id)
+                .ok_or_else(|| anyhow::anyhow!("{}: no key for {}", p.display(), a.id))?,
+        ),
+        (None, Ok(hex)) => Some(
+            skein_core::auth::AgentKey::from_hex(&hex)
+                .ok_or_else(|| anyhow::anyhow!("SKEIN_AGENT_KEY is not 32 hex digits"))?,
+        ),
+        (None, Err(_)) => None,
+    };
+    let nan_at = a.inject_nan_at.or_else(|| {
+        std::env::var(format!("SKEIN_INJECT_NAN_{}", a.id.to_uppercase()))
+            .ok()
+            .and_then(|v| v.parse().ok())
+    });
     let exit = skein_agent::process::run(skein_agent::process::AgentArgs {
+        nan_at,
+        key,
         bus: bus_config(&a.net, false)?,
         scenario: scn,
         id: a.id.clone(),

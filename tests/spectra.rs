@@ -567,3 +567,101 @@ fn spectrum_independent_of_edge_order() {
     );
     assert_eq!(a.in_nbrs, b.in_nbrs, "same in-neighbour lists");
 }
+
+/// `skein check <scenario> --json` prints, per topology, the eigenvalues of H* (eq. 4.10).
+/// With H* = [[0, I], [−k_x (L+G), −k_v (L+G)]] they are the roots of
+/// s² + k_v μ s + k_x μ = 0 for every eigenvalue μ of L + G (Jacobi here), and for a pinned
+/// undirected graph they are all in the open left half-plane.
+#[test]
+fn check_scenario_hstar_for_every_shipped_topology() {
+    let src = std::fs::read_to_string(common::root().join("scenarios/demo/hover8.toml")).unwrap();
+    let scn: toml::Table = src.parse().unwrap();
+    let kx = scn["control"]["k_x"].as_float().unwrap();
+    let kv = scn["control"]["k_v"].as_float().unwrap();
+    let rel = "file = \"../../topologies/full.toml\"";
+    assert!(src.contains(rel));
+    let dir = TempDir::new("spectra-hstar");
+    let mut failures = Vec::new();
+    for name in SHIPPED {
+        let tp = topo_path(name);
+        let p = dir.write(
+            &format!("hover8-{name}.toml"),
+            &src.replace(rel, &format!("file = \"{}\"", tp.display())),
+        );
+        let o = run(
+            &["check", &p.display().to_string(), "--json"],
+            Duration::from_secs(10),
+        );
+        if o.code != Some(0) {
+            failures.push(format!("{name}: {}", o.describe()));
+            continue;
+        }
+        let line = o
+            .stdout
+            .lines()
+            .find(|l| l.starts_with('{'))
+            .expect("JSON line");
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(v["valid"], serde_json::Value::Bool(true), "{name}: {line}");
+        let t = &v["topologies"][0];
+        assert_eq!(t["hurwitz"], serde_json::Value::Bool(true), "{name}");
+        let got: Vec<(f64, f64)> = t["hstar"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| (e[0].as_f64().unwrap(), e[1].as_f64().unwrap()))
+            .collect();
+        let topo = Topology::load(&tp).unwrap();
+        let lg: Vec<Vec<f64>> = {
+            let m = topo.laplacian_pinned();
+            (0..m.nrows())
+                .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+                .collect()
+        };
+        let mut want: Vec<(f64, f64)> = Vec::new();
+        for mu in jacobi_eigenvalues(&lg) {
+            let (b, c) = (kv * mu, kx * mu);
+            let disc = b * b - 4.0 * c;
+            if disc < 0.0 {
+                want.push((-b / 2.0, (-disc).sqrt() / 2.0));
+                want.push((-b / 2.0, -(-disc).sqrt() / 2.0));
+            } else {
+                want.push(((-b - disc.sqrt()) / 2.0, 0.0));
+                want.push(((-b + disc.sqrt()) / 2.0, 0.0));
+            }
+        }
+        assert_eq!(got.len(), want.len(), "{name}: H* is 2n x 2n");
+        let key = |v: &mut Vec<(f64, f64)>| {
+            v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)))
+        };
+        key(&mut want);
+        // Compare as multisets with a tolerance: match each wanted root to a distinct got root.
+        let mut used = vec![false; got.len()];
+        for w in &want {
+            let k = (0..got.len())
+                .filter(|&k| !used[k])
+                .min_by(|&a, &b| {
+                    let d = |g: (f64, f64)| (g.0 - w.0).hypot(g.1 - w.1);
+                    d(got[a]).total_cmp(&d(got[b]))
+                })
+                .unwrap();
+            let d = (got[k].0 - w.0).hypot(got[k].1 - w.1);
+            assert!(
+                d < 1e-6,
+                "{name}: H* root {w:?} not found (nearest {:?})\n got {got:?}",
+                got[k]
+            );
+            used[k] = true;
+        }
+        let max_re = t["hstar_max_re"].as_f64().unwrap();
+        assert!(
+            max_re < 0.0
+                && (max_re - want.iter().map(|w| w.0).fold(f64::MIN, f64::max)).abs() < 1e-6
+        );
+    }
+    assert!(
+        failures.is_empty(),
+        "skein check on a valid scenario failed:\n{}",
+        failures.join("\n")
+    );
+}

@@ -42,6 +42,10 @@ pub struct AgentArgs {
     pub realtime: bool,
     /// Log the flight software's own estimates into the shared recording.
     pub telemetry: TelemetryConfig,
+    /// This agent's command key, when the run has keys.
+    pub key: Option<skein_core::auth::AgentKey>,
+    /// Fault injection: send a NaN command at this tick.
+    pub nan_at: Option<u64>,
 }
 
 struct Loop {
@@ -54,6 +58,8 @@ struct Loop {
     /// Shares relayed in the state frame (`shares = "world"`).
     relayed: Vec<ShareMsg>,
     via_world: bool,
+    key: Option<skein_core::auth::AgentKey>,
+    nan_at: Option<u64>,
     cmd_pub: Pub,
     share_pub: Option<Pub>,
     realtime: bool,
@@ -82,7 +88,15 @@ impl Loop {
                 tracing::warn!("share publish failed: {e}");
             }
         }
-        if let Err(e) = self.cmd_pub.send(cmd) {
+        let mut cmd = *cmd;
+        if self.nan_at == Some(cmd.tick) {
+            // Fault injection: a NaN command; the world must reject it and hold the last one.
+            cmd.act = skein_core::msg::Actuation::Rotors([f64::NAN; 4]);
+        }
+        if let Some(k) = &self.key {
+            cmd.tag = k.tag(&cmd);
+        }
+        if let Err(e) = self.cmd_pub.send(&cmd) {
             tracing::warn!("cmd publish failed: {e}");
         }
         self.ticks += 1;
@@ -160,6 +174,8 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         scratch: Vec::with_capacity(n),
         relayed: Vec::with_capacity(n),
         via_world,
+        key: args.key,
+        nan_at: args.nan_at,
         cmd_pub: bus.publisher(keys.cmd(&args.id))?,
         share_pub: if via_world {
             None

@@ -115,6 +115,13 @@ mod tests {
             tick: 5,
             agent: 3,
             act: Actuation::Rotors([1.0; 4]),
+            share: crate::msg::ShareMsg {
+                version: WIRE_VERSION,
+                tick: 5,
+                agent: 3,
+                pos: [0.0; 3],
+                vel: [0.0; 3],
+            },
             tag: 0,
         };
         c.tag = k.tag(&c);

@@ -34,6 +34,11 @@ pub struct BusConfig {
     pub lowlatency: bool,
     /// User name and password for zenoh's usrpwd authentication.
     pub credentials: Option<(String, String)>,
+    /// Router side of `--secure`: the `user:password` dictionary and the access-control
+    /// JSON5 object (see [`acl_json5`]).
+    pub secure_router: Option<(std::path::PathBuf, String)>,
+    /// Give up connecting after this long, ms (`None`: keep retrying).
+    pub connect_timeout_ms: Option<u64>,
 }
 
 impl BusConfig {
@@ -45,6 +50,8 @@ impl BusConfig {
             connect: vec![endpoint.to_string()],
             lowlatency,
             credentials: None,
+            secure_router: None,
+            connect_timeout_ms: None,
         }
     }
     /// A router listening on `endpoint`.
@@ -55,6 +62,8 @@ impl BusConfig {
             connect: vec![],
             lowlatency,
             credentials: None,
+            secure_router: None,
+            connect_timeout_ms: None,
         }
     }
 
@@ -77,20 +86,30 @@ impl BusConfig {
         } else {
             ""
         };
-        let auth = match &self.credentials {
-            Some((u, p)) => format!(
+        let auth = match (&self.credentials, &self.secure_router) {
+            (_, Some((dict, _))) => format!(
+                "auth: {{ usrpwd: {{ user: null, password: null, dictionary_file: {:?} }} }},",
+                dict.display().to_string()
+            ),
+            (Some((u, p)), None) => format!(
                 "auth: {{ usrpwd: {{ user: {u:?}, password: {p:?}, dictionary_file: null }} }},"
             ),
+            (None, None) => String::new(),
+        };
+        let acl = match &self.secure_router {
+            Some((_, acl)) => format!("access_control: {acl},"),
             None => String::new(),
         };
         format!(
             "{{ mode: {mode:?},
                listen: {{ endpoints: [{}] }},
-               connect: {{ endpoints: [{}], timeout_ms: -1, exit_on_failure: false }},
+               connect: {{ endpoints: [{}], timeout_ms: {}, exit_on_failure: true }},
                scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+               {acl}
                transport: {{ {transport} {auth} }} }}",
             list(&self.listen),
             list(&self.connect),
+            self.connect_timeout_ms.map_or(-1, |t| t as i64),
         )
     }
 }
@@ -221,6 +240,58 @@ impl Pub {
     pub fn send_raw(&self, bytes: &[u8]) -> Result<(), SkeinError> {
         self.inner.put(bytes).wait().map_err(bus_err)
     }
+}
+
+/// One process's grants for `--secure`: which keys it may publish and subscribe to.
+pub struct Grant {
+    pub user: String,
+    pub publish: Vec<String>,
+    pub subscribe: Vec<String>,
+}
+
+/// Zenoh access control for a run: deny by default; each user may put only on its own keys
+/// and receive only what it is granted; liveliness is open within the run's namespace.
+pub fn acl_json5(run_root: &str, grants: &[Grant]) -> String {
+    let q = |v: &[String]| {
+        v.iter()
+            .map(|k| format!("{k:?}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let mut rules = vec![format!(
+        "{{ id: \"liveliness\", messages: [\"liveliness_token\", \"liveliness_query\", \"declare_liveliness_subscriber\", \"reply\"], flows: [\"ingress\", \"egress\"], permission: \"allow\", key_exprs: [\"{run_root}/alive/**\"] }}"
+    )];
+    let mut subjects = Vec::new();
+    let mut policies = Vec::new();
+    for (k, g) in grants.iter().enumerate() {
+        rules.push(format!(
+            "{{ id: \"pub{k}\", messages: [\"put\"], flows: [\"ingress\"], permission: \"allow\", key_exprs: [{}] }}",
+            q(&g.publish)
+        ));
+        rules.push(format!(
+            "{{ id: \"sub{k}\", messages: [\"declare_subscriber\"], flows: [\"ingress\"], permission: \"allow\", key_exprs: [{}] }}",
+            q(&g.subscribe)
+        ));
+        rules.push(format!(
+            "{{ id: \"recv{k}\", messages: [\"put\"], flows: [\"egress\"], permission: \"allow\", key_exprs: [{}] }}",
+            q(&g.subscribe)
+        ));
+        // A publisher must learn of the subscribers of what it publishes.
+        rules.push(format!(
+            "{{ id: \"decl{k}\", messages: [\"declare_subscriber\"], flows: [\"egress\"], permission: \"allow\", key_exprs: [{}] }}",
+            q(&g.publish)
+        ));
+        subjects.push(format!("{{ id: \"s{k}\", usernames: [{:?}] }}", g.user));
+        policies.push(format!(
+            "{{ id: \"p{k}\", rules: [\"liveliness\", \"pub{k}\", \"sub{k}\", \"recv{k}\", \"decl{k}\"], subjects: [\"s{k}\"] }}"
+        ));
+    }
+    format!(
+        "{{ enabled: true, default_permission: \"deny\", rules: [{}], subjects: [{}], policies: [{}] }}",
+        rules.join(","),
+        subjects.join(","),
+        policies.join(",")
+    )
 }
 
 /// Shared handle type for callbacks that need a publisher.

@@ -289,11 +289,15 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> (Vec<f64>, Vec<f64>) {
             .map(|&x| (x, 0.0))
             .collect()
     } else {
-        m.clone()
-            .complex_eigenvalues()
-            .iter()
-            .map(|c| (c.re, c.im))
-            .collect()
+        // Capped iterations: nalgebra's default Schur loop can stall on repeated spectra.
+        match nalgebra::Schur::try_new(m.clone(), 1e-14, 100_000) {
+            Some(s) => s
+                .complex_eigenvalues()
+                .iter()
+                .map(|c| (c.re, c.im))
+                .collect(),
+            None => vec![(f64::NAN, f64::NAN); m.nrows()],
+        }
     };
     ev.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     // Clean −0 and rounding dust so printing is stable.
@@ -312,6 +316,7 @@ pub fn toml_error(path: &Path, src: &str, e: &toml::de::Error) -> FileError {
     let msg = e.message().to_string();
     // serde messages name the field for missing/unknown ones; otherwise take the key on that line.
     let field = field_from_message(&msg)
+        .or_else(|| e.span().and_then(|s| key_before(src, s.start)))
         .or_else(|| line.and_then(|l| key_on_line(src, l)))
         .unwrap_or_else(|| "-".into());
     FileError {
@@ -329,6 +334,18 @@ fn field_from_message(msg: &str) -> Option<String> {
         }
     }
     None
+}
+
+/// The key whose value starts at or after `offset` on the same line: the text before the
+/// last `=` preceding it, after any `{`, `,` or `[`.
+fn key_before(src: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(src.len());
+    let start = src[..offset].rfind('\n').map_or(0, |p| p + 1);
+    let head = &src[start..offset];
+    let eq = head.rfind('=')?;
+    let key = head[..eq].rsplit(['{', ',', '[']).next()?.trim();
+    (!key.is_empty() && !key.contains(char::is_whitespace))
+        .then(|| key.trim_matches('"').to_string())
 }
 
 fn key_on_line(src: &str, line: usize) -> Option<String> {

@@ -32,6 +32,8 @@ pub struct WorldArgs {
     /// Real-time pacing factor; `None` = lockstep.
     pub realtime: Option<f64>,
     pub viz: VizConfig,
+    /// Per-agent command keys (index order); commands whose tag fails are ignored.
+    pub keys: Option<Vec<skein_core::auth::AgentKey>>,
 }
 
 /// Shared between zenoh callbacks and the world's main thread.
@@ -49,7 +51,8 @@ struct Inbox {
     changes: Vec<(usize, bool, u128)>,
     leader_changes: Vec<(bool, u128)>,
     dropped: Vec<&'static str>,
-    spoofed: u64,
+    /// Agents for which a command from someone else arrived.
+    spoofed: Vec<usize>,
     /// Agents that missed a tick's deadline: not waited for until they answer on time again.
     hung: AgentSet,
     /// (index, hung, wall_ms) transitions.
@@ -89,7 +92,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             changes: Vec::new(),
             leader_changes: Vec::new(),
             dropped: Vec::new(),
-            spoofed: 0,
+            spoofed: Vec::new(),
             hung: AgentSet::default(),
             hung_changes: Vec::new(),
             agent_events: Vec::new(),
@@ -97,6 +100,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         }),
         Condvar::new(),
     ));
+    let cmd_keys = args.keys.clone();
     let index: Arc<HashMap<String, usize>> = Arc::new(
         scn.topology
             .nodes
@@ -107,17 +111,17 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
     );
 
     let mut subs = Vec::new();
-    {
-        let (ib, index) = (inbox.clone(), index.clone());
-        subs.push(bus.subscribe(keys.cmd_all(), move |key, bytes| {
+    // One subscription per agent key (not cmd/*): the key names the vehicle, and access
+    // control in --secure mode grants exactly these keys.
+    for (i, id) in scn.topology.nodes.iter().enumerate() {
+        let ib = inbox.clone();
+        let cmd_keys = cmd_keys.clone();
+        subs.push(bus.subscribe(keys.cmd(id), move |_, bytes| {
             let (m, cv) = &*ib;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
-            let Some(&i) = index.get(Keys::last(key)) else {
-                b.dropped.push("unknown_agent");
-                return;
-            };
             match decode::<CmdMsg>(bytes) {
-                Ok(c) if c.agent as usize != i => b.spoofed += 1,
+                Ok(c) if c.agent as usize != i => b.spoofed.push(i),
+                Ok(c) if cmd_keys.as_ref().is_some_and(|k| !k[i].verify(&c)) => b.spoofed.push(i),
                 Ok(c) if c.tick == b.tick && b.cmds[i].is_none() => {
                     b.cmds[i] = Some(c);
                     b.got.insert(i);
@@ -187,13 +191,14 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             cv.notify_one();
         })?);
     }
-    {
+    for (i, id) in scn.topology.nodes.iter().enumerate() {
         let ib = inbox.clone();
-        subs.push(bus.subscribe(keys.event_all(), move |_, bytes| {
+        subs.push(bus.subscribe(keys.event(id), move |_, bytes| {
             let (m, _) = &*ib;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
             match decode::<EventMsg>(bytes) {
-                Ok(e) => b.agent_events.push(e),
+                Ok(e) if e.agent as usize == i => b.agent_events.push(e),
+                Ok(_) => b.spoofed.push(i),
                 Err(_) => b.dropped.push("event_malformed"),
             }
         })?);
@@ -484,12 +489,11 @@ fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
         out.events
             .write(world.t(), &format!("message_dropped {why}"));
     }
-    if b.spoofed > 0 {
-        world.counters.commands_rejected += b.spoofed;
+    for i in std::mem::take(&mut b.spoofed) {
+        world.counters.commands_rejected += 1;
         out.events.write(
             world.t(),
-            &format!("command_rejected - spoofed_sender count={}", b.spoofed),
+            &format!("command_rejected {} not_from_agent", name(i)),
         );
-        b.spoofed = 0;
     }
 }

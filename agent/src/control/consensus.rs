@@ -74,21 +74,24 @@ pub fn control(ex: &Vec3, ev: &Vec3, d_hat: &Vec3, g: &ConsensusGains) -> (Vec3,
 }
 
 /// Eigenvalues of H* (eq. 4.10) for L + G, as `(re, im)` pairs.
+///
+/// H* = [[0, I], [−k_x M, −k_v M]] with M = L + G is block-triangularised by M's eigenvectors,
+/// so each eigenvalue μ of M gives the two roots of s² + k_v μ s + k_x μ = 0 (complex μ for
+/// directed graphs). This is exact and avoids an iterative 2N×2N eigen-solve, which stalls on
+/// the highly repeated spectra of graphs such as K8.
 pub fn hstar_eigenvalues(lg: &DMatrix<f64>, k_x: f64, k_v: f64) -> Vec<(f64, f64)> {
-    let n = lg.nrows();
-    let mut h = DMatrix::zeros(2 * n, 2 * n);
-    for i in 0..n {
-        h[(i, n + i)] = 1.0;
-        for j in 0..n {
-            h[(n + i, j)] = -k_x * lg[(i, j)];
-            h[(n + i, n + j)] = -k_v * lg[(i, j)];
+    use nalgebra::Complex;
+    let (re, im) = skein_core::topology::eigenvalues(lg);
+    let mut ev = Vec::with_capacity(2 * re.len());
+    for (r, i) in re.iter().zip(&im) {
+        let mu = Complex::new(*r, *i);
+        let b = mu * k_v;
+        let c = mu * k_x;
+        let disc = (b * b - c * 4.0).sqrt();
+        for s in [(-b - disc) * 0.5, (-b + disc) * 0.5] {
+            ev.push((s.re, s.im));
         }
     }
-    let mut ev: Vec<(f64, f64)> = h
-        .complex_eigenvalues()
-        .iter()
-        .map(|c| (c.re, c.im))
-        .collect();
     ev.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     ev
 }
@@ -125,6 +128,35 @@ mod tests {
             Some(&l),
         );
         assert_eq!(ex, Vec3::new(-2.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn hstar_matches_the_full_matrix() {
+        // Compare with the 2N×2N matrix on a small directed pinned graph: L+G below.
+        let lg = DMatrix::from_row_slice(3, 3, &[2.0, -1.0, 0.0, 0.0, 1.0, -1.0, -1.0, 0.0, 1.0]);
+        let (kx, kv) = (0.7, 1.3);
+        let n = 3;
+        let mut h = DMatrix::zeros(2 * n, 2 * n);
+        for i in 0..n {
+            h[(i, n + i)] = 1.0;
+            for j in 0..n {
+                h[(n + i, j)] = -kx * lg[(i, j)];
+                h[(n + i, n + j)] = -kv * lg[(i, j)];
+            }
+        }
+        let mut full: Vec<(f64, f64)> = h
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| (c.re, c.im))
+            .collect();
+        full.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let ours = hstar_eigenvalues(&lg, kx, kv);
+        for (a, b) in full.iter().zip(&ours) {
+            assert!(
+                (a.0 - b.0).abs() < 1e-8 && (a.1 - b.1).abs() < 1e-8,
+                "{full:?} vs {ours:?}"
+            );
+        }
     }
 
     #[test]
