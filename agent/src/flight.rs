@@ -55,6 +55,8 @@ impl FlightSoftware {
                 gains: Se3Gains {
                     k_r: c.k_r,
                     k_omega: c.k_omega,
+                    k_r_yaw: c.k_r_yaw,
+                    k_omega_yaw: c.k_omega_yaw,
                 },
             },
             alloc: Allocator::new(p),

@@ -310,7 +310,6 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         Ok(()) => rx.recv().unwrap_or(AgentExit::WorldLost),
         Err(_) => AgentExit::NoWorld,
     };
-    drop(subs);
     let (ticks, dropped) = {
         let mut l = state.lock().unwrap_or_else(|p| p.into_inner());
         if let Some(t) = l.telemetry.take() {
@@ -319,6 +318,10 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         (l.ticks, l.dropped)
     };
     tracing::info!(id = %args.id, ticks, dropped, ?exit, "agent done");
-    bus.close();
+    skein_core::bus::shutdown(
+        (subs, _token, event_pub, state),
+        bus,
+        Duration::from_secs(1),
+    );
     Ok(exit)
 }

@@ -294,6 +294,23 @@ pub fn acl_json5(run_root: &str, grants: &[Grant]) -> String {
     )
 }
 
+/// Undeclare `parts` (subscriptions, publishers, tokens) and close the session on a helper
+/// thread, waiting at most `timeout`. Everything that must survive (outputs) is flushed
+/// before this; a zenoh teardown that stalls must never keep a finished process alive.
+pub fn shutdown<T: Send + 'static>(parts: T, bus: Bus, timeout: std::time::Duration) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let spawned = std::thread::Builder::new()
+        .name("zenoh-shutdown".into())
+        .spawn(move || {
+            drop(parts);
+            bus.close();
+            let _ = tx.send(());
+        });
+    if spawned.is_ok() && rx.recv_timeout(timeout).is_err() {
+        tracing::warn!("zenoh shutdown still running after {timeout:?}; exiting anyway");
+    }
+}
+
 /// Shared handle type for callbacks that need a publisher.
 pub type SharedPub = Arc<std::sync::Mutex<Pub>>;
 

@@ -293,6 +293,20 @@ pub struct ControlSpec {
     /// Angular-rate gain k_Ω per unit inertia, 1/s.
     #[serde(default = "k_om")]
     pub k_omega: f64,
+    /// Yaw attitude gain, 1/s². Yaw authority comes only from rotor drag torque (k_M), so a
+    /// roll/pitch-sized gain would turn attitude noise into large differential thrust.
+    #[serde(default = "k_r_yaw")]
+    pub k_r_yaw: f64,
+    /// Yaw rate gain, 1/s.
+    #[serde(default = "k_om_yaw")]
+    pub k_omega_yaw: f64,
+}
+
+fn k_r_yaw() -> f64 {
+    36.0
+}
+fn k_om_yaw() -> f64 {
+    8.4
 }
 
 fn a_max() -> f64 {
@@ -571,6 +585,8 @@ impl Scenario {
             ("control.a_max", raw.control.a_max),
             ("control.k_r", raw.control.k_r),
             ("control.k_omega", raw.control.k_omega),
+            ("control.k_r_yaw", raw.control.k_r_yaw),
+            ("control.k_omega_yaw", raw.control.k_omega_yaw),
         ] {
             pos(f, v)?;
         }

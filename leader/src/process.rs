@@ -69,7 +69,6 @@ pub fn run(args: LeaderArgs) -> Result<LeaderExit, SkeinError> {
         Ok(()) => rx.recv().unwrap_or(LeaderExit::WorldLost),
         Err(_) => LeaderExit::NoWorld,
     };
-    drop(subs);
-    bus.close();
+    skein_core::bus::shutdown((subs, publisher, _token), bus, Duration::from_secs(2));
     Ok(exit)
 }

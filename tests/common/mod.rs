@@ -190,3 +190,389 @@ pub fn read_processes(path: &Path) -> Option<Vec<(String, i64)>> {
     out.sort_by_key(|(k, _)| order.iter().position(|o| o == k));
     Some(out)
 }
+
+// ------------------------------------------------------------------ fault-injection helpers
+// (used by tests/faults.rs and tests/secure.rs)
+
+/// hover8.toml with its topology path made absolute (so a copy works from a temp dir), with
+/// `extra` appended (e.g. `[[faults]]` tables).
+pub fn hover8_with(extra: &str) -> String {
+    let src =
+        std::fs::read_to_string(root().join("scenarios/demo/hover8.toml")).expect("read hover8");
+    let full = root().join("topologies/full.toml");
+    let rel = "file = \"../../topologies/full.toml\"";
+    assert!(src.contains(rel), "hover8.toml no longer has {rel}");
+    let mut s = src.replace(rel, &format!("file = \"{}\"", full.display()));
+    s.push('\n');
+    s.push_str(extra);
+    s
+}
+
+/// One `[[faults]]` table.
+pub fn fault_toml(at: f64, key: &str, target: &str, secs: Option<f64>) -> String {
+    let mut s = format!("\n[[faults]]\nat = {at:?}\n{key} = {target:?}\n");
+    if let Some(f) = secs {
+        s.push_str(&format!("for = {f:?}\n"));
+    }
+    s
+}
+
+/// Unix time in ms (the clock `events.log`'s `wall_ms` uses).
+pub fn now_ms() -> u128 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis())
+}
+
+/// One `events.log` line: `t=<sim s> wall_ms=<unix ms> <event> <details>`.
+#[derive(Debug, Clone)]
+pub struct Ev {
+    pub t: f64,
+    pub wall: u128,
+    pub name: String,
+    pub args: String,
+}
+
+impl Ev {
+    /// Event `name` whose details start with the words of `args`.
+    pub fn is(&self, name: &str, args: &str) -> bool {
+        self.name == name && {
+            let want: Vec<&str> = args.split_whitespace().collect();
+            let got: Vec<&str> = self.args.split_whitespace().collect();
+            got.len() >= want.len() && got[..want.len()] == want[..]
+        }
+    }
+}
+
+pub fn parse_ev(line: &str) -> Ev {
+    let mut p = line.splitn(4, ' ');
+    let t = p
+        .next()
+        .and_then(|s| s.strip_prefix("t="))
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("bad t= in events.log line {line:?}"));
+    let wall = p
+        .next()
+        .and_then(|s| s.strip_prefix("wall_ms="))
+        .and_then(|s| s.parse::<u128>().ok())
+        .unwrap_or_else(|| panic!("bad wall_ms= in events.log line {line:?}"));
+    let name = p
+        .next()
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| panic!("no event in {line:?}"))
+        .to_string();
+    Ev {
+        t,
+        wall,
+        name,
+        args: p.next().unwrap_or("").to_string(),
+    }
+}
+
+pub fn read_events(dir: &Path) -> Vec<Ev> {
+    let text = std::fs::read_to_string(dir.join("events.log"))
+        .unwrap_or_else(|e| panic!("{}/events.log: {e}", dir.display()));
+    text.lines()
+        .filter(|l| !l.is_empty())
+        .map(parse_ev)
+        .collect()
+}
+
+/// The events, one per line, for assertion messages (edge events left out: there are many).
+pub fn show_events(ev: &[Ev]) -> String {
+    ev.iter()
+        .filter(|e| !e.name.starts_with("edge_"))
+        .map(|e| format!("  t={:.3} wall={} {} {}\n", e.t, e.wall, e.name, e.args))
+        .collect()
+}
+
+pub fn read_summary(dir: &Path) -> toml::Table {
+    let p = dir.join("summary.toml");
+    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    text.parse()
+        .unwrap_or_else(|e| panic!("summary.toml parses: {e}\n{text}"))
+}
+
+pub fn metric(s: &toml::Table, k: &str) -> f64 {
+    let v = s
+        .get("metrics")
+        .and_then(|m| m.get(k))
+        .unwrap_or_else(|| panic!("summary [metrics] has no {k}: {s}"));
+    v.as_float()
+        .or(v.as_integer().map(|i| i as f64))
+        .unwrap_or_else(|| panic!("metric {k} = {v} is not a number"))
+}
+
+/// `processes.toml` read line by line (`id = pid`), keeping every line: after a restart the
+/// same id appears more than once.
+pub fn read_pid_lines(path: &Path) -> Vec<(String, i64)> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
+    text.lines()
+        .filter(|l| !l.trim_start().starts_with('#'))
+        .filter_map(|l| {
+            let (k, v) = l.split_once('=')?;
+            Some((k.trim().to_string(), v.trim().parse().ok()?))
+        })
+        .collect()
+}
+
+/// `kill -0 pid` succeeds and the process is not a zombie (a zombie has exited; it only
+/// waits for its parent to reap it).
+pub fn pid_alive(pid: i64) -> bool {
+    if pid <= 1 {
+        return false;
+    }
+    // SAFETY: signal 0 only checks for existence.
+    if unsafe { libc::kill(pid as libc::pid_t, 0) } != 0 {
+        return false;
+    }
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // state is the field after the parenthesised command name
+        Ok(s) => !s
+            .rsplit_once(')')
+            .is_some_and(|(_, rest)| matches!(rest.trim_start().chars().next(), Some('Z' | 'X'))),
+        Err(_) => false,
+    }
+}
+
+pub fn signal(pid: i64, sig: libc::c_int) -> bool {
+    // SAFETY: kill(2) on a pid read from this test's own run's processes.toml.
+    unsafe { libc::kill(pid as libc::pid_t, sig) == 0 }
+}
+
+pub fn find_on_path(name: &str) -> Option<PathBuf> {
+    std::env::split_paths(&std::env::var_os("PATH")?)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+}
+
+/// `metrics.csv`: header and the complete rows (a partial last line, as a killed world can
+/// leave, is left out).
+pub struct Metrics {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+    /// Lines that were dropped as incomplete.
+    pub partial: usize,
+}
+
+impl Metrics {
+    pub fn read(dir: &Path) -> Self {
+        let p = dir.join("metrics.csv");
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let mut lines: Vec<&str> = text.split('\n').collect();
+        // The text after the last '\n' is either empty or an unfinished row.
+        let last = lines.pop().unwrap_or("");
+        // (even if it has every field: the last one may be cut short)
+        let partial = usize::from(!last.is_empty());
+        let mut it = lines.into_iter();
+        let header: Vec<String> = it
+            .next()
+            .unwrap_or_else(|| panic!("{}: no header line", p.display()))
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let mut rows = Vec::new();
+        for (k, l) in it.enumerate() {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(
+                f.len(),
+                header.len(),
+                "metrics.csv row {k} has {} fields, header {}",
+                f.len(),
+                header.len()
+            );
+            rows.push(
+                f.iter()
+                    .map(|s| {
+                        s.parse::<f64>()
+                            .unwrap_or_else(|_| panic!("metrics.csv row {k}: {s:?} not a number"))
+                    })
+                    .collect(),
+            );
+        }
+        Metrics {
+            header,
+            rows,
+            partial,
+        }
+    }
+    pub fn col(&self, name: &str) -> usize {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("metrics.csv has no column {name}"))
+    }
+    pub fn column(&self, name: &str) -> Vec<f64> {
+        let c = self.col(name);
+        self.rows.iter().map(|r| r[c]).collect()
+    }
+}
+
+/// `run.toml`: how to join the run by hand.
+pub struct RunInfo {
+    pub run_id: String,
+    pub zenoh: String,
+    pub lowlatency: bool,
+}
+
+pub fn read_run_info(dir: &Path) -> RunInfo {
+    let p = dir.join("run.toml");
+    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let t: toml::Table = text
+        .parse()
+        .unwrap_or_else(|e| panic!("run.toml parses: {e}\n{text}"));
+    RunInfo {
+        run_id: t["run_id"].as_str().expect("run_id").to_string(),
+        zenoh: t["zenoh"].as_str().expect("zenoh").to_string(),
+        lowlatency: t["lowlatency"].as_bool().expect("lowlatency"),
+    }
+}
+
+/// `skein inject …` against a running run; `creds` = (user, password).
+pub fn inject(
+    info: &RunInfo,
+    target: &str,
+    index: u16,
+    kind: &str,
+    count: u32,
+    seconds: f64,
+    creds: Option<(&str, &str)>,
+) -> Out {
+    let idx = index.to_string();
+    let cnt = count.to_string();
+    let secs = seconds.to_string();
+    let mut args = vec![
+        "inject",
+        "--zenoh-connect",
+        &info.zenoh,
+        "--run-id",
+        &info.run_id,
+        "--target",
+        target,
+        "--index",
+        &idx,
+        "--kind",
+        kind,
+        "--count",
+        &cnt,
+        "--seconds",
+        &secs,
+    ];
+    if info.lowlatency {
+        args.push("--lowlatency");
+    }
+    if let Some((u, p)) = creds {
+        args.extend(["--user", u, "--password", p]);
+    }
+    run(&args, Duration::from_secs_f64(seconds + 20.0))
+}
+
+/// `N` from a `<word> N` line of `skein inject`'s output.
+pub fn inject_count(o: &Out, word: &str) -> Option<u64> {
+    o.stdout.lines().find_map(|l| {
+        l.trim()
+            .strip_prefix(&format!("{word} "))?
+            .trim()
+            .parse()
+            .ok()
+    })
+}
+
+/// A `skein run` in the background. Dropping it kills the launcher and every child still
+/// listed in processes.toml, so a failed assertion leaves nothing running.
+pub struct BgRun {
+    child: Option<Child>,
+    pub out: PathBuf,
+    pub t0: Instant,
+}
+
+impl BgRun {
+    pub fn start(mut cmd: Command, out: &Path) -> Self {
+        let child = cmd.spawn().expect("spawn skein run");
+        BgRun {
+            child: Some(child),
+            out: out.to_path_buf(),
+            t0: Instant::now(),
+        }
+    }
+
+    pub fn launcher_pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Wait until processes.toml lists `n` processes; returns them.
+    pub fn wait_processes(&mut self, n: usize, timeout: Duration) -> Vec<(String, i64)> {
+        let t = Instant::now();
+        loop {
+            let p = read_pid_lines(&self.out.join("processes.toml"));
+            if p.len() >= n {
+                return p;
+            }
+            if let Some(st) = self
+                .child
+                .as_mut()
+                .and_then(|c| c.try_wait().ok().flatten())
+            {
+                panic!("launcher exited ({st}) before processes.toml had {n} entries");
+            }
+            assert!(
+                t.elapsed() < timeout,
+                "processes.toml never had {n} entries"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Wait until the world is visibly stepping: metrics.csv has data rows (it is flushed
+    /// every 0.5 s, so the run is then some seconds of sim time in).
+    pub fn wait_stepping(&mut self, timeout: Duration) {
+        let t = Instant::now();
+        loop {
+            let rows = std::fs::read_to_string(self.out.join("metrics.csv"))
+                .map_or(0, |m| m.lines().count());
+            if rows > 2 {
+                return;
+            }
+            if let Some(st) = self
+                .child
+                .as_mut()
+                .and_then(|c| c.try_wait().ok().flatten())
+            {
+                panic!("launcher exited ({st}) before the world started stepping");
+            }
+            assert!(t.elapsed() < timeout, "the world never started stepping");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Whether the launcher has exited (without reaping it: `finish` does).
+    pub fn launcher_running(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_some_and(|c| c.try_wait().ok().flatten().is_none())
+    }
+
+    /// Wait for the launcher to exit, at most `timeout`.
+    pub fn finish(&mut self, timeout: Duration) -> Out {
+        let child = self.child.take().expect("finish called once");
+        wait(child, timeout)
+    }
+}
+
+impl Drop for BgRun {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        for (_, pid) in read_pid_lines(&self.out.join("processes.toml")) {
+            let ours = std::fs::read_to_string(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| c.contains("skein"));
+            if ours && pid_alive(pid) {
+                signal(pid, libc::SIGKILL);
+            }
+        }
+    }
+}

@@ -406,8 +406,8 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
     let pass = out.finish(&mut world, &[])?;
     out.events.write(world.t(), "world_finished");
     out.flush();
-    drop(subs);
-    bus.close();
+    let parts = (subs, state_pubs, clock_pub, end_pub, _token);
+    skein_core::bus::shutdown(parts, bus, Duration::from_secs(2));
     Ok(pass)
 }
 

@@ -17,6 +17,10 @@ pub struct Se3Gains {
     pub k_r: f64,
     /// k_Ω, 1/s.
     pub k_omega: f64,
+    /// Yaw k_R, 1/s² (lower: yaw authority is weak).
+    pub k_r_yaw: f64,
+    /// Yaw k_Ω, 1/s.
+    pub k_omega_yaw: f64,
 }
 
 /// Output of the attitude controller.
@@ -61,7 +65,10 @@ impl Se3Controller {
         let thrust = (self.mass * u.dot(&(r * e3()))).max(0.0);
         let e_r = 0.5 * vee(&(r_c.transpose() * r - r.transpose() * r_c));
         let e_w = *omega;
-        let moment = self.j * (-self.gains.k_r * e_r - self.gains.k_omega * e_w)
+        let g = &self.gains;
+        let kr = Vec3::new(g.k_r, g.k_r, g.k_r_yaw);
+        let kw = Vec3::new(g.k_omega, g.k_omega, g.k_omega_yaw);
+        let moment = self.j * (-kr.component_mul(&e_r) - kw.component_mul(&e_w))
             + omega.cross(&(self.j * omega));
         Wrench {
             thrust,
