@@ -77,6 +77,8 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
     let scn = args.scenario.clone();
     let n = scn.n_agents();
     let keys = Keys::new(&args.run_id);
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| SkeinError::Other(format!("{}: {e}", args.out.display())))?;
     let bus = Bus::open(&args.bus)?;
     let _token = bus.token(keys.alive("world", "world"))?;
 
