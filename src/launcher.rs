@@ -21,7 +21,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub inproc: bool,
     /// Override the scenario's duration, s.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::procs::positive_seconds)]
     pub duration: Option<f64>,
     #[arg(long)]
     pub seed: Option<u64>,

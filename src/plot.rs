@@ -114,7 +114,7 @@ fn chart(
         ))?;
     }
     for (k, (name, s)) in series.iter().enumerate() {
-        let col = COLORS[k % COLORS.len()];
+        let col = if name == "leader" { BLACK } else { COLORS[k % COLORS.len()] };
         c.draw_series(LineSeries::new(
             t.iter()
                 .zip(s.iter())
@@ -188,7 +188,7 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         }
         chart(
             &dir.join(format!("{q}.png")),
-            &format!("{q} per agent"),
+            &format!("{q} per agent (NED)"),
             unit(q),
             t,
             &s,

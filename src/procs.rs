@@ -25,7 +25,7 @@ pub struct WorldCmd {
     pub out: PathBuf,
     #[arg(long)]
     pub seed: Option<u64>,
-    #[arg(long)]
+    #[arg(long, value_parser = positive_seconds)]
     pub duration: Option<f64>,
     /// Pace to wall time (optionally F times faster).
     #[arg(long, num_args = 0..=1, default_missing_value = "1.0")]
@@ -145,6 +145,14 @@ pub fn grants(scn: &Scenario, run_id: &str) -> Vec<skein_core::bus::Grant> {
         subscribe: vec![k.clock()],
     });
     g
+}
+
+/// Clap parser for a finite, positive number of seconds (bad values exit 2, like bad files).
+pub fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a finite number of seconds > 0, got {s:?}")),
+    }
 }
 
 pub fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Scenario> {

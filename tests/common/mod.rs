@@ -57,6 +57,11 @@ impl TempDir {
 
 impl Drop for TempDir {
     fn drop(&mut self) {
+        // SKEIN_TEST_KEEP=1 keeps run folders for a post-mortem.
+        if std::env::var_os("SKEIN_TEST_KEEP").is_some() {
+            eprintln!("kept {}", self.0.display());
+            return;
+        }
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
