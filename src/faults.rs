@@ -129,6 +129,7 @@ impl FaultRunner {
                     if let Some(p) = procs.iter_mut().rev().find(|p| p.id == id) {
                         self.killed.push(p.child.id());
                         let _ = p.child.kill();
+                        let _ = p.child.wait();
                     }
                     self.done.push((t, "kill", id));
                 }

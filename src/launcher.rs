@@ -109,8 +109,11 @@ fn spawn_env(exe: &Path, args: &[String], log: &Path, env: &[(&str, String)]) ->
 
 pub fn write_processes(path: &Path, procs: &[Proc]) -> Result<()> {
     let mut s = String::from("# pid of every child process; `kill -9 <pid>` injects a fault\n");
-    for p in procs {
-        s.push_str(&format!("{} = {}\n", p.id, p.child.id()));
+    // One line per id: a restarted process replaces the one it follows.
+    for (k, p) in procs.iter().enumerate() {
+        if !procs[k + 1..].iter().any(|q| q.id == p.id) {
+            s.push_str(&format!("{} = {}\n", p.id, p.child.id()));
+        }
     }
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
 }

@@ -114,7 +114,11 @@ fn chart(
         ))?;
     }
     for (k, (name, s)) in series.iter().enumerate() {
-        let col = if name == "leader" { BLACK } else { COLORS[k % COLORS.len()] };
+        let col = if name == "leader" {
+            BLACK
+        } else {
+            COLORS[k % COLORS.len()]
+        };
         c.draw_series(LineSeries::new(
             t.iter()
                 .zip(s.iter())

@@ -151,7 +151,9 @@ pub fn grants(scn: &Scenario, run_id: &str) -> Vec<skein_core::bus::Grant> {
 pub fn positive_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("expected a finite number of seconds > 0, got {s:?}")),
+        _ => Err(format!(
+            "expected a finite number of seconds > 0, got {s:?}"
+        )),
     }
 }
 

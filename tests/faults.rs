@@ -7,13 +7,11 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    fault_toml, find_on_path, heavy_lock, hover8_with, inject, inject_count, metric, now_ms,
-    pid_alive, read_events, read_pid_lines, read_processes, read_run_info, read_summary,
-    show_events, signal, skein, BgRun, Ev, Metrics, TempDir,
+    fault_toml, find_on_path, heavy_lock, inject, inject_count, metric, now_ms, pid_alive,
+    read_events, read_pid_lines, read_processes, read_run_info, read_summary, show_events, signal,
+    start_hover8, BgRun, Ev, Metrics, TempDir,
 };
 
-/// Start `skein run` on hover8 (+ `extra` scenario text) in the background, output in
-/// `<dir>/out`. `--no-plots` always; `--no-recording` unless `recording`.
 fn start(
     dir: &TempDir,
     extra: &str,
@@ -21,22 +19,7 @@ fn start(
     recording: bool,
     env: &[(&str, &str)],
 ) -> BgRun {
-    let scn = dir.write("scenario.toml", &hover8_with(extra));
-    let out = dir.join("out");
-    let (s, o, d) = (
-        scn.display().to_string(),
-        out.display().to_string(),
-        duration.to_string(),
-    );
-    let mut args = vec!["run", &s, "--duration", &d, "--no-plots", "--out", &o];
-    if !recording {
-        args.push("--no-recording");
-    }
-    let mut c = skein(&args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    BgRun::start(c, &out)
+    start_hover8(dir, extra, duration, recording, &[], env)
 }
 
 fn pid_of(procs: &[(String, i64)], id: &str) -> i64 {
@@ -93,7 +76,7 @@ fn median(v: &[i128]) -> i128 {
     s[s.len() / 2]
 }
 
-/// 1. SIGKILL uav2..uav8 one by one, ~100 ms apart: the world logs each `agent_lost` within
+/// Case 1: SIGKILL uav2..uav8 one by one, ~100 ms apart: the world logs each `agent_lost` within
 /// 50 ms of the kill (wall clock), and finishes the run with uav1 alone.
 #[test]
 fn kill_detection_latency() {
@@ -116,12 +99,18 @@ fn kill_detection_latency() {
         r.launcher_running(),
         "the run ended before the last kill: the test would prove nothing"
     );
-    finished_ok(&mut r, Duration::from_secs(90));
+    let o = finished_ok(&mut r, Duration::from_secs(90));
     let ev = read_events(&r.out);
+    let all = || format!("{}\n{}", show_events(&ev), o.describe());
     let mut lat = Vec::new();
     for (id, t_kill) in &kills {
         let lost = first(&ev, "agent_lost", id);
-        assert_eq!(count(&ev, "agent_lost", id), 1, "one agent_lost {id}");
+        assert_eq!(
+            count(&ev, "agent_lost", id),
+            1,
+            "one agent_lost {id}:\n{}",
+            all()
+        );
         lat.push(lost.wall as i128 - *t_kill as i128);
     }
     println!("detection_ms={lat:?}");
@@ -137,14 +126,19 @@ fn kill_detection_latency() {
             "agent_lost {id} {l} ms after the kill (limit 50 ms); all: {lat:?}"
         );
     }
-    assert_eq!(count(&ev, "agent_lost", "uav1"), 0, "uav1 never lost");
+    assert_eq!(
+        count(&ev, "agent_lost", "uav1"),
+        0,
+        "uav1 never lost:\n{}",
+        all()
+    );
     let s = read_summary(&r.out);
     assert_eq!(metric(&s, "agents_alive"), 1.0, "only uav1 left");
     assert!(metric(&s, "sim_time_s") >= 120.0 - 1e-9, "ran to the end");
     assert_all_exited(&r.out);
 }
 
-/// 2. SIGSTOP uav5 for 2 s of wall time: the world reports it hung within agent_timeout
+/// Case 2: SIGSTOP uav5 for 2 s of wall time: the world reports it hung within agent_timeout
 /// (0.5 s) + 0.3 s, carries on without it, reports it resumed after SIGCONT, and it is
 /// still alive at the end.
 #[test]
@@ -164,8 +158,9 @@ fn sigstop_agent_hangs_and_resumes() {
         r.launcher_running(),
         "the run ended during the stop: the test would prove nothing"
     );
-    finished_ok(&mut r, Duration::from_secs(90));
+    let o = finished_ok(&mut r, Duration::from_secs(90));
     let ev = read_events(&r.out);
+    let all = || format!("{}\n{}", show_events(&ev), o.describe());
     let hung = first(&ev, "agent_hung", "uav5");
     let dt = hung.wall as i128 - t_stop as i128;
     println!(
@@ -176,7 +171,7 @@ fn sigstop_agent_hangs_and_resumes() {
     assert!(
         (0..=800).contains(&dt),
         "agent_hung uav5 {dt} ms after SIGSTOP (agent_timeout 500 ms + 300 ms):\n{}",
-        show_events(&ev)
+        all()
     );
     let resumed = ev
         .iter()
@@ -184,7 +179,7 @@ fn sigstop_agent_hangs_and_resumes() {
         .unwrap_or_else(|| {
             panic!(
                 "agent_resumed uav5 after SIGCONT (wall {t_cont}):\n{}",
-                show_events(&ev)
+                all()
             )
         });
     println!(
@@ -192,13 +187,13 @@ fn sigstop_agent_hangs_and_resumes() {
         resumed.wall - t_cont
     );
     assert!(resumed.t > hung.t, "resumed after hung");
-    assert_eq!(count(&ev, "agent_lost", ""), 0, "nobody lost");
+    assert_eq!(count(&ev, "agent_lost", ""), 0, "nobody lost:\n{}", all());
     let s = read_summary(&r.out);
     assert_eq!(metric(&s, "agents_alive"), 8.0);
     assert_all_exited(&r.out);
 }
 
-/// 3. A `[[faults]]` schedule: kill uav3 at 20, stop uav5 at 25 for 2 s, restart uav3 at
+/// Case 3: A `[[faults]]` schedule: kill uav3 at 20, stop uav5 at 25 for 2 s, restart uav3 at
 /// 30, kill the leader at 40. events.log shows each action at its time and the world's
 /// reaction to it; every process ends; all 8 agents are alive at the end.
 #[test]
@@ -212,7 +207,7 @@ fn scheduled_faults() {
         fault_toml(40.0, "kill", "leader", None),
     ]
     .concat();
-    let mut r = start(&dir, &extra, 60.0, false, &[]);
+    let mut r = start(&dir, &extra, 120.0, false, &[]);
     r.wait_processes(10, Duration::from_secs(30));
     let o = finished_ok(&mut r, Duration::from_secs(90));
     let ev = read_events(&r.out);
@@ -294,12 +289,16 @@ fn scheduled_faults() {
     let procs = read_pid_lines(&r.out.join("processes.toml"));
     assert_eq!(
         procs.len(),
-        11,
-        "processes.toml: 10 + the restarted uav3: {procs:?}"
+        10,
+        "processes.toml: one line per id, uav3 being the restarted process: {procs:?}"
+    );
+    assert_eq!(
+        procs.iter().filter(|p| p.0 == "uav3").count(),
+        1,
+        "{procs:?}"
     );
     assert_all_exited(&r.out);
-    // Last, so the checks above still run: processes.toml is documented as `<id> = <pid>`
-    // TOML, but after a restart it holds `uav3 = …` twice (a duplicate key).
+    // processes.toml stays valid `<id> = <pid>` TOML after a restart.
     assert!(
         read_processes(&r.out.join("processes.toml")).is_some(),
         "processes.toml is not valid TOML after a restart (duplicate key):\n{}",
@@ -307,7 +306,7 @@ fn scheduled_faults() {
     );
 }
 
-/// 4. Kill the world at t = 15 s (with recording on): the launcher exits 1, every other
+/// Case 4: Kill the world at t = 15 s (with recording on): the launcher exits 1, every other
 /// process exits within 1 s of the world's death, events.log ends with `world_lost`, and
 /// metrics.csv and recording.rrd are readable.
 #[test]
@@ -422,7 +421,7 @@ fn world_killed() {
     }
 }
 
-/// 5. Agent uav4 publishes a NaN command at tick 300: the world rejects exactly that one,
+/// Case 5: Agent uav4 publishes a NaN command at tick 300: the world rejects exactly that one,
 /// holds the previous command, and nothing non-finite reaches the physics or metrics.
 #[test]
 fn nan_command_rejected() {
@@ -463,7 +462,7 @@ fn nan_command_rejected() {
     assert_eq!(metric(&s, "agents_alive"), 8.0);
 }
 
-/// 6. Forged traffic on uav3's command key (normal mode): 20 spoofed commands are rejected
+/// Case 6: Forged traffic on uav3's command key (normal mode): 20 spoofed commands are rejected
 /// as `not_from_agent`, garbage and wrong-version messages are dropped and counted, and uav3
 /// keeps flying (a spoofed 10 000 rpm command would send it up).
 #[test]
@@ -539,7 +538,7 @@ fn forged_traffic_rejected() {
     assert!(max < 10.0, "uav3 formation error reached {max} m");
 }
 
-/// 8. Chaos from a seeded RNG: three distinct agents among uav2..uav8 killed at random times
+/// Case 8: Chaos from a seeded RNG: three distinct agents among uav2..uav8 killed at random times
 /// in [10, 40] s, one of them restarted 10 s later, another survivor stopped for 1.5 s at a
 /// random time in [10, 40] s. The run finishes, events.log shows exactly the schedule, and
 /// the six survivors end in formation.

@@ -2,6 +2,8 @@
 //! independent cyclic-Jacobi eigen-solver on random weighted graphs, closed forms for paths,
 //! cycles and complete graphs, and the trace identity for directed graphs (SPEC §2, §9).
 
+#![allow(clippy::needless_range_loop)] // Jacobi sweeps read clearer with indices.
+
 mod common;
 
 use std::path::PathBuf;

@@ -20,6 +20,8 @@ pub struct Signals {
     pub thrust: f64,
     /// Leader estimate was dead-reckoned this tick.
     pub leader_extrapolated: bool,
+    /// ESO total-disturbance estimate d̂ (zero without the ESO), m/s².
+    pub d_hat: Vec3,
 }
 
 pub struct FlightSoftware {
@@ -34,6 +36,11 @@ pub struct FlightSoftware {
     offsets: Vec<Vec<skein_core::math::Vec3>>,
     yaw: f64,
     last_leader: Option<LeaderMsg>,
+    eso: Option<crate::estimation::eso::Eso>,
+    /// ‖e_x‖ limit (Remark 4.2.4).
+    e_x_max: Option<f64>,
+    /// Known acceleration applied over the last tick, g e3 − u (the ESO's input), m/s².
+    applied: Vec3,
     pub signals: Signals,
 }
 
@@ -69,6 +76,11 @@ impl FlightSoftware {
             offsets: (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect(),
             yaw: c.yaw_deg.to_radians(),
             last_leader: None,
+            eso: c.eso.then(|| {
+                crate::estimation::eso::Eso::new(c.eso_bandwidth, scn.raw.time.control_dt)
+            }),
+            e_x_max: c.e_x_max,
+            applied: Vec3::zeros(),
             signals: Signals::default(),
         }
     }
@@ -167,7 +179,18 @@ impl FlightSoftware {
             ex += x2;
             ev += v2;
         }
-        let (u, acc) = consensus::control(&ex, &ev, &Vec3::zeros(), &self.gains);
+        if let Some(m) = self.e_x_max {
+            let n = ex.norm();
+            if n > m {
+                ex *= m / n;
+            }
+        }
+        let d_hat = match &mut self.eso {
+            Some(eso) => eso.update(&pos, &vel, &self.applied),
+            None => Vec3::zeros(),
+        };
+        let (u, acc) = consensus::control(&ex, &ev, &d_hat, &self.gains);
+        self.applied = Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - u;
         let w = self.se3.update(&u, self.yaw, &q, &omega);
         let rpm = self.alloc.rotor_speeds(w.thrust, &w.moment);
         self.signals = Signals {
@@ -176,6 +199,7 @@ impl FlightSoftware {
             acc_cmd: acc,
             thrust: w.thrust,
             leader_extrapolated: extrapolated,
+            d_hat,
         };
         let share = ShareMsg {
             version: WIRE_VERSION,

@@ -300,6 +300,18 @@ pub struct ControlSpec {
     /// Yaw rate gain, 1/s.
     #[serde(default = "k_om_yaw")]
     pub k_omega_yaw: f64,
+    /// Run the extended state observer and cancel its disturbance estimate (§4.2.3).
+    #[serde(default)]
+    pub eso: bool,
+    /// ESO bandwidth ω_o, rad/s (all observer poles at −ω_o).
+    #[serde(default = "eso_bw")]
+    pub eso_bandwidth: f64,
+    /// Saturation of ‖e_x‖, m (Remark 4.2.4): long transitions at bounded speed.
+    pub e_x_max: Option<f64>,
+}
+
+fn eso_bw() -> f64 {
+    5.0
 }
 
 fn k_r_yaw() -> f64 {
@@ -587,6 +599,8 @@ impl Scenario {
             ("control.k_omega", raw.control.k_omega),
             ("control.k_r_yaw", raw.control.k_r_yaw),
             ("control.k_omega_yaw", raw.control.k_omega_yaw),
+            ("control.eso_bandwidth", raw.control.eso_bandwidth),
+            ("control.e_x_max", raw.control.e_x_max.unwrap_or(1.0)),
         ] {
             pos(f, v)?;
         }
@@ -660,7 +674,7 @@ impl Scenario {
 
         for (k, f) in raw.faults.iter().enumerate() {
             let field = |s: &str| format!("faults[{k}].{s}");
-            if !(f.at >= 0.0) {
+            if f.at < 0.0 {
                 return Err(err(&field("at"), format!("must be >= 0, got {}", f.at)));
             }
             let Some(action) = f.action() else {
@@ -673,7 +687,7 @@ impl Scenario {
                 FaultAction::Kill(t) => ("kill", t),
                 FaultAction::Restart(t) => ("restart", t),
                 FaultAction::Stop(t, d) => {
-                    if !(*d > 0.0) {
+                    if *d <= 0.0 {
                         return Err(err(&field("for"), "stop needs `for` > 0 (seconds)".into()));
                     }
                     ("stop", t)

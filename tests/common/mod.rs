@@ -581,3 +581,33 @@ impl Drop for BgRun {
         }
     }
 }
+
+/// `skein run` on hover8 (+ `extra` scenario text, e.g. `[[faults]]`) in the background,
+/// output in `<dir>/out`: `--no-plots` always, `--no-recording` unless `recording`, then
+/// `args`; `env` is set for the launcher (its children inherit it).
+pub fn start_hover8(
+    dir: &TempDir,
+    extra: &str,
+    duration: f64,
+    recording: bool,
+    args: &[&str],
+    env: &[(&str, &str)],
+) -> BgRun {
+    let scn = dir.write("scenario.toml", &hover8_with(extra));
+    let out = dir.join("out");
+    let (s, o, d) = (
+        scn.display().to_string(),
+        out.display().to_string(),
+        duration.to_string(),
+    );
+    let mut a = vec!["run", &s, "--duration", &d, "--no-plots", "--out", &o];
+    if !recording {
+        a.push("--no-recording");
+    }
+    a.extend_from_slice(args);
+    let mut c = skein(&a);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    BgRun::start(c, &out)
+}

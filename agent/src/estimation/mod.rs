@@ -1,0 +1,3 @@
+//! State and disturbance estimators run by the flight software.
+
+pub mod eso;
