@@ -79,6 +79,7 @@ fn world_control_tick_8_agents(bencher: Bencher) {
                     pos: [0.0; 3],
                     vel: [0.0; 3],
                 },
+                report: Default::default(),
                 tag: 0,
             };
             let _ = black_box(w.accept(i, &cmd));

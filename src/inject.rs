@@ -95,6 +95,7 @@ pub fn run(a: InjectArgs) -> Result<u8> {
                         pos: [0.0; 3],
                         vel: [0.0; 3],
                     },
+                    report: Default::default(),
                     tag: 0,
                 };
                 let bytes: Vec<u8> = match kind {

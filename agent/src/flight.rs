@@ -214,6 +214,12 @@ impl FlightSoftware {
             agent: self.index as u16,
             act: Actuation::Rotors(rpm),
             share,
+            report: skein_core::msg::Report {
+                acc_cmd: acc.into(),
+                d_hat: d_hat.into(),
+                e_x: ex.into(),
+                e_v: ev.into(),
+            },
             tag: 0,
         };
         (cmd, share)

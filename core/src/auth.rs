@@ -122,6 +122,7 @@ mod tests {
                 pos: [0.0; 3],
                 vel: [0.0; 3],
             },
+            report: Default::default(),
             tag: 0,
         };
         c.tag = k.tag(&c);

@@ -102,8 +102,22 @@ pub struct CmdMsg {
     /// The agent's share for this tick; the world relays it to out-neighbours with the next
     /// state (`shares = "world"` mode).
     pub share: ShareMsg,
+    /// What the flight software reports for the recording (not used by the physics).
+    pub report: Report,
     /// Sender tag (see `auth`); 0 when the run has no keys.
     pub tag: u64,
+}
+
+/// Flight-software internals an agent reports with each command, for metrics and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Report {
+    /// Commanded acceleration k_x e_x + k_v e_v (saturated), NED, m/s².
+    pub acc_cmd: [f64; 3],
+    /// ESO total-disturbance estimate d̂, NED, m/s² (zero without the ESO).
+    pub d_hat: [f64; 3],
+    /// Local neighbourhood errors e_x (m) and e_v (m/s) of eq. 4.6, NED.
+    pub e_x: [f64; 3],
+    pub e_v: [f64; 3],
 }
 
 /// Agent `i` → its out-neighbours: the state it shares for consensus.

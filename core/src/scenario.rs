@@ -423,6 +423,16 @@ pub struct CriteriaSpec {
     pub commands_rejected: Option<f64>,
     /// Max number of dropped messages.
     pub messages_dropped: Option<f64>,
+    /// Band on the worst formation error that counts as settled, m (default 0.5).
+    pub settle_band: Option<f64>,
+    /// Every phase after the first must settle within this, s.
+    pub max_settle_time: Option<f64>,
+    /// Largest steady formation offset allowed in any phase after the first, m.
+    pub max_steady_offset: Option<f64>,
+    /// Largest relative ESO error (Σ‖d̂ − d‖/Σ‖d‖, steady part of each phase).
+    pub max_eso_error: Option<f64>,
+    /// Closest approach between two vehicles must stay above this, m (no collision).
+    pub min_separation: Option<f64>,
 }
 
 /// A validated scenario with its topologies loaded.

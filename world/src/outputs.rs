@@ -61,6 +61,20 @@ struct Stats {
     err_sq_sum: f64,
     err_count: u64,
     max_err_after_settle: f64,
+    history: Vec<TickRow>,
+}
+
+/// Per-tick aggregates kept for the phase metrics at the end.
+#[derive(Debug, Clone, Copy)]
+struct TickRow {
+    t: f64,
+    phase: usize,
+    emax: f64,
+    emean: f64,
+    min_sep: f64,
+    /// Σ‖d̂ − d‖ and Σ‖d‖ over live agents.
+    eso_num: f64,
+    eso_den: f64,
 }
 
 /// Everything the world writes for one run.
@@ -96,6 +110,17 @@ impl Outputs {
                 "rpm_mean",
                 "formation_error",
                 "alive",
+                "acc_x",
+                "acc_y",
+                "acc_z",
+                "dhat_x",
+                "dhat_y",
+                "dhat_z",
+                "dtrue_x",
+                "dtrue_y",
+                "dtrue_z",
+                "ex_norm",
+                "ev_norm",
             ] {
                 header.push_str(&format!(",{id}.{c}"));
             }
@@ -108,7 +133,10 @@ impl Outputs {
             events,
             viz,
             last_flush: Instant::now(),
-            stats: Stats::default(),
+            stats: Stats {
+                history: Vec::with_capacity(world.scn.ticks as usize + 1),
+                ..Stats::default()
+            },
             line: String::with_capacity(4096),
             started: Instant::now(),
         })
@@ -145,6 +173,26 @@ impl Outputs {
         let emax = live.iter().map(|&i| errs[i]).fold(0.0, f64::max);
         let emean = live.iter().map(|&i| errs[i]).sum::<f64>() / live.len().max(1) as f64;
         let t = world.t();
+        let mut min_sep = f64::INFINITY;
+        let (mut eso_num, mut eso_den) = (0.0, 0.0);
+        for (a, &i) in live.iter().enumerate() {
+            let pi = Multirotor::view(&world.bodies[i]).pos;
+            for &j in &live[a + 1..] {
+                min_sep = min_sep.min((pi - Multirotor::view(&world.bodies[j]).pos).norm());
+            }
+            let d = world.aero_disturbance(i);
+            eso_num += (Vec3::from(world.reports[i].d_hat) - d).norm();
+            eso_den += d.norm();
+        }
+        self.stats.history.push(TickRow {
+            t,
+            phase: world.phase(),
+            emax,
+            emean,
+            min_sep,
+            eso_num,
+            eso_den,
+        });
         if t >= self.settle_time(world) {
             self.stats.err_sq_sum += live.iter().map(|&i| errs[i] * errs[i]).sum::<f64>();
             self.stats.err_count += live.len() as u64;
@@ -183,6 +231,24 @@ impl Outputs {
                 v.rpm.mean(),
                 e,
                 alive
+            );
+            let r = &world.reports[i];
+            let d = world.aero_disturbance(i);
+            let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            let _ = write!(
+                self.line,
+                ",{},{},{},{},{},{},{},{},{},{},{}",
+                r.acc_cmd[0],
+                r.acc_cmd[1],
+                r.acc_cmd[2],
+                r.d_hat[0],
+                r.d_hat[1],
+                r.d_hat[2],
+                d.x,
+                d.y,
+                d.z,
+                norm(&r.e_x),
+                norm(&r.e_v)
             );
         }
         let _ = writeln!(self.metrics, "{}", self.line);
@@ -232,7 +298,8 @@ impl Outputs {
         let c = world.counters;
         let wall = self.started.elapsed().as_secs_f64();
         let sim = world.t();
-        let mut metrics: Vec<(String, f64)> = vec![
+        let mut metrics: Vec<(String, f64)> = phase_metrics(world, &self.stats.history);
+        metrics.extend(vec![
             ("ticks".into(), world.tick as f64),
             ("sim_time_s".into(), sim),
             ("final_formation_error".into(), final_err),
@@ -258,7 +325,7 @@ impl Outputs {
                 "realtime_factor".into(),
                 if wall > 0.0 { sim / wall } else { 0.0 },
             ),
-        ];
+        ]);
         metrics.extend(extra.iter().map(|(k, v)| (k.to_string(), *v)));
         let get = |k: &str| {
             metrics
@@ -285,6 +352,36 @@ impl Outputs {
             let v = get("messages_dropped");
             crit.push(("messages_dropped", v, l, v <= l));
         }
+        let over_phases = |suffix: &str| -> f64 {
+            // Worst value over the phases after the first (the take-off phase is excluded);
+            // NaN (never settled) wins.
+            let vals: Vec<f64> = metrics
+                .iter()
+                .filter(|(k, _)| k.ends_with(suffix) && !k.starts_with("phase0_"))
+                .map(|(_, v)| *v)
+                .collect();
+            if vals.iter().any(|v| v.is_nan()) {
+                f64::NAN
+            } else {
+                vals.iter().copied().fold(0.0, f64::max)
+            }
+        };
+        if let Some(l) = cr.max_settle_time {
+            let v = over_phases("_settle_s");
+            crit.push(("every_transition_settles", v, l, v <= l));
+        }
+        if let Some(l) = cr.max_steady_offset {
+            let v = over_phases("_steady_offset_m");
+            crit.push(("steady_offset", v, l, v <= l));
+        }
+        if let Some(l) = cr.max_eso_error {
+            let v = over_phases("_eso_rel_error");
+            crit.push(("eso_tracks_disturbance", v, l, v <= l));
+        }
+        if let Some(l) = cr.min_separation {
+            let v = get("min_separation_m");
+            crit.push(("no_collision", v, l, v >= l));
+        }
         let pass = crit.iter().all(|c| c.3);
         let mut s = String::new();
         s.push_str(&format!(
@@ -307,6 +404,48 @@ impl Outputs {
         self.flush();
         Ok(pass)
     }
+}
+
+/// Per-phase settle time, steady offset and ESO error, plus the closest approach.
+///
+/// A phase has settled once the worst agent's formation error stays within
+/// `criteria.settle_band` for the rest of the phase; its steady offset is the mean formation
+/// error over the phase's last 20%; the ESO error there is Σ‖d̂ − d‖ / Σ‖d‖ with d the true
+/// aerodynamic disturbance.
+fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
+    let scn = &world.scn;
+    let band = scn.raw.criteria.settle_band.unwrap_or(0.5);
+    let mut out = Vec::new();
+    let min_sep = h.iter().map(|r| r.min_sep).fold(f64::INFINITY, f64::min);
+    out.push((
+        "min_separation_m".to_string(),
+        if min_sep.is_finite() { min_sep } else { 0.0 },
+    ));
+    for (k, ph) in scn.phases.iter().enumerate() {
+        let rows: Vec<&TickRow> = h.iter().filter(|r| r.phase == k).collect();
+        let (Some(first), Some(last)) = (rows.first(), rows.last()) else {
+            continue;
+        };
+        let name = format!("phase{k}_{}", ph.formation);
+        let settled_from = match rows.iter().rposition(|r| r.emax > band) {
+            None => Some(0),
+            Some(p) if p + 1 < rows.len() => Some(p + 1),
+            Some(_) => None,
+        };
+        let settle = settled_from.map_or(f64::NAN, |p| rows[p].t - first.t);
+        let tail_start = first.t + 0.8 * (last.t - first.t);
+        let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t >= tail_start).collect();
+        let offset = tail.iter().map(|r| r.emean).sum::<f64>() / tail.len().max(1) as f64;
+        let (num, den) = tail
+            .iter()
+            .fold((0.0, 0.0), |a, r| (a.0 + r.eso_num, a.1 + r.eso_den));
+        out.push((format!("{name}_settle_s"), settle));
+        out.push((format!("{name}_steady_offset_m"), offset));
+        if scn.raw.control.eso && den > 0.0 {
+            out.push((format!("{name}_eso_rel_error"), num / den));
+        }
+    }
+    out
 }
 
 /// TOML float literal (TOML has `nan` and `inf`).

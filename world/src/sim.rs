@@ -64,6 +64,8 @@ pub struct WorldCore {
     pub bodies: Vec<MrState>,
     /// Rotor command in force per agent, rpm.
     pub applied: Vec<[f64; 4]>,
+    /// Last flight-software report per agent (for metrics only).
+    pub reports: Vec<skein_core::msg::Report>,
     sensors: Vec<Sensor>,
     pub tick: u64,
     pub status: Vec<AgentStatus>,
@@ -99,6 +101,7 @@ impl WorldCore {
             wind: Box::new(Steady(Vec3::new(w[0], w[1], w[2]))),
             bodies,
             applied: vec![[0.0; 4]; n],
+            reports: vec![Default::default(); n],
             sensors,
             tick: 0,
             status: vec![AgentStatus::Pending; n],
@@ -200,6 +203,7 @@ impl WorldCore {
             Ok(()) => {
                 let Actuation::Rotors(w) = cmd.act;
                 self.applied[i] = w;
+                self.reports[i] = cmd.report;
                 self.received.insert(i);
             }
             Err(Reject::WrongTick) => self.counters.late_commands += 1,
@@ -257,6 +261,12 @@ impl WorldCore {
             self.bodies[i] = x;
         }
         self.tick += 1;
+    }
+
+    /// True aerodynamic disturbance acceleration of agent `i` (NED, m/s²).
+    pub fn aero_disturbance(&self, i: usize) -> Vec3 {
+        self.model
+            .aero_disturbance(&self.bodies[i], &self.wind_at(i))
     }
 
     /// Wind at agent `i`.

@@ -149,6 +149,21 @@ impl Multirotor {
     }
 }
 
+impl Multirotor {
+    /// The aerodynamic disturbance the ESO should see, as an acceleration (NED, m/s²): body
+    /// drag plus the rotor-thrust deviation from k_F ω² (the k_z and k_h terms), rotated to
+    /// the world. This is the "true wind drag" the world logs for comparison with d̂.
+    pub fn aero_disturbance(&self, x: &MrState, wind: &Vec3) -> Vec3 {
+        let v = Self::view(x);
+        let r = v.q.to_rotation_matrix();
+        let v_rel = r.inverse_transform_vector(&(v.vel - wind));
+        let f = self.rotor_thrusts(&v.rpm, &v_rel);
+        let ideal: f64 = v.rpm.iter().map(|w| self.p.k_f * w * w).sum();
+        let body = self.body_drag(&v.rpm, &v_rel) + Vec3::new(0.0, 0.0, -(f.sum() - ideal));
+        (r * body) / self.p.mass
+    }
+}
+
 impl OdeModel<MR_DIM> for Multirotor {
     type Input = MrInput;
 
