@@ -8,7 +8,7 @@
 //! eq. 4.14 for a bounded ḋ and measurement noise. The observer is discretised exactly for
 //! a zero-order-held innovation over one control tick (matrix exponential of H).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 use skein_core::math::Vec3;
 
 /// Three decoupled per-axis observers (x, y, z in NED).
@@ -37,7 +37,7 @@ impl Eso {
         aug.fixed_view_mut::<3, 3>(0, 0).copy_from(&hm);
         aug.fixed_view_mut::<3, 1>(0, 3).copy_from(&l);
         aug[(1, 4)] = 1.0;
-        let e = expm5(&(aug * h));
+        let e = expm(&(aug * h));
         Self {
             xi: [Vector3::zeros(); 3],
             phi,
@@ -77,26 +77,12 @@ impl Eso {
     }
 }
 
-fn expm(a: &Matrix3<f64>) -> Matrix3<f64> {
+/// Matrix exponential by scaling and squaring of a 14-term Taylor series (start-up only).
+fn expm<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     let s = (a.norm().log2().ceil().max(0.0) as i32) + 1;
     let b = a / 2f64.powi(s);
-    let mut term = Matrix3::identity();
-    let mut sum = Matrix3::identity();
-    for k in 1..=14 {
-        term = term * b / k as f64;
-        sum += term;
-    }
-    for _ in 0..s {
-        sum = sum * sum;
-    }
-    sum
-}
-
-fn expm5(a: &nalgebra::Matrix5<f64>) -> nalgebra::Matrix5<f64> {
-    let s = (a.norm().log2().ceil().max(0.0) as i32) + 1;
-    let b = a / 2f64.powi(s);
-    let mut term = nalgebra::Matrix5::identity();
-    let mut sum = nalgebra::Matrix5::identity();
+    let mut term = SMatrix::<f64, N, N>::identity();
+    let mut sum = SMatrix::<f64, N, N>::identity();
     for k in 1..=14 {
         term = term * b / k as f64;
         sum += term;
