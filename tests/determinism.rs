@@ -110,9 +110,19 @@ fn distributed_equals_inproc() {
         if k.contains("wall") || k.contains("realtime") {
             continue;
         }
-        assert_eq!(Some(v), tb.get(k), "summary metric {k}");
+        // Bitwise, so that NaN (a phase that never settled) equals NaN.
+        let bits = |v: &toml::Value| v.as_float().map(f64::to_bits).ok_or_else(|| v.to_string());
+        let other = tb
+            .get(k)
+            .unwrap_or_else(|| panic!("summary metric {k} missing"));
+        assert_eq!(bits(v), bits(other), "summary metric {k}");
     }
-    assert_eq!(sa.get("criteria"), sb.get("criteria"), "criteria");
+    // Same for criteria values; the tables are otherwise compared as text.
+    assert_eq!(
+        sa.get("criteria").map(|c| c.to_string()),
+        sb.get("criteria").map(|c| c.to_string()),
+        "criteria"
+    );
     // Distributed runs wrote their process table and every agent joined.
     let procs = common::read_processes(&a.join("processes.toml")).expect("processes.toml");
     assert_eq!(procs.len(), 10, "{procs:?}");
