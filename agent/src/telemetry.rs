@@ -30,7 +30,14 @@ impl Telemetry {
         let err = |e: &dyn std::fmt::Display| SkeinError::Other(format!("rerun: {e}"));
         let b = rerun::RecordingStreamBuilder::new("skein").recording_id(cfg.recording_id.clone());
         let rec = match (&cfg.save, &cfg.connect) {
-            (_, Some(url)) => b.connect_grpc_opts(url.clone()).map_err(|e| err(&e))?,
+            (_, Some(url)) if skein_core::url_reachable(url) => {
+                b.connect_grpc_opts(url.clone()).map_err(|e| err(&e))?
+            }
+            (None, Some(url)) => {
+                tracing::warn!("no rerun viewer at {url}; not logging this agent's estimates");
+                return Ok(None);
+            }
+            (Some(p), Some(_)) => b.save(p).map_err(|e| err(&e))?,
             (Some(p), None) => b.save(p).map_err(|e| err(&e))?,
             (None, None) => return Ok(None),
         };

@@ -14,3 +14,18 @@ pub mod scenario;
 pub mod topology;
 
 pub use error::{FileError, SkeinError};
+
+/// True when the host:port of a URL such as `rerun+http://HOST:PORT/proxy` accepts a TCP
+/// connection within 0.5 s (used before attaching to a live viewer, which would otherwise
+/// block logging once its queue fills).
+pub fn url_reachable(url: &str) -> bool {
+    use std::net::ToSocketAddrs;
+    let rest = url.split("://").nth(1).unwrap_or(url);
+    let hostport = rest.split('/').next().unwrap_or(rest);
+    let Ok(mut addrs) = hostport.to_socket_addrs() else {
+        return false;
+    };
+    addrs.any(|a| {
+        std::net::TcpStream::connect_timeout(&a, std::time::Duration::from_millis(500)).is_ok()
+    })
+}

@@ -91,7 +91,16 @@ impl Viz {
             .send_properties(true)
             .recording_name(world.scn.raw.name.clone())
             .with_default_blueprint(blueprint());
-        let rec = match (&cfg.save, &cfg.connect) {
+        // A gRPC sink with nobody listening fills its queue and then blocks logging, which
+        // would stall the lockstep: check the viewer is there first, else record to file only.
+        let connect = cfg.connect.as_ref().filter(|url| {
+            let up = skein_core::url_reachable(url);
+            if !up {
+                tracing::warn!("no rerun viewer at {url}; recording to file only");
+            }
+            up
+        });
+        let rec = match (&cfg.save, connect) {
             (Some(path), Some(url)) => {
                 let uri: rerun::external::re_uri::ProxyUri = url.parse().map_err(rr_err)?;
                 let file = rerun::sink::FileSink::new(path).map_err(rr_err)?;
