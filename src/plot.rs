@@ -216,5 +216,82 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         )?;
         count += 1;
     }
+    if trajectories(&m, &dir.join("trajectories_xy.png"))? {
+        count += 1;
+    }
     Ok(count)
+}
+
+/// Top view of every vehicle's path (East right, North up), with the leader, like the
+/// dissertation's 3-D trajectory figures seen from above.
+fn trajectories(m: &Metrics, path: &Path) -> Result<bool> {
+    let mut paths: Vec<(String, &[f64], &[f64])> = Vec::new();
+    for c in &m.columns {
+        if let Some(id) = c.strip_suffix(".x") {
+            if let (Some(x), Some(y)) = (m.col(c), m.col(&format!("{id}.y"))) {
+                paths.push((id.to_string(), x, y));
+            }
+        }
+    }
+    if paths.is_empty() {
+        return Ok(false);
+    }
+    let finite = |v: &[f64]| {
+        v.iter()
+            .copied()
+            .filter(|a| a.is_finite())
+            .collect::<Vec<_>>()
+    };
+    let all_x: Vec<f64> = paths.iter().flat_map(|p| finite(p.1)).collect();
+    let all_y: Vec<f64> = paths.iter().flat_map(|p| finite(p.2)).collect();
+    let (x0, x1) = all_x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &v| {
+            (a.0.min(v), a.1.max(v))
+        });
+    let (y0, y1) = all_y
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &v| {
+            (a.0.min(v), a.1.max(v))
+        });
+    let pad = 1.0;
+    let root = BitMapBackend::new(path, (1000, 1000)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            "trajectories, top view (NED: North up, East right)",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d((y0 - pad)..(y1 + pad), (x0 - pad)..(x1 + pad))?;
+    c.configure_mesh()
+        .x_desc("East y [m]")
+        .y_desc("North x [m]")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    for (k, (name, x, y)) in paths.iter().enumerate() {
+        let col = if name == "leader" {
+            BLACK
+        } else {
+            COLORS[k % COLORS.len()]
+        };
+        c.draw_series(LineSeries::new(
+            x.iter()
+                .zip(y.iter())
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .map(|(a, b)| (*b, *a)),
+            col.stroke_width(2),
+        ))?
+        .label(name.clone())
+        .legend(move |(px, py)| PathElement::new([(px, py), (px + 18, py)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    root.present()?;
+    Ok(true)
 }
