@@ -7,8 +7,8 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    fault_toml, find_on_path, heavy_lock, inject, inject_count, metric, now_ms, pid_alive,
-    read_events, read_pid_lines, read_processes, read_run_info, read_summary, show_events, signal,
+    fault_toml, heavy_lock, inject, inject_count, metric, now_ms, pid_alive, read_events,
+    read_pid_lines, read_processes, read_run_info, read_summary, rrd_stats, show_events, signal,
     start_hover8, BgRun, Ev, Metrics, TempDir,
 };
 
@@ -384,40 +384,9 @@ fn world_killed() {
 
     let rrd = r.out.join("recording.rrd");
     assert!(rrd.exists(), "recording.rrd exists");
-    match find_on_path("rerun") {
-        Some(rerun) => {
-            let out = std::process::Command::new(rerun)
-                .args(["rrd", "stats"])
-                .arg(&rrd)
-                .env("RUST_LOG", "warn")
-                .output()
-                .expect("run rerun rrd stats");
-            let text = format!(
-                "{}{}",
-                String::from_utf8_lossy(&out.stdout),
-                String::from_utf8_lossy(&out.stderr)
-            );
-            assert!(
-                out.status.success(),
-                "rerun rrd stats on a killed world's recording:\n{text}"
-            );
-            let chunks: u64 = text
-                .lines()
-                .find(|l| l.trim_start().starts_with("num_chunks ="))
-                .and_then(|l| {
-                    l.split('=')
-                        .nth(1)?
-                        .chars()
-                        .filter(char::is_ascii_digit)
-                        .collect::<String>()
-                        .parse()
-                        .ok()
-                })
-                .unwrap_or_else(|| panic!("num_chunks in:\n{text}"));
-            println!("recording.rrd: num_chunks = {chunks}");
-            assert!(chunks > 0, "num_chunks = {chunks}");
-        }
-        None => eprintln!("note: `rerun` not on PATH; skipping `rerun rrd stats`"),
+    if let Some((_, chunks, _)) = rrd_stats(&rrd) {
+        println!("recording.rrd: num_chunks = {chunks}");
+        assert!(chunks > 0, "num_chunks = {chunks}");
     }
 }
 

@@ -5,7 +5,6 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::{heavy_lock, read_processes, run, skein, wait, TempDir};
@@ -16,12 +15,6 @@ fn ids() -> Vec<String> {
     let mut v = vec!["world".to_string(), "leader".to_string()];
     v.extend((1..=8).map(|i| format!("uav{i}")));
     v
-}
-
-fn which(name: &str) -> Option<PathBuf> {
-    std::env::split_paths(&std::env::var_os("PATH")?)
-        .map(|d| d.join(name))
-        .find(|p| p.is_file())
 }
 
 fn is_num(s: &str) -> bool {
@@ -121,20 +114,6 @@ fn process_exists(pid: i64) -> bool {
     unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
 }
 
-/// Value of `key = <number>` in `rerun rrd stats` output (digits may be grouped with spaces).
-fn stat(out: &str, key: &str) -> Option<u64> {
-    let line = out
-        .lines()
-        .find(|l| l.trim_start().starts_with(&format!("{key} =")))?;
-    let v: String = line
-        .split('=')
-        .nth(1)?
-        .chars()
-        .filter(|c| c.is_ascii_digit())
-        .collect();
-    v.parse().ok()
-}
-
 #[test]
 fn hover8_distributed_with_recording() {
     let _g = heavy_lock();
@@ -232,34 +211,15 @@ fn hover8_distributed_with_recording() {
         .map(|m| m.len())
         .expect("recording.rrd exists");
     assert!(size > 100_000, "recording.rrd is only {size} bytes");
-    match which("rerun") {
-        Some(rerun) => {
-            let out = Command::new(rerun)
-                .args(["rrd", "stats"])
-                .arg(&rrd)
-                .env("RUST_LOG", "warn")
-                .output()
-                .expect("run rerun rrd stats");
-            let text = format!(
-                "{}{}",
-                String::from_utf8_lossy(&out.stdout),
-                String::from_utf8_lossy(&out.stderr)
+    if let Some((text, chunks, paths)) = common::rrd_stats(&rrd) {
+        assert!(chunks > 0, "num_chunks = {chunks}");
+        assert!(paths >= 10, "num_entity_paths = {paths}");
+        for id in ["uav1", "uav8"] {
+            assert!(
+                text.contains(id),
+                "recording has entities for {id}:\n{text}"
             );
-            assert!(out.status.success(), "rerun rrd stats failed:\n{text}");
-            let chunks =
-                stat(&text, "num_chunks").unwrap_or_else(|| panic!("num_chunks in:\n{text}"));
-            let paths = stat(&text, "num_entity_paths")
-                .unwrap_or_else(|| panic!("num_entity_paths in:\n{text}"));
-            assert!(chunks > 0, "num_chunks = {chunks}");
-            assert!(paths >= 10, "num_entity_paths = {paths}");
-            for id in ["uav1", "uav8"] {
-                assert!(
-                    text.contains(id),
-                    "recording has entities for {id}:\n{text}"
-                );
-            }
         }
-        None => eprintln!("note: `rerun` not on PATH; skipping `rerun rrd stats`"),
     }
 
     // Plots: written by the run, and again by `skein plot`.

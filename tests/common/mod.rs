@@ -611,3 +611,42 @@ pub fn start_hover8(
     }
     BgRun::start(c, &out)
 }
+
+/// `rerun rrd stats` on a recording, when the real rerun CLI is on PATH: asserts it succeeds
+/// and returns its text with `num_chunks` and `num_entity_paths` (digits only, since the CLI
+/// groups thousands as `2 229`).
+#[allow(dead_code)]
+pub fn rrd_stats(rrd: &Path) -> Option<(String, u64, u64)> {
+    let Some(rerun) = find_on_path("rerun") else {
+        eprintln!("note: `rerun` not on PATH; skipping `rerun rrd stats`");
+        return None;
+    };
+    let out = std::process::Command::new(rerun)
+        .args(["rrd", "stats"])
+        .arg(rrd)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run rerun rrd stats");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "rerun rrd stats failed:\n{text}");
+    let stat = |key: &str| -> u64 {
+        text.lines()
+            .find(|l| l.trim_start().starts_with(&format!("{key} =")))
+            .and_then(|l| {
+                l.split('=')
+                    .nth(1)?
+                    .chars()
+                    .filter(char::is_ascii_digit)
+                    .collect::<String>()
+                    .parse()
+                    .ok()
+            })
+            .unwrap_or_else(|| panic!("{key} in:\n{text}"))
+    };
+    let (c, p) = (stat("num_chunks"), stat("num_entity_paths"));
+    Some((text, c, p))
+}
