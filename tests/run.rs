@@ -393,3 +393,44 @@ fn kill_agent_mid_run() {
         assert!(!process_exists(*pid), "{id} (pid {pid}) still running");
     }
 }
+
+/// `--realtime F` paces the world to F× wall time instead of lockstep: a 3 s scenario at
+/// F = 2 takes at least 1.5 s of tick loop, never runs faster than asked, and still finishes
+/// with every agent flying.
+#[test]
+fn realtime_mode_paces_to_the_wall_clock() {
+    let _g = heavy_lock();
+    let dir = TempDir::new("realtime");
+    let out = dir.join("rt");
+    let o = run(
+        &[
+            "run",
+            "scenarios/demo/hover8.toml",
+            "--realtime",
+            "2",
+            "--duration",
+            "3",
+            "--no-plots",
+            "--no-recording",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    assert!(
+        !o.timed_out && matches!(o.code, Some(0) | Some(1)),
+        "{}",
+        o.describe()
+    );
+    let s: toml::Table = std::fs::read_to_string(out.join("summary.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let m = s["metrics"].as_table().unwrap();
+    let rt = m["realtime_factor"].as_float().unwrap();
+    // The factor includes start-up in the wall time, so it can only be below the target.
+    assert!(rt <= 2.05, "paced run went faster than 2x real time: {rt}");
+    assert!(rt > 1.0, "paced run far slower than asked: {rt}");
+    assert_eq!(m["ticks"].as_float().unwrap(), 300.0);
+    assert_eq!(m["agents_alive"].as_float().unwrap(), 8.0);
+}
