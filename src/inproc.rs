@@ -20,7 +20,6 @@ pub struct InProc {
     agents: Vec<FlightSoftware>,
     states: Vec<StateMsg>,
     shares: Vec<ShareMsg>,
-    next_shares: Vec<ShareMsg>,
     cmds: Vec<CmdMsg>,
 }
 
@@ -37,7 +36,6 @@ impl InProc {
             agents: (0..n).map(|i| FlightSoftware::new(scn, i)).collect(),
             states: Vec::with_capacity(n),
             shares: Vec::with_capacity(n),
-            next_shares: Vec::with_capacity(n),
             cmds: Vec::with_capacity(n),
         }
     }
@@ -51,21 +49,21 @@ impl InProc {
         for i in 0..w.n() {
             self.states.push(w.sense(i));
         }
-        self.next_shares.clear();
         self.cmds.clear();
         for (i, a) in self.agents.iter_mut().enumerate() {
             let st = &self.states[i];
             let leader = a.pinned(st.phase as usize).then_some(&lm);
-            let (cmd, share) = a.update(st, &self.shares, leader);
+            // The same links the world relays shares through (loss and delay included).
+            self.shares.clear();
+            w.deliver(i, &mut self.shares);
+            let (cmd, _) = a.update(st, &self.shares, leader);
             self.cmds.push(cmd);
-            self.next_shares.push(share);
         }
         for (i, c) in self.cmds.iter().enumerate() {
             let _ = w.accept(i, c);
         }
         record(w);
         w.end_tick();
-        std::mem::swap(&mut self.shares, &mut self.next_shares);
     }
 }
 

@@ -156,3 +156,51 @@ fn seed_changes_noise_and_repeats_exactly() {
     let first_diff = (0..800).find(|&k| row(&ma, k) != row(&mb, k)).unwrap();
     assert!(first_diff < 50, "seeds diverge only at tick {first_diff}");
 }
+
+/// Degraded links (20% loss, 2 ticks of extra delay on every edge, drawn from the seed) give
+/// the same trajectories distributed and in-process, and lose about 20% of the deliveries.
+#[test]
+fn lossy_links_are_deterministic() {
+    let _g = heavy_lock();
+    let dir = TempDir::new("lossy");
+    let src = std::fs::read_to_string(common::root().join(SCN)).unwrap();
+    let topo = common::root().join("topologies/full.toml");
+    let text = src
+        .replace("../../topologies/full.toml", topo.to_str().unwrap())
+        .replace(
+            "[formation]",
+            "[network]\nloss = 0.2\ndelay = 2\n\n[formation]",
+        );
+    let scn = dir.write("lossy.toml", &text);
+    let go = |name: &str, inproc: bool| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "run",
+            scn.to_str().unwrap(),
+            "--duration",
+            "6",
+            "--no-plots",
+            "--no-recording",
+        ];
+        args.extend(["--out", out.to_str().unwrap()]);
+        if inproc {
+            args.push("--inproc");
+        }
+        let o = run(&args, Duration::from_secs(60));
+        assert!(!o.timed_out, "{}", o.describe());
+        out
+    };
+    let (a, b) = (go("dist", false), go("inproc", true));
+    let ma = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+    let mb = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
+    assert!(ma == mb, "lossy distributed and in-process metrics differ");
+    let s: toml::Table = std::fs::read_to_string(a.join("summary.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let lost = s["metrics"]["shares_lost"].as_float().unwrap();
+    // 600 ticks, 56 directed edges, the first 3 ticks carry nothing yet.
+    let offered = (600.0 - 3.0) * 56.0;
+    let frac = lost / offered;
+    assert!((0.18..0.22).contains(&frac), "lost fraction {frac}");
+}

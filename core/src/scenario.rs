@@ -381,6 +381,25 @@ pub enum ShareRoute {
 pub struct NetworkSpec {
     #[serde(default)]
     pub shares: ShareRoute,
+    /// Probability that a share is lost on an edge, per tick (world route only).
+    #[serde(default)]
+    pub loss: f64,
+    /// Extra delay of every edge, ticks, on top of the one-tick lockstep delay.
+    #[serde(default)]
+    pub delay: u32,
+    /// Per-edge overrides.
+    #[serde(default)]
+    pub links: Vec<LinkSpec>,
+}
+
+/// Loss and delay of the edge `from → to` (what `to` hears from `from`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    pub from: String,
+    pub to: String,
+    pub loss: Option<f64>,
+    pub delay: Option<u32>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -710,6 +729,37 @@ impl Scenario {
                 return Err(err(
                     &field(name),
                     format!("unknown process {target:?} for {name}"),
+                ));
+            }
+        }
+
+        let net = &raw.network;
+        let degraded = net.loss > 0.0 || net.delay > 0 || !net.links.is_empty();
+        if degraded && net.shares == ShareRoute::Direct {
+            return Err(err(
+                "network.shares",
+                "link loss and delay need shares = \"world\"".into(),
+            ));
+        }
+        if !(0.0..=1.0).contains(&net.loss) {
+            return Err(err(
+                "network.loss",
+                format!("must be in [0, 1], got {}", net.loss),
+            ));
+        }
+        for (k, l) in net.links.iter().enumerate() {
+            for (f, id) in [("from", &l.from), ("to", &l.to)] {
+                if topology.index_of(id).is_none() {
+                    return Err(err(
+                        &format!("network.links[{k}].{f}"),
+                        format!("unknown node {id:?}"),
+                    ));
+                }
+            }
+            if let Some(p) = l.loss.filter(|p| !(0.0..=1.0).contains(p)) {
+                return Err(err(
+                    &format!("network.links[{k}].loss"),
+                    format!("must be in [0, 1], got {p}"),
                 ));
             }
         }

@@ -3,6 +3,7 @@
 
 pub mod dynamics;
 pub mod integrators;
+pub mod links;
 pub mod outputs;
 pub mod process;
 pub mod sensing;

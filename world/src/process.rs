@@ -227,7 +227,6 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
 
     let mut world = WorldCore::new(scn.clone(), args.seed);
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
-    let mut shares_prev: Vec<Option<skein_core::msg::ShareMsg>> = vec![None; n];
     let mut relay: Vec<skein_core::msg::ShareMsg> = Vec::with_capacity(n);
     let viz = if args.viz.enabled {
         Some(Viz::new(&args.viz, &world)?)
@@ -324,7 +323,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                 let mut msg = world.sense(i);
                 relay.clear();
                 if via_world {
-                    relay.extend(topo.in_nbrs[i].iter().filter_map(|&(j, _)| shares_prev[j]));
+                    world.deliver(i, &mut relay);
                     msg.n_shares = relay.len() as u16;
                     if topo.pin[i] > 0.0 {
                         msg.leader = world.leader;
@@ -379,13 +378,6 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             if let Some(c) = c {
                 let _ = world.accept(i, c);
             }
-        }
-        for (i, s) in shares_prev.iter_mut().enumerate() {
-            // Relay only what a contributing agent sent, and never a non-finite share.
-            *s = cmds[i]
-                .filter(|_| world.received.contains(i))
-                .map(|c| c.share)
-                .filter(|s| s.pos.iter().chain(&s.vel).all(|x| x.is_finite()));
         }
         out.record(&mut world);
         world.end_tick();

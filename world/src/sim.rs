@@ -66,6 +66,8 @@ pub struct WorldCore {
     pub applied: Vec<[f64; 4]>,
     /// Last flight-software report per agent (for metrics only).
     pub reports: Vec<skein_core::msg::Report>,
+    /// Links the shares travel through (world route).
+    pub links: crate::links::Links,
     sensors: Vec<Sensor>,
     pub tick: u64,
     pub status: Vec<AgentStatus>,
@@ -102,6 +104,7 @@ impl WorldCore {
             bodies,
             applied: vec![[0.0; 4]; n],
             reports: vec![Default::default(); n],
+            links: crate::links::Links::new(&scn, seed),
             sensors,
             tick: 0,
             status: vec![AgentStatus::Pending; n],
@@ -199,6 +202,14 @@ impl WorldCore {
     /// leaves the previous one in force and is counted and logged.
     pub fn accept(&mut self, i: usize, cmd: &CmdMsg) -> Result<(), Reject> {
         let r = self.check(i, cmd);
+        // A contributing agent's share goes on its links, unless it is not finite.
+        let s = &cmd.share;
+        let share_ok = s.agent as usize == i
+            && s.tick == self.tick
+            && s.pos.iter().chain(&s.vel).all(|x| x.is_finite());
+        if share_ok && !matches!(r, Err(Reject::WrongAgent) | Err(Reject::WrongTick)) {
+            self.links.offer(i, cmd.share);
+        }
         match r {
             Ok(()) => {
                 let Actuation::Rotors(w) = cmd.act;
@@ -261,6 +272,13 @@ impl WorldCore {
             self.bodies[i] = x;
         }
         self.tick += 1;
+    }
+
+    /// Shares agent `i` receives this tick over the current phase's graph (appended to `out`).
+    pub fn deliver(&mut self, i: usize, out: &mut Vec<skein_core::msg::ShareMsg>) {
+        let p = self.phase().min(self.scn.phase_topologies.len() - 1);
+        let topo = &self.scn.phase_topologies[p];
+        self.links.deliver(self.tick, i, topo, out);
     }
 
     /// True aerodynamic disturbance acceleration of agent `i` (NED, m/s²).
