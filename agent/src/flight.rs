@@ -39,6 +39,8 @@ pub struct FlightSoftware {
     eso: Option<crate::estimation::eso::Eso>,
     /// ‖e_x‖ limit (Remark 4.2.4).
     e_x_max: Option<f64>,
+    avoid_radius: f64,
+    k_avoid: f64,
     /// Known acceleration applied over the last tick, g e3 − u (the ESO's input), m/s².
     applied: Vec3,
     pub signals: Signals,
@@ -80,6 +82,8 @@ impl FlightSoftware {
                 crate::estimation::eso::Eso::new(c.eso_bandwidth, scn.raw.time.control_dt)
             }),
             e_x_max: c.e_x_max,
+            avoid_radius: c.avoid_radius,
+            k_avoid: c.k_avoid,
             applied: Vec3::zeros(),
             signals: Signals::default(),
         }
@@ -189,7 +193,21 @@ impl FlightSoftware {
             Some(eso) => eso.update(&pos, &vel, &self.applied),
             None => Vec3::zeros(),
         };
-        let (u, acc) = consensus::control(&ex, &ev, &d_hat, &self.gains);
+        // Collision avoidance on top of eq. 4.9: a push away from every heard neighbour inside
+        // the safety radius, growing linearly to k_avoid at contact (a d̂-like extra term).
+        let mut push = Vec3::zeros();
+        if self.avoid_radius > 0.0 {
+            for sh in shares {
+                let d = pos - Vec3::from(sh.pos);
+                let r = d.norm();
+                if r > 1e-6 && r < self.avoid_radius {
+                    push += d / r * (self.k_avoid * (1.0 - r / self.avoid_radius));
+                }
+            }
+        }
+        let (mut u, mut acc) = consensus::control(&ex, &ev, &d_hat, &self.gains);
+        u -= push;
+        acc += push;
         self.applied = Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - u;
         let w = self.se3.update(&u, self.yaw, &q, &omega);
         let rpm = self.alloc.rotor_speeds(w.thrust, &w.moment);
@@ -223,5 +241,71 @@ impl FlightSoftware {
             tag: 0,
         };
         (cmd, share)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skein_core::msg::RigidSensed;
+
+    fn scenario(extra_control: &str) -> Scenario {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+        let path = std::path::Path::new(root).join("scenarios/demo/hover8.toml");
+        let src = std::fs::read_to_string(&path).unwrap().replace(
+            "law = \"consensus\"",
+            &format!("law = \"consensus\"\n{extra_control}"),
+        );
+        Scenario::parse(&src, &path).unwrap()
+    }
+
+    fn state(pos: [f64; 3]) -> StateMsg {
+        StateMsg {
+            version: WIRE_VERSION,
+            tick: 1,
+            t: 0.01,
+            phase: 0,
+            leader_ok: false,
+            contributed: Default::default(),
+            sensed: RigidSensed {
+                pos,
+                vel: [0.0; 3],
+                quat: [1.0, 0.0, 0.0, 0.0],
+                omega: [0.0; 3],
+            },
+            leader: None,
+            n_shares: 0,
+        }
+    }
+
+    /// A neighbour inside the avoidance radius pushes the agent straight away from it; outside
+    /// it, or with avoidance off, the command is the plain consensus one.
+    #[test]
+    fn avoidance_pushes_apart_only_when_close() {
+        let acc = |extra: &str, gap: f64| {
+            let scn = scenario(extra);
+            let mut f = FlightSoftware::new(&scn, 1);
+            // uav2 sits at its slot (0, 2, -10); uav3 is `gap` metres East of it, also at rest.
+            let nb = ShareMsg {
+                version: WIRE_VERSION,
+                tick: 0,
+                agent: 2,
+                pos: [0.0, 2.0 + gap, -10.0],
+                vel: [0.0; 3],
+            };
+            f.update(&state([0.0, 2.0, -10.0]), &[nb], None);
+            f.signals.acc_cmd
+        };
+        let base = acc("", 0.5);
+        let near = acc("avoid_radius = 1.5\nk_avoid = 4.0", 0.5);
+        let far = acc("avoid_radius = 1.5\nk_avoid = 4.0", 2.0);
+        let push = near - base;
+        // 4 (1 − 0.5/1.5) = 2.667 m/s² toward −y (away from the neighbour).
+        assert!(
+            (push - Vec3::new(0.0, -4.0 * (1.0 - 0.5 / 1.5), 0.0)).norm() < 1e-9,
+            "{push}"
+        );
+        let base_far = acc("", 2.0);
+        assert!((far - base_far).norm() < 1e-12);
     }
 }

@@ -68,6 +68,47 @@ pub fn offsets(shape: &str, n: usize, spacing: f64) -> Vec<Vec3> {
         .collect()
 }
 
+/// Slot for each agent in `next` minimising Σ‖next[slot] − prev[agent]‖², with agent 0 kept
+/// in slot 0 (the pinned front). Exhaustive for up to 9 agents (8! permutations), identity
+/// beyond that.
+pub fn assign(prev: &[Vec3], next: &[Vec3]) -> Vec<usize> {
+    let n = prev.len();
+    let identity: Vec<usize> = (0..n).collect();
+    if n < 2 || n > 9 || next.len() != n {
+        return identity;
+    }
+    let cost = |p: &[usize]| -> f64 { (0..n).map(|i| (next[p[i]] - prev[i]).norm_squared()).sum() };
+    let mut rest: Vec<usize> = (1..n).collect();
+    let mut best = identity.clone();
+    let mut best_cost = cost(&identity);
+    // Heap's algorithm over slots 1..n for agents 1..n.
+    let m = rest.len();
+    let mut c = vec![0usize; m];
+    let mut i = 0;
+    while i < m {
+        if c[i] < i {
+            if i % 2 == 0 {
+                rest.swap(0, i);
+            } else {
+                rest.swap(c[i], i);
+            }
+            let mut p = vec![0];
+            p.extend_from_slice(&rest);
+            let v = cost(&p);
+            if v < best_cost - 1e-12 {
+                best_cost = v;
+                best = p;
+            }
+            c[i] += 1;
+            i = 0;
+        } else {
+            c[i] = 0;
+            i += 1;
+        }
+    }
+    best
+}
+
 /// Rotate a heading-frame offset to NED by the leader yaw.
 pub fn to_ned(off: &Vec3, yaw: f64) -> Vec3 {
     let (s, c) = yaw.sin_cos();
@@ -77,6 +118,26 @@ pub fn to_ned(off: &Vec3, yaw: f64) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn assignment_keeps_the_front_and_never_costs_more() {
+        let line = offsets("line", 8, 2.0);
+        for shape in ["square", "circle", "triangle"] {
+            let next = offsets(shape, 8, 2.0);
+            let s = assign(&line, &next);
+            assert_eq!(s[0], 0);
+            let mut sorted = s.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..8).collect::<Vec<_>>(), "a permutation");
+            let cost = |p: &[usize]| {
+                (0..8)
+                    .map(|i| (next[p[i]] - line[i]).norm_squared())
+                    .sum::<f64>()
+            };
+            let id: Vec<usize> = (0..8).collect();
+            assert!(cost(&s) <= cost(&id) + 1e-12);
+        }
+    }
 
     #[test]
     fn closest_pair_is_spacing() {

@@ -251,11 +251,19 @@ pub struct FormationSpec {
     /// Nominal spacing between neighbouring agents, m.
     #[serde(default = "two")]
     pub spacing: f64,
+    /// Assign agents to the slots of each new shape to minimise the total squared travel from
+    /// the previous shape (uav1 keeps the front slot), so transitions do not cross paths. Each
+    /// phase's graph is relabelled with the same assignment, which leaves its spectrum intact.
+    #[serde(default)]
+    pub assign: bool,
 }
 
 impl Default for FormationSpec {
     fn default() -> Self {
-        Self { spacing: 2.0 }
+        Self {
+            spacing: 2.0,
+            assign: false,
+        }
     }
 }
 
@@ -308,6 +316,16 @@ pub struct ControlSpec {
     pub eso_bandwidth: f64,
     /// Saturation of ‖e_x‖, m (Remark 4.2.4): long transitions at bounded speed.
     pub e_x_max: Option<f64>,
+    /// Collision avoidance: neighbours closer than this push the agent away, m (0 = off).
+    #[serde(default)]
+    pub avoid_radius: f64,
+    /// Gain of the avoidance push, m/s² at contact.
+    #[serde(default = "k_avoid")]
+    pub k_avoid: f64,
+}
+
+fn k_avoid() -> f64 {
+    4.0
 }
 
 fn eso_bw() -> f64 {
@@ -470,6 +488,10 @@ pub struct Scenario {
     pub ticks: u64,
     /// Physics steps per control tick.
     pub substeps: u32,
+    /// Per phase: the formation slot each agent occupies.
+    pub slots: Vec<Vec<usize>>,
+    /// Per phase: the shape's slot offsets Δ (NED).
+    slot_offsets: Vec<Vec<crate::math::Vec3>>,
 }
 
 impl Scenario {
@@ -766,7 +788,37 @@ impl Scenario {
 
         let mut raw = raw;
         raw.phases = phases.clone();
+        let n = topology.len();
+        let yaw = raw.leader.heading_deg.to_radians();
+        let slot_offsets: Vec<Vec<crate::math::Vec3>> = phases
+            .iter()
+            .map(|p| {
+                crate::formation::offsets(&p.formation, n, raw.formation.spacing)
+                    .iter()
+                    .map(|o| crate::formation::to_ned(o, yaw))
+                    .collect()
+            })
+            .collect();
+        let mut slots: Vec<Vec<usize>> = vec![(0..n).collect()];
+        for k in 1..phases.len() {
+            let prev: Vec<crate::math::Vec3> = (0..n)
+                .map(|i| slot_offsets[k - 1][slots[k - 1][i]])
+                .collect();
+            let s = if raw.formation.assign {
+                crate::formation::assign(&prev, &slot_offsets[k])
+            } else {
+                (0..n).collect()
+            };
+            slots.push(s);
+        }
+        let phase_topologies = phase_topologies
+            .iter()
+            .zip(&slots)
+            .map(|(t, s)| t.relabelled(s))
+            .collect();
         Ok(Scenario {
+            slots,
+            slot_offsets,
             file: path.to_path_buf(),
             raw,
             vehicle,
@@ -806,11 +858,10 @@ impl Scenario {
 
     /// Formation offsets Δ_0i (NED, rotated by the leader's forward heading) for `phase`.
     pub fn offsets_ned(&self, phase: usize) -> Vec<crate::math::Vec3> {
-        let p = &self.phases[phase.min(self.phases.len() - 1)];
-        let yaw = self.raw.leader.heading_deg.to_radians();
-        crate::formation::offsets(&p.formation, self.n_agents(), self.raw.formation.spacing)
+        let k = phase.min(self.phases.len() - 1);
+        self.slots[k]
             .iter()
-            .map(|o| crate::formation::to_ned(o, yaw))
+            .map(|&s| self.slot_offsets[k][s])
             .collect()
     }
 

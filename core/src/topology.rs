@@ -197,6 +197,27 @@ impl Topology {
         Ok(topo)
     }
 
+    /// The same graph on other labels: agent i takes the place of node `slot[i]`, so agent i
+    /// hears agent j when node `slot[i]` hears node `slot[j]`. The spectrum is unchanged.
+    pub fn relabelled(&self, slot: &[usize]) -> Self {
+        let n = self.len();
+        let mut agent_at = vec![0; n];
+        for (i, &s) in slot.iter().enumerate() {
+            agent_at[s] = i;
+        }
+        let mut t = self.clone();
+        for i in 0..n {
+            let mut l: Vec<(usize, f64)> = self.in_nbrs[slot[i]]
+                .iter()
+                .map(|&(sj, w)| (agent_at[sj], w))
+                .collect();
+            l.sort_by_key(|&(j, _)| j);
+            t.in_nbrs[i] = l;
+            t.pin[i] = self.pin[slot[i]];
+        }
+        t
+    }
+
     pub fn len(&self) -> usize {
         self.nodes.len()
     }
@@ -358,4 +379,23 @@ fn key_on_line(src: &str, line: usize) -> Option<String> {
         .trim_end_matches(']')
         .trim();
     (!key.is_empty()).then(|| key.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relabelling_keeps_the_spectrum_and_moves_edges() {
+        let src = "nodes = [\"a\", \"b\", \"c\", \"d\"]\npinned = { a = 1.0 }\nundirected = true\nedges = [ { from = \"a\", to = \"b\" }, { from = \"b\", to = \"c\" }, { from = \"c\", to = \"d\" } ]\n";
+        let t = Topology::parse(src, Path::new("p4.toml")).unwrap();
+        let r = t.relabelled(&[0, 3, 1, 2]);
+        let (a, b) = (t.spectrum(), r.spectrum());
+        for (x, y) in a.eigenvalues.iter().zip(&b.eigenvalues) {
+            assert!((x - y).abs() < 1e-12);
+        }
+        // Agent 1 now sits at node d (slot 3), whose only neighbour is node c = agent 3.
+        assert_eq!(r.in_nbrs[1], vec![(3, 1.0)]);
+        assert_eq!(r.pin[0], 1.0);
+    }
 }
