@@ -74,7 +74,7 @@ pub fn offsets(shape: &str, n: usize, spacing: f64) -> Vec<Vec3> {
 pub fn assign(prev: &[Vec3], next: &[Vec3]) -> Vec<usize> {
     let n = prev.len();
     let identity: Vec<usize> = (0..n).collect();
-    if n < 2 || n > 9 || next.len() != n {
+    if !(2..=9).contains(&n) || next.len() != n {
         return identity;
     }
     let cost = |p: &[usize]| -> f64 { (0..n).map(|i| (next[p[i]] - prev[i]).norm_squared()).sum() };

@@ -206,14 +206,14 @@ impl Topology {
             agent_at[s] = i;
         }
         let mut t = self.clone();
-        for i in 0..n {
-            let mut l: Vec<(usize, f64)> = self.in_nbrs[slot[i]]
+        for (i, &si) in slot.iter().enumerate() {
+            let mut l: Vec<(usize, f64)> = self.in_nbrs[si]
                 .iter()
                 .map(|&(sj, w)| (agent_at[sj], w))
                 .collect();
             l.sort_by_key(|&(j, _)| j);
             t.in_nbrs[i] = l;
-            t.pin[i] = self.pin[slot[i]];
+            t.pin[i] = self.pin[si];
         }
         t
     }
