@@ -86,6 +86,8 @@ pub struct Outputs {
     last_flush: Instant,
     stats: Stats,
     line: String,
+    /// Scratch: live agents this tick.
+    live: Vec<usize>,
     started: Instant,
 }
 
@@ -138,6 +140,7 @@ impl Outputs {
                 ..Stats::default()
             },
             line: String::with_capacity(4096),
+            live: Vec::with_capacity(world.n()),
             started: Instant::now(),
         })
     }
@@ -167,9 +170,9 @@ impl Outputs {
             *e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
             alt_min = alt_min.min(-v.pos.z);
         }
-        let live: Vec<usize> = (0..n)
-            .filter(|&i| world.status[i] != AgentStatus::Lost)
-            .collect();
+        let mut live = std::mem::take(&mut self.live);
+        live.clear();
+        live.extend((0..n).filter(|&i| world.status[i] != AgentStatus::Lost));
         let emax = live.iter().map(|&i| errs[i]).fold(0.0, f64::max);
         let emean = live.iter().map(|&i| errs[i]).sum::<f64>() / live.len().max(1) as f64;
         let t = world.t();
@@ -252,6 +255,7 @@ impl Outputs {
             );
         }
         let _ = writeln!(self.metrics, "{}", self.line);
+        self.live = live;
         if let Some(v) = &mut self.viz {
             v.log_tick(world, &errs[..n]);
         }

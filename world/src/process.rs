@@ -228,6 +228,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
     let mut world = WorldCore::new(scn.clone(), args.seed);
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
     let mut relay: Vec<skein_core::msg::ShareMsg> = Vec::with_capacity(n);
+    let mut cmds: Vec<Option<CmdMsg>> = vec![None; n];
     let viz = if args.viz.enabled {
         Some(Viz::new(&args.viz, &world)?)
     } else {
@@ -344,7 +345,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             Some(p) => run_start + p * (k as u32 + 1),
             None => Instant::now() + agent_timeout,
         };
-        let cmds = {
+        {
             let (m, cv) = &*inbox;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
             while !b.complete() {
@@ -368,12 +369,14 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                     .unwrap_or_else(|p| p.into_inner())
                     .0;
             }
-            let cmds: Vec<Option<CmdMsg>> = b.cmds.iter_mut().map(Option::take).collect();
+            // Swap the tick's commands out (no allocation per tick).
+            for (slot, c) in cmds.iter_mut().zip(b.cmds.iter_mut()) {
+                *slot = c.take();
+            }
             b.got = AgentSet::default();
             b.tick = k + 1;
             apply_changes(&mut b, &mut world, &mut out);
-            cmds
-        };
+        }
         for (i, c) in cmds.iter().enumerate() {
             if let Some(c) = c {
                 let _ = world.accept(i, c);
