@@ -3,8 +3,6 @@
 //!
 //! Only this module names zenoh types, so a zenoh version bump touches one file.
 
-use std::sync::Arc;
-
 use serde::Serialize;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
@@ -310,9 +308,6 @@ pub fn shutdown<T: Send + 'static>(parts: T, bus: Bus, timeout: std::time::Durat
         tracing::warn!("zenoh shutdown still running after {timeout:?}; exiting anyway");
     }
 }
-
-/// Shared handle type for callbacks that need a publisher.
-pub type SharedPub = Arc<std::sync::Mutex<Pub>>;
 
 #[cfg(test)]
 mod tests {

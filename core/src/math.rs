@@ -54,24 +54,10 @@ pub fn orthonormality_error(r: &Mat3) -> Real {
     (r.transpose() * r - Mat3::identity()).norm()
 }
 
-/// Rotation matrix from ZYX Euler angles (yaw ψ, pitch θ, roll φ), body to NED.
-#[must_use]
-pub fn rot_zyx(yaw: Real, pitch: Real, roll: Real) -> Mat3 {
-    *UnitQuat::from_euler_angles(roll, pitch, yaw)
-        .to_rotation_matrix()
-        .matrix()
-}
-
 /// Project `v` onto the tangent plane of S² at unit vector `q`: `(I − q qᵀ) v`.
 #[inline]
 pub fn s2_project(q: &Vec3, v: &Vec3) -> Vec3 {
     v - q * q.dot(v)
-}
-
-/// True when every component is finite.
-#[inline]
-pub fn all_finite(v: &[Real]) -> bool {
-    v.iter().all(|x| x.is_finite())
 }
 
 #[cfg(test)]

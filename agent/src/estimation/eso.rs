@@ -48,11 +48,6 @@ impl Eso {
         }
     }
 
-    /// Eigenvalues of H (all at −ω_o).
-    pub fn error_poles(&self) -> [f64; 3] {
-        [-self.bandwidth; 3]
-    }
-
     /// Update with measured position `y` and the acceleration the controller applied over
     /// the last tick, `u` (NED, m/s², gravity and thrust included). Returns d̂.
     pub fn update(&mut self, y: &Vec3, vel: &Vec3, u: &Vec3) -> Vec3 {
