@@ -7,9 +7,9 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    fault_toml, heavy_lock, inject, inject_count, metric, now_ms, pid_alive, read_events,
-    read_pid_lines, read_processes, read_run_info, read_summary, rrd_stats, show_events, signal,
-    start_hover8, BgRun, Ev, Metrics, TempDir,
+    assert_stays_in_formation, fault_toml, heavy_lock, inject, inject_count, metric, now_ms,
+    pid_alive, read_events, read_pid_lines, read_processes, read_run_info, read_summary, rrd_stats,
+    show_events, signal, start_hover8, BgRun, Ev, Metrics, TempDir,
 };
 
 fn start(
@@ -500,11 +500,7 @@ fn forged_traffic_rejected() {
     assert_eq!(metric(&s, "messages_dropped"), dropped as f64);
     assert!(dropped >= garbage + wrongv);
     assert_eq!(metric(&s, "agents_alive"), 8.0);
-    let m = Metrics::read(&r.out);
-    let e3 = m.column("uav3.formation_error");
-    let max = e3.iter().copied().fold(0.0, f64::max);
-    println!("uav3 formation error max {max:.3} m");
-    assert!(max < 10.0, "uav3 formation error reached {max} m");
+    assert_stays_in_formation(&r.out, "uav3", 10.0);
 }
 
 /// Case 8: Chaos from a seeded RNG: three distinct agents among uav2..uav8 killed at random times

@@ -11,8 +11,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use common::{
-    heavy_lock, inject, inject_count, metric, read_events, read_run_info, read_summary,
-    show_events, start_hover8, Ev, Metrics, Out, TempDir,
+    assert_stays_in_formation, heavy_lock, inject, inject_count, metric, read_events,
+    read_run_info, read_summary, show_events, start_hover8, Ev, Out, TempDir,
 };
 
 /// `<out>/secure-dictionary.txt`: `user:password` lines.
@@ -135,11 +135,7 @@ fn secure_access_control() {
     let s = read_summary(&r.out);
     assert_eq!(metric(&s, "agents_alive"), 8.0, "{}", all());
     assert_eq!(metric(&s, "commands_rejected"), 20.0, "{}", all());
-    let m = Metrics::read(&r.out);
-    let e3 = m.column("uav3.formation_error");
-    let max = e3.iter().copied().fold(0.0, f64::max);
-    println!("uav3 formation error max {max:.3} m");
-    assert!(max < 10.0, "uav3 formation error reached {max} m");
+    assert_stays_in_formation(&r.out, "uav3", 10.0);
 }
 
 /// (d) Lockstep determinism holds under `--secure`: same seed and duration, byte-identical

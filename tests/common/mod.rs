@@ -650,3 +650,16 @@ pub fn rrd_stats(rrd: &Path) -> Option<(String, u64, u64)> {
     let (c, p) = (stat("num_chunks"), stat("num_entity_paths"));
     Some((text, c, p))
 }
+
+/// `id`'s formation error never exceeds `limit` metres over the whole run (it was not hijacked).
+#[allow(dead_code)]
+pub fn assert_stays_in_formation(out: &Path, id: &str, limit: f64) {
+    let m = Metrics::read(out);
+    let max = m
+        .column(&format!("{id}.formation_error"))
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    println!("{id} formation error max {max:.3} m");
+    assert!(max < limit, "{id} formation error reached {max} m");
+}

@@ -30,6 +30,10 @@ pub struct Viz {
     /// Per phase: undirected edge list (i, j), i < j, or directed (j → i).
     edges: Vec<Vec<(usize, usize)>>,
     strips: Vec<[[f32; 3]; 2]>,
+    /// Per agent, built once: transform, formation-error, altitude and rotor-speed paths.
+    paths: Vec<[rerun::EntityPath; 4]>,
+    /// Scratch: positions this tick.
+    pos: Vec<[f32; 3]>,
 }
 
 fn rr_err(e: impl std::fmt::Display) -> SkeinError {
@@ -50,6 +54,19 @@ const PALETTE: [[u8; 3]; 8] = [
 fn color(i: usize) -> rerun::Color {
     let c = PALETTE[i % PALETTE.len()];
     rerun::Color::from_rgb(c[0], c[1], c[2])
+}
+
+fn ids_paths(ids: &[String]) -> Vec<[rerun::EntityPath; 4]> {
+    ids.iter()
+        .map(|id| {
+            [
+                format!("world/vehicles/{id}").into(),
+                format!("plots/formation_error/{id}").into(),
+                format!("plots/altitude/{id}").into(),
+                format!("plots/rotor_rpm/{id}").into(),
+            ]
+        })
+        .collect()
 }
 
 /// Default layout: the 3-D scene large, the time series stacked beside it, events below.
@@ -135,6 +152,8 @@ impl Viz {
             ids,
             edges,
             strips: Vec::new(),
+            paths: ids_paths(&scn.topology.nodes),
+            pos: Vec::with_capacity(scn.n_agents()),
         };
         v.log_static(world).map_err(rr_err)?;
         Ok(v)
@@ -186,14 +205,14 @@ impl Viz {
         let rec = &self.rec;
         rec.set_time_sequence("tick", world.tick as i64);
         rec.set_duration_secs("sim_time", world.t());
-        let mut pos = Vec::with_capacity(self.ids.len());
-        for (i, id) in self.ids.iter().enumerate() {
+        self.pos.clear();
+        for (i, paths) in self.paths.iter().enumerate() {
             let v = Multirotor::view(&world.bodies[i]);
             let p = [v.pos.x as f32, v.pos.y as f32, v.pos.z as f32];
-            pos.push(p);
+            self.pos.push(p);
             let q = v.q;
             rec.log(
-                format!("world/vehicles/{id}"),
+                paths[0].clone(),
                 &rerun::Transform3D::from_translation_rotation(
                     p,
                     rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
@@ -201,19 +220,10 @@ impl Viz {
             )?;
             let e = form_err[i];
             if e.is_finite() {
-                rec.log(
-                    format!("plots/formation_error/{id}"),
-                    &rerun::Scalars::single(e),
-                )?;
+                rec.log(paths[1].clone(), &rerun::Scalars::single(e))?;
             }
-            rec.log(
-                format!("plots/altitude/{id}"),
-                &rerun::Scalars::single(-v.pos.z),
-            )?;
-            rec.log(
-                format!("plots/rotor_rpm/{id}"),
-                &rerun::Scalars::single(v.rpm.mean()),
-            )?;
+            rec.log(paths[2].clone(), &rerun::Scalars::single(-v.pos.z))?;
+            rec.log(paths[3].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
         }
         if let Some(l) = world.leader_state() {
             rec.log(
@@ -230,7 +240,7 @@ impl Viz {
         for &(j, i) in &self.edges[phase] {
             let up = |k: usize| world.status[k] != AgentStatus::Lost;
             if up(i) && up(j) {
-                self.strips.push([pos[j], pos[i]]);
+                self.strips.push([self.pos[j], self.pos[i]]);
             }
         }
         rec.log(
