@@ -62,6 +62,8 @@ impl FlightSoftware {
                 mass: p.mass,
                 j,
                 gains: Se3Gains {
+                    tilt_max: c.tilt_max_deg.to_radians(),
+                    u_z_min: c.thrust_min_g * skein_core::math::GRAVITY,
                     k_r: c.k_r,
                     k_omega: c.k_omega,
                     k_r_yaw: c.k_r_yaw,
@@ -183,34 +185,59 @@ impl FlightSoftware {
             ex += x2;
             ev += v2;
         }
+        // Remark 4.2.4, on the horizontal part only: transitions are horizontal, and an altitude
+        // error must stay free to grow against a vertical disturbance (rotor lift in wind)
+        // larger than k_x·e_x_max, or the formation would climb away without the ESO.
         if let Some(m) = self.e_x_max {
-            let n = ex.norm();
+            let n = (ex.x * ex.x + ex.y * ex.y).sqrt();
             if n > m {
-                ex *= m / n;
+                ex.x *= m / n;
+                ex.y *= m / n;
             }
         }
         let d_hat = match &mut self.eso {
             Some(eso) => eso.update(&pos, &vel, &self.applied),
             None => Vec3::zeros(),
         };
-        // Collision avoidance on top of eq. 4.9: a push away from every heard neighbour inside
-        // the safety radius, growing linearly to k_avoid at contact (a d̂-like extra term).
-        let mut push = Vec3::zeros();
+        // Collision avoidance on top of eq. 4.9, from what the proximity sensor sees inside the
+        // safety radius R: the consensus command may not drive toward such a vehicle (that
+        // component is removed), and a barrier push k_avoid (R/r − 1) (k_avoid at r = R/2,
+        // capped at 3 k_avoid) drives away from it.
+        let (mut u, mut acc) = consensus::control(&ex, &ev, &d_hat, &self.gains);
         if self.avoid_radius > 0.0 {
-            for sh in shares {
-                let d = pos - Vec3::from(sh.pos);
+            let mut push = Vec3::zeros();
+            // Closing speed is damped too, at 2√(k_avoid/R): the barrier alone lets a fast
+            // approach coast inside it.
+            let c_damp = 2.0 * (self.k_avoid / self.avoid_radius).sqrt();
+            for (rel, rel_vel) in st.nearby.iter() {
+                let d = -Vec3::from(*rel);
                 let r = d.norm();
                 if r > 1e-6 && r < self.avoid_radius {
-                    push += d / r * (self.k_avoid * (1.0 - r / self.avoid_radius));
+                    let n = d / r;
+                    let toward = acc.dot(&n);
+                    if toward < 0.0 {
+                        acc -= n * toward;
+                    }
+                    let closing = Vec3::from(*rel_vel).dot(&n);
+                    if closing > 0.0 {
+                        push += n * (c_damp * closing);
+                    }
+                    let mag =
+                        (self.k_avoid * (self.avoid_radius / r - 1.0)).min(3.0 * self.k_avoid);
+                    push += n * mag;
                 }
             }
+            acc += push;
+            u = Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) + d_hat - acc;
         }
-        let (mut u, mut acc) = consensus::control(&ex, &ev, &d_hat, &self.gains);
-        u -= push;
-        acc += push;
-        self.applied = Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - u;
         let w = self.se3.update(&u, self.yaw, &q, &omega);
-        let rpm = self.alloc.rotor_speeds(w.thrust, &w.moment);
+        let (rpm, thrust) = self.alloc.rotor_speeds(w.thrust, &w.moment);
+        // The ESO's known input is the specific force the allocated rotor thrust produces at
+        // the measured attitude, not the commanded u: attitude lag and the tilt, thrust and
+        // rotor limits are then not mistaken for disturbance (which would feed back via d̂).
+        let b3 = q.to_rotation_matrix() * skein_core::math::e3();
+        self.applied =
+            Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - b3 * (thrust / self.se3.mass);
         self.signals = Signals {
             e_x: ex,
             e_v: ev,
@@ -275,11 +302,12 @@ mod tests {
             },
             leader: None,
             n_shares: 0,
+            nearby: Default::default(),
         }
     }
 
-    /// A neighbour inside the avoidance radius pushes the agent straight away from it; outside
-    /// it, or with avoidance off, the command is the plain consensus one.
+    /// A vehicle the proximity sensor sees inside the avoidance radius pushes the agent straight
+    /// away from it; outside it, or with avoidance off, the command is the plain consensus one.
     #[test]
     fn avoidance_pushes_apart_only_when_close() {
         let acc = |extra: &str, gap: f64| {
@@ -293,18 +321,19 @@ mod tests {
                 pos: [0.0, 2.0 + gap, -10.0],
                 vel: [0.0; 3],
             };
-            f.update(&state([0.0, 2.0, -10.0]), &[nb], None);
+            let mut st = state([0.0, 2.0, -10.0]);
+            st.nearby.n = 1;
+            st.nearby.rel[0] = [0.0, gap, 0.0];
+            f.update(&st, &[nb], None);
             f.signals.acc_cmd
         };
         let base = acc("", 0.5);
         let near = acc("avoid_radius = 1.5\nk_avoid = 4.0", 0.5);
         let far = acc("avoid_radius = 1.5\nk_avoid = 4.0", 2.0);
-        let push = near - base;
-        // 4 (1 − 0.5/1.5) = 2.667 m/s² toward −y (away from the neighbour).
-        assert!(
-            (push - Vec3::new(0.0, -4.0 * (1.0 - 0.5 / 1.5), 0.0)).norm() < 1e-9,
-            "{push}"
-        );
+        // The consensus part toward the vehicle (+y) is removed, then the barrier pushes
+        // 4 (1.5/0.5 − 1) = 8 m/s² toward −y; the other axes are untouched.
+        let expect = Vec3::new(base.x, base.y.min(0.0) - 8.0, base.z);
+        assert!((near - expect).norm() < 1e-9, "{near} vs {expect}");
         let base_far = acc("", 2.0);
         assert!((far - base_far).norm() < 1e-12);
     }

@@ -3,6 +3,11 @@
 //!
 //! The control step runs inside the subscriber callback that completes a tick's inputs (as
 //! zenoh's z_pong does), so a tick costs one wake-up per agent and no extra thread hop.
+//!
+//! With direct shares the agent follows the topology schedule at run time: it subscribes to
+//! the next phase's in-neighbours [`SUB_LEAD`] ticks before the switch (share(k−1) of a new
+//! neighbour is published before state(k) announces the new phase, so subscribing on the
+//! switch itself would miss it) and drops the old ones as long after it.
 
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
@@ -21,6 +26,44 @@ use crate::telemetry::{Telemetry, TelemetryConfig};
 
 /// Ring depth for buffered shares and leader messages, in ticks.
 const RING: usize = 8;
+
+/// Ticks before (and after) a topology switch during which both phases' in-neighbours are
+/// subscribed.
+pub const SUB_LEAD: u64 = 100;
+
+/// Share subscriptions over the run: from each tick on, the in-neighbours to listen to.
+pub fn subscription_plan(scn: &Scenario, fsw: &FlightSoftware) -> Vec<(u64, Vec<usize>)> {
+    let dt = scn.raw.time.control_dt;
+    let starts: Vec<u64> = scn
+        .phases
+        .iter()
+        .map(|p| (p.at / dt).round() as u64)
+        .collect();
+    let set = |k: usize| -> Vec<usize> { fsw.in_neighbours(k).iter().map(|&(j, _)| j).collect() };
+    let mut plan = vec![(0, set(0))];
+    for (k, &start) in starts.iter().enumerate().skip(1) {
+        let mut both = set(k - 1);
+        both.extend(set(k));
+        both.sort_unstable();
+        both.dedup();
+        plan.push((start.saturating_sub(SUB_LEAD), both));
+        plan.push((start + SUB_LEAD, set(k)));
+    }
+    // Overlapping windows (phases shorter than 2·SUB_LEAD ticks): keep the union.
+    plan.sort_by_key(|p| p.0);
+    let mut out: Vec<(u64, Vec<usize>)> = Vec::with_capacity(plan.len());
+    for (t, s) in plan {
+        match out.last_mut() {
+            Some(last) if last.0 == t => {
+                last.1.extend(s);
+                last.1.sort_unstable();
+                last.1.dedup();
+            }
+            _ => out.push((t, s)),
+        }
+    }
+    out
+}
 
 /// How an agent process ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -66,6 +109,16 @@ struct Loop {
     dropped: u64,
     ticks: u64,
     telemetry: Option<Telemetry>,
+    /// Next tick at which the share subscriptions change (`u64::MAX`: none), and where to say so.
+    resub_at: u64,
+    resub_tx: Option<mpsc::Sender<Wake>>,
+}
+
+/// What wakes the agent's main thread.
+enum Wake {
+    Exit(AgentExit),
+    /// The tick reached the next change of the share subscriptions.
+    Resub(u64),
 }
 
 impl Loop {
@@ -111,6 +164,12 @@ impl Loop {
         let Some(st) = self.pending else { return };
         let phase = st.phase as usize;
         let k = st.tick;
+        if k >= self.resub_at {
+            self.resub_at = u64::MAX;
+            if let Some(tx) = &self.resub_tx {
+                let _ = tx.send(Wake::Resub(k));
+            }
+        }
         self.scratch.clear();
         for &(j, _) in self.fsw.in_neighbours(phase) {
             let want = k.checked_sub(1);
@@ -163,6 +222,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let bus = Bus::open(&args.bus)?;
     let fsw = FlightSoftware::new(scn, index);
     let nbrs = fsw.all_in_neighbours();
+    let plan = subscription_plan(scn, &fsw);
     let pinned = fsw.ever_pinned();
     let n = scn.n_agents();
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
@@ -186,8 +246,11 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         dropped: 0,
         ticks: 0,
         telemetry: Telemetry::new(&args.telemetry, &args.id)?,
+        resub_at: plan.get(1).map_or(u64::MAX, |p| p.0),
+        resub_tx: None,
     }));
-    let (tx, rx) = mpsc::channel::<AgentExit>();
+    let (tx, rx) = mpsc::channel::<Wake>();
+    state.lock().unwrap_or_else(|p| p.into_inner()).resub_tx = Some(tx.clone());
 
     let mut subs = Vec::new();
     {
@@ -205,10 +268,10 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
             }
         })?);
     }
-    for &j in nbrs.iter().filter(|_| !via_world) {
+    let share_sub = |j: usize| {
         let st = state.clone();
         let key = keys.share(&scn.topology.nodes[j]);
-        subs.push(bus.subscribe(key, move |_, bytes| {
+        bus.subscribe(key, move |_, bytes| {
             let mut l = st.lock().unwrap_or_else(|p| p.into_inner());
             match decode::<ShareMsg>(bytes) {
                 Ok(m) if m.agent as usize == j => {
@@ -217,7 +280,25 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
                 }
                 _ => l.dropped += 1,
             }
-        })?);
+        })
+    };
+    // Share subscriptions by neighbour index, changed at run time by the plan.
+    let mut share_subs: Vec<Option<skein_core::bus::Sub>> = (0..n).map(|_| None).collect();
+    let apply_plan = |want: &[usize],
+                      share_subs: &mut Vec<Option<skein_core::bus::Sub>>|
+     -> Result<(), SkeinError> {
+        for (j, s) in share_subs.iter_mut().enumerate() {
+            let wanted = want.contains(&j);
+            if wanted && s.is_none() {
+                *s = Some(share_sub(j)?);
+            } else if !wanted && s.is_some() {
+                *s = None;
+            }
+        }
+        Ok(())
+    };
+    if !via_world {
+        apply_plan(&plan[0].1, &mut share_subs)?;
     }
     if pinned && !via_world {
         let st = state.clone();
@@ -236,7 +317,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         let tx = tx.clone();
         subs.push(bus.subscribe(keys.end(), move |_, bytes| {
             if decode::<EndMsg>(bytes).is_ok() {
-                let _ = tx.send(AgentExit::Finished);
+                let _ = tx.send(Wake::Exit(AgentExit::Finished));
             }
         })?);
     }
@@ -247,7 +328,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
             if alive {
                 let _ = seen_tx.send(());
             } else {
-                let _ = tx.send(AgentExit::WorldLost);
+                let _ = tx.send(Wake::Exit(AgentExit::WorldLost));
             }
         })?);
     }
@@ -307,7 +388,29 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
 
     let startup = Duration::from_secs_f64(scn.raw.time.startup_timeout);
     let exit = match seen_rx.recv_timeout(startup) {
-        Ok(()) => rx.recv().unwrap_or(AgentExit::WorldLost),
+        Ok(()) => loop {
+            // Topology schedule: re-subscribe here, outside the zenoh callbacks.
+            match rx.recv() {
+                Ok(Wake::Exit(e)) => break e,
+                Err(_) => break AgentExit::WorldLost,
+                Ok(Wake::Resub(k)) => {
+                    let Some(p) = plan.iter().rposition(|p| p.0 <= k) else {
+                        continue;
+                    };
+                    if !via_world {
+                        apply_plan(&plan[p].1, &mut share_subs)?;
+                        tracing::debug!(id = %args.id, tick = k, subs = ?plan[p].1, "share subscriptions changed");
+                    }
+                    let next = plan.get(p + 1).map_or(u64::MAX, |q| q.0);
+                    let mut l = state.lock().unwrap_or_else(|p| p.into_inner());
+                    l.resub_at = next;
+                    if k >= next {
+                        // Already past the next change: handle it on the next tick.
+                        l.resub_at = k;
+                    }
+                }
+            }
+        },
         Err(_) => AgentExit::NoWorld,
     };
     let (ticks, dropped) = {
@@ -319,7 +422,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     };
     tracing::info!(id = %args.id, ticks, dropped, ?exit, "agent done");
     skein_core::bus::shutdown(
-        (subs, _token, event_pub, state),
+        (subs, share_subs, _token, event_pub, state),
         bus,
         Duration::from_secs(1),
     );

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Wire protocol version; bump on any layout change.
-pub const WIRE_VERSION: u8 = 1;
+pub const WIRE_VERSION: u8 = 2;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
 pub const MAX_MSG: usize = 16 * 1024;
@@ -75,6 +75,29 @@ pub struct StateMsg {
     pub leader: Option<LeaderMsg>,
     /// Number of in-neighbour [`ShareMsg`]s appended after this header (`shares = "world"`).
     pub n_shares: u16,
+    /// Vehicles the on-board proximity sensor sees (any vehicle, heard on the graph or not).
+    pub nearby: Nearby,
+}
+
+/// Most vehicles a proximity sensor reports.
+pub const MAX_NEARBY: usize = 4;
+
+/// Proximity-sensor return: relative positions (other − own, NED, m) and velocities (m/s) of
+/// the nearest vehicles within the sensing range, nearest first (a ranging radar's view). Collision avoidance cannot rely on the
+/// communication graph: in a sparse graph the vehicle about to hit you may be one you never hear.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Nearby {
+    pub n: u8,
+    pub rel: [[f64; 3]; MAX_NEARBY],
+    pub rel_vel: [[f64; 3]; MAX_NEARBY],
+}
+
+impl Nearby {
+    /// `(relative position, relative velocity)` of each return.
+    pub fn iter(&self) -> impl Iterator<Item = (&[f64; 3], &[f64; 3])> {
+        let n = (self.n as usize).min(MAX_NEARBY);
+        self.rel.iter().zip(&self.rel_vel).take(n)
+    }
 }
 
 /// Actuator command for one vehicle.
@@ -303,6 +326,7 @@ mod tests {
             },
             leader: None,
             n_shares: 0,
+            nearby: Nearby::default(),
         };
         let mut buf = [0u8; MAX_MSG];
         let n = encode(&m, &mut buf).unwrap().len();

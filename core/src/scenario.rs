@@ -256,6 +256,19 @@ pub struct FormationSpec {
     /// phase's graph is relabelled with the same assignment, which leaves its spectrum intact.
     #[serde(default)]
     pub assign: bool,
+    /// Pinning gains g_i of the pinned nodes: `"file"` keeps the topology file's values;
+    /// `"in_degree"` sets g_i = d_i, the node's in-degree in each phase's graph (§4.2.2 gives
+    /// G = diag{d_1, …, d_N}), so the leader weighs as much as the neighbourhood.
+    #[serde(default)]
+    pub pin_gain: PinGain,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PinGain {
+    #[default]
+    File,
+    InDegree,
 }
 
 impl Default for FormationSpec {
@@ -263,6 +276,7 @@ impl Default for FormationSpec {
         Self {
             spacing: 2.0,
             assign: false,
+            pin_gain: PinGain::File,
         }
     }
 }
@@ -314,14 +328,31 @@ pub struct ControlSpec {
     /// ESO bandwidth ω_o, rad/s (all observer poles at −ω_o).
     #[serde(default = "eso_bw")]
     pub eso_bandwidth: f64,
-    /// Saturation of ‖e_x‖, m (Remark 4.2.4): long transitions at bounded speed.
+    /// Saturation of the horizontal part of e_x, m (Remark 4.2.4): long transitions at bounded
+    /// speed.
     pub e_x_max: Option<f64>,
     /// Collision avoidance: neighbours closer than this push the agent away, m (0 = off).
     #[serde(default)]
     pub avoid_radius: f64,
-    /// Gain of the avoidance push, m/s² at contact.
+    /// Gain of the avoidance barrier k_avoid (R/r − 1), m/s² (reached at r = R/2).
     #[serde(default = "k_avoid")]
     pub k_avoid: f64,
+    /// Largest commanded tilt, deg: the horizontal part of the thrust vector is clipped so
+    /// the vertical part is never traded away.
+    #[serde(default = "tilt_max")]
+    pub tilt_max_deg: f64,
+    /// Smallest commanded vertical thrust, as a fraction of g: rotors never idle, so moment
+    /// authority stays (an upward disturbance estimate can otherwise cancel most of g).
+    #[serde(default = "thrust_min")]
+    pub thrust_min_g: f64,
+}
+
+fn tilt_max() -> f64 {
+    35.0
+}
+
+fn thrust_min() -> f64 {
+    0.3
 }
 
 fn k_avoid() -> f64 {
@@ -462,6 +493,9 @@ pub struct CriteriaSpec {
     pub messages_dropped: Option<f64>,
     /// Band on the worst formation error that counts as settled, m (default 0.5).
     pub settle_band: Option<f64>,
+    /// Settling band as a fraction of the transient's peak excursion (0.05 = 5% settling);
+    /// the band is the larger of this and `settle_band`.
+    pub settle_fraction: Option<f64>,
     /// Every phase after the first must settle within this, s.
     pub max_settle_time: Option<f64>,
     /// Largest steady formation offset allowed in any phase after the first, m.
@@ -814,7 +848,17 @@ impl Scenario {
         let phase_topologies = phase_topologies
             .iter()
             .zip(&slots)
-            .map(|(t, s)| t.relabelled(s))
+            .map(|(t, s)| {
+                let mut t = t.relabelled(s);
+                if raw.formation.pin_gain == PinGain::InDegree {
+                    for i in 0..t.len() {
+                        if t.pin[i] > 0.0 {
+                            t.pin[i] = t.in_nbrs[i].iter().map(|&(_, a)| a).sum::<f64>().max(1.0);
+                        }
+                    }
+                }
+                t
+            })
             .collect();
         Ok(Scenario {
             slots,

@@ -414,12 +414,16 @@ impl Outputs {
 /// Per-phase settle time, steady offset and ESO error, plus the closest approach.
 ///
 /// A phase has settled once the worst agent's formation error stays within
-/// `criteria.settle_band` for the rest of the phase; its steady offset is the mean formation
-/// error over the phase's last 20%; the ESO error there is Σ‖d̂ − d‖ / Σ‖d‖ with d the true
-/// aerodynamic disturbance.
+/// `criteria.settle_band` (or `settle_fraction` of the transient's peak, if larger) of its
+/// steady value (its mean over the phase's last 20%) for the
+/// rest of the phase: without the ESO the steady value is a drag offset, not zero, and
+/// settling is about the transient dying out. The steady offset is the mean formation error
+/// over that tail; the ESO error there is Σ‖d̂ − d‖ / Σ‖d‖ with d the true aerodynamic
+/// disturbance. Each phase also reports its graph's λ_min(L + G) and Fiedler value.
 fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
     let scn = &world.scn;
     let band = scn.raw.criteria.settle_band.unwrap_or(0.5);
+    let frac = scn.raw.criteria.settle_fraction.unwrap_or(0.0);
     let mut out = Vec::new();
     let min_sep = h.iter().map(|r| r.min_sep).fold(f64::INFINITY, f64::min);
     out.push((
@@ -432,20 +436,34 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
             continue;
         };
         let name = format!("phase{k}_{}", ph.formation);
-        let settled_from = match rows.iter().rposition(|r| r.emax > band) {
+        let tail_start = first.t + 0.8 * (last.t - first.t);
+        let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t >= tail_start).collect();
+        let nt = tail.len().max(1) as f64;
+        let offset = tail.iter().map(|r| r.emean).sum::<f64>() / nt;
+        let steady_max = tail.iter().map(|r| r.emax).sum::<f64>() / nt;
+        // 5%-style settling: the band is also a fraction of the transient's peak excursion.
+        let peak = rows
+            .iter()
+            .map(|r| (r.emax - steady_max).abs())
+            .fold(0.0, f64::max);
+        let band = band.max(frac * peak);
+        let settled_from = match rows
+            .iter()
+            .rposition(|r| (r.emax - steady_max).abs() > band || r.emax.is_nan())
+        {
             None => Some(0),
             Some(p) if p + 1 < rows.len() => Some(p + 1),
             Some(_) => None,
         };
         let settle = settled_from.map_or(f64::NAN, |p| rows[p].t - first.t);
-        let tail_start = first.t + 0.8 * (last.t - first.t);
-        let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t >= tail_start).collect();
-        let offset = tail.iter().map(|r| r.emean).sum::<f64>() / tail.len().max(1) as f64;
         let (num, den) = tail
             .iter()
             .fold((0.0, 0.0), |a, r| (a.0 + r.eso_num, a.1 + r.eso_den));
         out.push((format!("{name}_settle_s"), settle));
         out.push((format!("{name}_steady_offset_m"), offset));
+        let spec = scn.phase_topologies[k].spectrum();
+        out.push((format!("{name}_lambda_min_lg"), spec.lambda_min_lg));
+        out.push((format!("{name}_fiedler"), spec.fiedler));
         if scn.raw.control.eso && den > 0.0 {
             out.push((format!("{name}_eso_rel_error"), num / den));
         }

@@ -185,6 +185,7 @@ impl WorldCore {
     pub fn sense(&mut self, i: usize) -> StateMsg {
         let v = Multirotor::view(&self.bodies[i]);
         let sensed = self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega);
+        let nearby = self.proximity(i, &v.pos, &v.vel);
         StateMsg {
             version: WIRE_VERSION,
             tick: self.tick,
@@ -195,7 +196,43 @@ impl WorldCore {
             sensed,
             leader: None,
             n_shares: 0,
+            nearby,
         }
+    }
+
+    /// The proximity sensor: the nearest vehicles within the avoidance radius, nearest first.
+    fn proximity(&self, i: usize, pos: &Vec3, vel: &Vec3) -> skein_core::msg::Nearby {
+        use skein_core::msg::{Nearby, MAX_NEARBY};
+        let range = self.scn.raw.control.avoid_radius;
+        let mut out = Nearby::default();
+        if range <= 0.0 {
+            return out;
+        }
+        let mut best = [(f64::INFINITY, [0.0; 3], [0.0; 3]); MAX_NEARBY];
+        for (j, b) in self.bodies.iter().enumerate() {
+            if j == i {
+                continue;
+            }
+            let o = Multirotor::view(b);
+            let rel = o.pos - pos;
+            let r = rel.norm();
+            if r < range && r < best[MAX_NEARBY - 1].0 {
+                let mut k = MAX_NEARBY - 1;
+                while k > 0 && best[k - 1].0 > r {
+                    best[k] = best[k - 1];
+                    k -= 1;
+                }
+                best[k] = (r, rel.into(), (o.vel - vel).into());
+            }
+        }
+        for (r, rel, rv) in best {
+            if r.is_finite() {
+                out.rel[out.n as usize] = rel;
+                out.rel_vel[out.n as usize] = rv;
+                out.n += 1;
+            }
+        }
+        out
     }
 
     /// Validate and apply agent `i`'s command for the current tick. A rejected command

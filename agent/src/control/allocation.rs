@@ -1,5 +1,12 @@
 //! Control allocation (eq. 3.12–3.13): total thrust and body moments → rotor speeds.
 //! The 4×4 matrix is constant, so its LU factorisation is computed once.
+//!
+//! Saturation is prioritised: collective thrust first, then roll/pitch, then yaw. Clipping
+//! each rotor on its own raises the collective whenever a large moment meets a low thrust
+//! (some rotors stop at 0, the others keep pushing), and the vehicle climbs. (Raising the
+//! collective on purpose for attitude authority, PX4's "airmode", was tried: in 30 km/h wind,
+//! where rotor lift k_h v_h² already carries much of the weight, it made the formation climb
+//! away.) The caller keeps moment authority through its thrust floor (`thrust_min_g`).
 
 use skein_core::math::{Vec3, Vec4};
 use skein_core::params::MultirotorParams;
@@ -21,19 +28,36 @@ impl Allocator {
         }
     }
 
-    /// Rotor speeds (rpm) for thrust `f` (N) and moments `m` (N m, FRD), each rotor's thrust
-    /// clipped to [0, f_max] (eq. 3.13 inverted: ω = √(f_i / k_F)).
-    pub fn rotor_speeds(&self, f: f64, m: &Vec3) -> [f64; 4] {
-        let fi = self
-            .lu
-            .solve(&Vec4::new(f, m.x, m.y, m.z))
-            .unwrap_or_else(|| Vec4::repeat(f / 4.0));
+    /// Rotor speeds (rpm) for thrust `f` (N) and moments `m` (N m, FRD) (eq. 3.13 inverted:
+    /// ω = √(f_i / k_F)), and the total thrust those speeds produce, N.
+    pub fn rotor_speeds(&self, f: f64, m: &Vec3) -> ([f64; 4], f64) {
         let fmax = self.k_f * self.max_rpm * self.max_rpm;
+        let solve = |v: Vec4| self.lu.solve(&v).unwrap_or_else(Vec4::zeros);
+        let base = solve(Vec4::new(f.clamp(0.0, 4.0 * fmax), 0.0, 0.0, 0.0));
+        let rp = solve(Vec4::new(0.0, m.x, m.y, 0.0));
+        let yaw = solve(Vec4::new(0.0, 0.0, 0.0, m.z));
+        // Largest s in [0, 1] keeping every rotor of `from + s·d` inside [0, fmax].
+        let scale = |from: &Vec4, d: &Vec4| {
+            let mut s: f64 = 1.0;
+            for i in 0..4 {
+                if d[i] > 1e-12 {
+                    s = s.min((fmax - from[i]).max(0.0) / d[i]);
+                } else if d[i] < -1e-12 {
+                    s = s.min(from[i].max(0.0) / -d[i]);
+                }
+            }
+            s
+        };
+        let fi = base + rp * scale(&base, &rp);
+        let fi = fi + yaw * scale(&fi, &yaw);
         let mut w = [0.0; 4];
+        let mut total = 0.0;
         for i in 0..4 {
-            w[i] = (fi[i].clamp(0.0, fmax) / self.k_f).sqrt();
+            let fc = fi[i].clamp(0.0, fmax);
+            total += fc;
+            w[i] = (fc / self.k_f).sqrt();
         }
-        w
+        (w, total)
     }
 }
 
@@ -45,9 +69,33 @@ mod tests {
     fn inverts_eq_3_12() {
         let p = MultirotorParams::F450;
         let a = Allocator::new(&p);
-        let w = a.rotor_speeds(15.0, &Vec3::new(0.1, -0.05, 0.01));
+        let (w, total) = a.rotor_speeds(15.0, &Vec3::new(0.1, -0.05, 0.01));
+        assert!((total - 15.0).abs() < 1e-9);
         let f = Vec4::from_iterator(w.iter().map(|w| p.k_f * w * w));
         let wrench = p.allocation_matrix() * f;
         assert!((wrench - Vec4::new(15.0, 0.1, -0.05, 0.01)).norm() < 1e-9);
+    }
+
+    /// A moment too large for a low collective is scaled down; the collective is kept (per-
+    /// rotor clipping would have raised it), roll/pitch win over yaw, no rotor leaves its range.
+    #[test]
+    fn saturation_keeps_collective() {
+        let p = MultirotorParams::F450;
+        let a = Allocator::new(&p);
+        let (w, total) = a.rotor_speeds(4.0, &Vec3::new(3.0, 0.0, 0.5));
+        let f = Vec4::from_iterator(w.iter().map(|w| p.k_f * w * w));
+        let wrench = p.allocation_matrix() * f;
+        assert!((total - 4.0).abs() < 1e-9, "{total}");
+        assert!((wrench[0] - 4.0).abs() < 1e-9);
+        assert!(wrench[1] > 0.1 && wrench[1] < 3.0, "roll {}", wrench[1]);
+        assert!(
+            wrench[3].abs() < 1e-9,
+            "yaw should yield first: {}",
+            wrench[3]
+        );
+        assert!(f.iter().all(|&fi| fi >= -1e-12));
+        let fmax = p.k_f * p.max_rpm * p.max_rpm;
+        let (w, _) = a.rotor_speeds(4.0 * fmax - 0.1, &Vec3::new(2.0, 0.0, 0.0));
+        assert!(w.iter().all(|&w| w <= p.max_rpm + 1e-9));
     }
 }

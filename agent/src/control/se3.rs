@@ -13,6 +13,10 @@ use skein_core::math::{e3, vee, Mat3, UnitQuat, Vec3};
 /// Gains: natural frequency² and damping of the attitude loop, per unit inertia.
 #[derive(Debug, Clone, Copy)]
 pub struct Se3Gains {
+    /// Largest tilt of the commanded thrust vector, rad.
+    pub tilt_max: f64,
+    /// Smallest vertical thrust-acceleration, m/s².
+    pub u_z_min: f64,
     /// k_R, 1/s².
     pub k_r: f64,
     /// k_Ω, 1/s.
@@ -43,14 +47,25 @@ pub struct Se3Controller {
 }
 
 impl Se3Controller {
+    /// The thrust-acceleration actually commanded: vertical part at least `u_z_min` (thrust
+    /// never points down and rotors keep moment authority), tilt at most `tilt_max`
+    /// (altitude has priority over horizontal acceleration).
+    pub fn limit(&self, u: &Vec3) -> Vec3 {
+        let mut u = *u;
+        u.z = u.z.max(self.gains.u_z_min);
+        let h = (u.x * u.x + u.y * u.y).sqrt();
+        let h_max = u.z * self.gains.tilt_max.tan();
+        if h > h_max {
+            u.x *= h_max / h;
+            u.y *= h_max / h;
+        }
+        u
+    }
+
     /// Thrust and moments to realise thrust-acceleration `u` (NED, m/s²) at heading `yaw`.
     pub fn update(&self, u: &Vec3, yaw: f64, q: &UnitQuat, omega: &Vec3) -> Wrench {
         let r = *q.to_rotation_matrix().matrix();
-        // Never command thrust pointing down in the world (u must have an upward component).
-        let mut u = *u;
-        if u.z < 0.1 {
-            u.z = 0.1;
-        }
+        let u = self.limit(u);
         let b3c = u.normalize();
         let b1d = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
         let mut b2c = b3c.cross(&b1d);
