@@ -546,9 +546,48 @@ fn print_summary(out: &Path, wall: f64, world_ok: bool) -> Result<u8> {
         .parse()
         .with_context(|| format!("parsing {}", path.display()))?;
     println!("\n== summary ({}) ==", path.display());
+    let has_phases = t.get("phases").is_some();
     if let Some(m) = t.get("metrics").and_then(|m| m.as_table()) {
         for (k, v) in m {
-            println!("  {k:<32} {}", fmt_val(v));
+            // Per-phase values are shown in the phase table below.
+            if !(has_phases && k.starts_with("phase")) {
+                println!("  {k:<32} {}", fmt_val(v));
+            }
+        }
+    }
+    if let Some(ph) = t.get("phases").and_then(|p| p.as_array()) {
+        println!("phases:");
+        println!(
+            "  {:<3} {:>7} {:<9} {:<9} {:>9} {:>8} {:>9} {:>10} {:>9}",
+            "#",
+            "start s",
+            "shape",
+            "graph",
+            "λmin(L+G)",
+            "fiedler",
+            "settle s",
+            "offset m",
+            "ESO err"
+        );
+        for p in ph {
+            let f = |k: &str| {
+                p.get(k)
+                    .and_then(|v| v.as_float())
+                    .map_or("-".to_string(), |v| format!("{v:.3}"))
+            };
+            let s = |k: &str| p.get(k).and_then(|v| v.as_str()).unwrap_or("-").to_string();
+            println!(
+                "  {:<3} {:>7} {:<9} {:<9} {:>9} {:>8} {:>9} {:>10} {:>9}",
+                p.get("index").and_then(|v| v.as_integer()).unwrap_or(0),
+                f("start_s"),
+                s("formation"),
+                s("topology"),
+                f("lambda_min_lg"),
+                f("fiedler"),
+                f("settle_s"),
+                f("steady_offset_m"),
+                f("eso_rel_error")
+            );
         }
     }
     let mut all = world_ok;

@@ -83,6 +83,36 @@ fn chart(
 ) -> Result<()> {
     let root = BitMapBackend::new(path, (1200, 600)).into_drawing_area();
     root.fill(&WHITE)?;
+    panel(
+        &root,
+        title,
+        ylabel,
+        t,
+        series,
+        phases,
+        series.len() > 1,
+        24,
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+/// One time-series panel on `area`. A series named `leader` is black; one whose name ends in
+/// ` (true)` is drawn thin and pale in the colour of the series before it.
+#[allow(clippy::too_many_arguments)]
+fn panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    ylabel: &str,
+    t: &[f64],
+    series: &[(String, &[f64])],
+    phases: &[f64],
+    legend: bool,
+    title_size: u32,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (_, s) in series {
         for &v in s.iter().filter(|v| v.is_finite()) {
@@ -96,8 +126,8 @@ fn chart(
     }
     let pad = ((hi - lo) * 0.05).max(1e-3);
     let t1 = t.last().copied().unwrap_or(1.0).max(1e-3);
-    let mut c = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
+    let mut c = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", title_size))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
@@ -113,23 +143,36 @@ fn chart(
             BLACK.mix(0.3),
         ))?;
     }
-    for (k, (name, s)) in series.iter().enumerate() {
-        let col = if name == "leader" {
+    let mut k = 0;
+    for (name, s) in series {
+        let truth = name.ends_with(" (true)");
+        if !truth && name != "leader" {
+            k += 1;
+        }
+        let base = if name == "leader" {
             BLACK
         } else {
-            COLORS[k % COLORS.len()]
+            COLORS[(k.max(1) - 1) % COLORS.len()]
         };
-        c.draw_series(LineSeries::new(
+        let style = if truth {
+            base.mix(0.45).stroke_width(1)
+        } else {
+            base.stroke_width(2)
+        };
+        let drawn = c.draw_series(LineSeries::new(
             t.iter()
                 .zip(s.iter())
                 .filter(|(_, v)| v.is_finite())
                 .map(|(a, b)| (*a, *b)),
-            col.stroke_width(2),
-        ))?
-        .label(name.clone())
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
+            style,
+        ))?;
+        if !truth {
+            drawn
+                .label(name.clone())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], style));
+        }
     }
-    if series.len() > 1 {
+    if legend {
         c.configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
@@ -137,8 +180,180 @@ fn chart(
             .position(SeriesLabelPosition::UpperRight)
             .draw()?;
     }
-    root.present()?;
     Ok(())
+}
+
+/// Agents in column order (`uav1`, `uav2`, …), from the `<id>.x` columns.
+fn agent_ids(m: &Metrics) -> Vec<String> {
+    m.columns
+        .iter()
+        .filter_map(|c| c.strip_suffix(".x"))
+        .filter(|id| *id != "leader")
+        .map(str::to_string)
+        .collect()
+}
+
+/// Dissertation Fig. 4.14 layout: rows position, velocity, acceleration command; columns
+/// North, East, Down; every agent overlaid, the leader in black, phase changes marked.
+fn states_figure(m: &Metrics, t: &[f64], phases: &[f64], path: &Path) -> Result<bool> {
+    let ids = agent_ids(m);
+    if ids.is_empty() || m.col(&format!("{}.acc_x", ids[0])).is_none() {
+        return Ok(false);
+    }
+    let root = BitMapBackend::new(path, (1800, 1200)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let cells = root.split_evenly((3, 3));
+    let rows = [
+        ("position", ["x", "y", "z"], "m", true),
+        ("velocity", ["vx", "vy", "vz"], "m/s", true),
+        (
+            "acceleration command",
+            ["acc_x", "acc_y", "acc_z"],
+            "m/s²",
+            false,
+        ),
+    ];
+    let axes = ["North", "East", "Down"];
+    for (r, (what, cols, unit, leader)) in rows.iter().enumerate() {
+        for a in 0..3 {
+            let mut s: Vec<(String, &[f64])> = ids
+                .iter()
+                .filter_map(|id| m.col(&format!("{id}.{}", cols[a])).map(|v| (id.clone(), v)))
+                .collect();
+            if *leader && r == 0 {
+                if let Some(l) = m.col(&format!("leader.{}", cols[a])) {
+                    s.push(("leader".into(), l));
+                }
+            }
+            panel(
+                &cells[r * 3 + a],
+                &format!("{what}, {}", axes[a]),
+                unit,
+                t,
+                &s,
+                phases,
+                r == 0 && a == 0,
+                18,
+            )?;
+        }
+    }
+    root.present()?;
+    Ok(true)
+}
+
+/// ESO estimate d̂ (bold) against the true aerodynamic disturbance the world applied (pale),
+/// per axis, every agent.
+fn eso_figure(m: &Metrics, t: &[f64], phases: &[f64], path: &Path) -> Result<bool> {
+    let ids = agent_ids(m);
+    let has = |id: &String| {
+        m.col(&format!("{id}.dhat_x"))
+            .is_some_and(|v| v.iter().any(|x| *x != 0.0))
+    };
+    if ids.is_empty() || !ids.iter().any(has) {
+        return Ok(false);
+    }
+    let root = BitMapBackend::new(path, (1600, 1200)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let cells = root.split_evenly((3, 1));
+    for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+        let mut s: Vec<(String, &[f64])> = Vec::new();
+        for id in &ids {
+            if let (Some(d), Some(tr)) = (
+                m.col(&format!("{id}.dhat_{axis}")),
+                m.col(&format!("{id}.dtrue_{axis}")),
+            ) {
+                s.push((id.clone(), d));
+                s.push((format!("{id} (true)"), tr));
+            }
+        }
+        panel(
+            &cells[a],
+            &format!(
+                "ESO estimate d̂ (bold) vs true disturbance (pale), {}",
+                ["North", "East", "Down"][a]
+            ),
+            "m/s²",
+            t,
+            &s,
+            phases,
+            a == 0,
+            18,
+        )?;
+    }
+    root.present()?;
+    Ok(true)
+}
+
+/// 3-D trajectories (North, East, Up), like the dissertation's Fig. 4.15.
+fn trajectories_3d(m: &Metrics, path: &Path) -> Result<bool> {
+    let mut ids = agent_ids(m);
+    if m.col("leader.x").is_some() {
+        ids.push("leader".into());
+    }
+    let mut paths = Vec::new();
+    for id in &ids {
+        if let (Some(x), Some(y), Some(z)) = (
+            m.col(&format!("{id}.x")),
+            m.col(&format!("{id}.y")),
+            m.col(&format!("{id}.z")),
+        ) {
+            paths.push((id.clone(), x, y, z));
+        }
+    }
+    if paths.is_empty() {
+        return Ok(false);
+    }
+    let range = |axis: usize, neg: bool| {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in &paths {
+            let col = [p.1, p.2, p.3][axis];
+            for &v in col.iter().filter(|v| v.is_finite()) {
+                let v = if neg { -v } else { v };
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        (lo - 1.0)..(hi + 1.0)
+    };
+    let (xr, yr, zr) = (range(0, false), range(1, false), range(2, true));
+    let root = BitMapBackend::new(path, (1400, 1000)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut c = ChartBuilder::on(&root)
+        .caption("trajectories (North, East, Up)", ("sans-serif", 22))
+        .margin(20)
+        .build_cartesian_3d(yr, zr, xr)?;
+    c.with_projection(|mut p| {
+        p.pitch = 0.35;
+        p.yaw = 0.6;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    c.configure_axes().label_style(("sans-serif", 13)).draw()?;
+    for (k, (name, x, y, z)) in paths.iter().enumerate() {
+        let col = if name == "leader" {
+            BLACK
+        } else {
+            COLORS[k % COLORS.len()]
+        };
+        c.draw_series(LineSeries::new(
+            x.iter()
+                .zip(y.iter())
+                .zip(z.iter())
+                .filter(|((a, b), c)| a.is_finite() && b.is_finite() && c.is_finite())
+                .step_by(5)
+                .map(|((a, b), c)| (*b, -*c, *a)),
+            col.stroke_width(2),
+        ))?
+        .label(name.clone())
+        .legend(move |(px, py)| PathElement::new([(px, py), (px + 18, py)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    root.present()?;
+    Ok(true)
 }
 
 /// Write every plot; returns how many files were written.
@@ -217,6 +432,15 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         count += 1;
     }
     if trajectories(&m, &dir.join("trajectories_xy.png"))? {
+        count += 1;
+    }
+    if trajectories_3d(&m, &dir.join("trajectories_3d.png"))? {
+        count += 1;
+    }
+    if states_figure(&m, t, &phases, &dir.join("formation_states.png"))? {
+        count += 1;
+    }
+    if eso_figure(&m, t, &phases, &dir.join("eso.png"))? {
         count += 1;
     }
     Ok(count)

@@ -399,7 +399,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
                     };
                     if !via_world {
                         apply_plan(&plan[p].1, &mut share_subs)?;
-                        tracing::debug!(id = %args.id, tick = k, subs = ?plan[p].1, "share subscriptions changed");
+                        tracing::info!(id = %args.id, tick = k, subs = ?plan[p].1, "share subscriptions changed");
                     }
                     let next = plan.get(p + 1).map_or(u64::MAX, |q| q.0);
                     let mut l = state.lock().unwrap_or_else(|p| p.into_inner());

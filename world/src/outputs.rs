@@ -404,6 +404,29 @@ impl Outputs {
                 toml_f64(*l)
             ));
         }
+        // One row per phase: the settle time next to the graph's λ_min(L+G) and Fiedler value
+        // (the dissertation's scenario-2 comparison).
+        let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
+        for (k, ph) in world.scn.phases.iter().enumerate() {
+            let p = format!("phase{k}_{}", ph.formation);
+            s.push_str(&format!(
+                "\n[[phases]]\nindex = {k}\nstart_s = {}\nformation = {:?}\ntopology = {:?}\n",
+                toml_f64(ph.at),
+                ph.formation,
+                world.scn.phase_topologies[k].name
+            ));
+            for q in [
+                "lambda_min_lg",
+                "fiedler",
+                "settle_s",
+                "steady_offset_m",
+                "eso_rel_error",
+            ] {
+                if let Some(v) = get(&format!("{p}_{q}")) {
+                    s.push_str(&format!("{q} = {}\n", toml_f64(v)));
+                }
+            }
+        }
         let path = self.dir.join("summary.toml");
         std::fs::write(&path, s).map_err(|e| io(&path, e))?;
         self.flush();
