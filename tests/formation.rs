@@ -119,6 +119,7 @@ fn switching_topologies_with_direct_shares_match_inproc() {
     let mut text = src
         .replace("../../topologies", &topo)
         .replace("duration = 900.0", "duration = 16.0")
+        .replace("csv_every = 10", "csv_every = 1")
         .replace("at = 150.0\n", "at = 3.0\n")
         .replace("at = 300.0\n", "at = 6.0\n")
         .replace("at = 450.0\n", "at = 9.0\n")

@@ -463,6 +463,9 @@ pub struct RecordingSpec {
     /// Agents also record their own estimates (`agents/<id>.rrd`, same recording id).
     #[serde(default)]
     pub agents: bool,
+    /// Write a `metrics.csv` row every this many ticks (summary metrics use every tick).
+    #[serde(default = "onep")]
+    pub csv_every: u64,
 }
 
 fn onep() -> u64 {
@@ -475,6 +478,7 @@ impl Default for RecordingSpec {
             rerun: true,
             every: 1,
             agents: false,
+            csv_every: 1,
         }
     }
 }

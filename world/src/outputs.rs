@@ -84,6 +84,8 @@ pub struct Outputs {
     pub events: EventLog,
     pub viz: Option<Viz>,
     last_flush: Instant,
+    /// Write a `metrics.csv` row every this many ticks.
+    csv_every: u64,
     stats: Stats,
     line: String,
     /// Scratch: live agents this tick.
@@ -135,6 +137,7 @@ impl Outputs {
             events,
             viz,
             last_flush: Instant::now(),
+            csv_every: world.scn.raw.recording.csv_every.max(1),
             stats: Stats {
                 history: Vec::with_capacity(world.scn.ticks as usize + 1),
                 ..Stats::default()
@@ -201,60 +204,63 @@ impl Outputs {
             self.stats.err_count += live.len() as u64;
             self.stats.max_err_after_settle = self.stats.max_err_after_settle.max(emax);
         }
-        self.line.clear();
-        let _ = write!(
-            self.line,
-            "{},{},{},{},{},{},{},{},{}",
-            world.tick,
-            t,
-            world.phase(),
-            leader.x,
-            leader.y,
-            leader.z,
-            emax,
-            emean,
-            alt_min
-        );
-        for (i, e) in errs.iter().enumerate().take(n) {
-            let v = Multirotor::view(&world.bodies[i]);
-            let (roll, pitch, yaw) = v.q.euler_angles();
-            let alive = u8::from(world.status[i] != AgentStatus::Lost);
+        // Rows may be decimated (`[recording] csv_every`); the phase metrics above use every tick.
+        if world.tick.is_multiple_of(self.csv_every) {
+            self.line.clear();
             let _ = write!(
                 self.line,
-                ",{},{},{},{},{},{},{},{},{},{},{},{}",
-                v.pos.x,
-                v.pos.y,
-                v.pos.z,
-                v.vel.x,
-                v.vel.y,
-                v.vel.z,
-                roll,
-                pitch,
-                yaw,
-                v.rpm.mean(),
-                e,
-                alive
+                "{},{},{},{},{},{},{},{},{}",
+                world.tick,
+                t,
+                world.phase(),
+                leader.x,
+                leader.y,
+                leader.z,
+                emax,
+                emean,
+                alt_min
             );
-            let r = &world.reports[i];
-            let d = world.aero_disturbance(i);
-            let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-            let _ = write!(
-                self.line,
-                ",{},{},{},{},{},{},{},{},{},{},{}",
-                r.acc_cmd[0],
-                r.acc_cmd[1],
-                r.acc_cmd[2],
-                r.d_hat[0],
-                r.d_hat[1],
-                r.d_hat[2],
-                d.x,
-                d.y,
-                d.z,
-                norm(&r.e_x),
-                norm(&r.e_v)
-            );
+            for (i, e) in errs.iter().enumerate().take(n) {
+                let v = Multirotor::view(&world.bodies[i]);
+                let (roll, pitch, yaw) = v.q.euler_angles();
+                let alive = u8::from(world.status[i] != AgentStatus::Lost);
+                let _ = write!(
+                    self.line,
+                    ",{},{},{},{},{},{},{},{},{},{},{},{}",
+                    v.pos.x,
+                    v.pos.y,
+                    v.pos.z,
+                    v.vel.x,
+                    v.vel.y,
+                    v.vel.z,
+                    roll,
+                    pitch,
+                    yaw,
+                    v.rpm.mean(),
+                    e,
+                    alive
+                );
+                let r = &world.reports[i];
+                let d = world.aero_disturbance(i);
+                let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                let _ = write!(
+                    self.line,
+                    ",{},{},{},{},{},{},{},{},{},{},{}",
+                    r.acc_cmd[0],
+                    r.acc_cmd[1],
+                    r.acc_cmd[2],
+                    r.d_hat[0],
+                    r.d_hat[1],
+                    r.d_hat[2],
+                    d.x,
+                    d.y,
+                    d.z,
+                    norm(&r.e_x),
+                    norm(&r.e_v)
+                );
+            }
+            let _ = writeln!(self.metrics, "{}", self.line);
         }
-        let _ = writeln!(self.metrics, "{}", self.line);
         self.live = live;
         if let Some(v) = &mut self.viz {
             v.log_tick(world, &errs[..n]);
