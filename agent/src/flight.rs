@@ -272,6 +272,7 @@ mod tests {
                 vel: [0.0; 3],
                 quat: [1.0, 0.0, 0.0, 0.0],
                 omega: [0.0; 3],
+                air_vel: [0.0; 3],
             },
             leader: None,
             n_shares: 0,

@@ -55,6 +55,8 @@ pub struct RigidSensed {
     pub quat: [f64; 4],
     /// Body angular rate, FRD, rad/s.
     pub omega: [f64; 3],
+    /// Air-relative velocity in the body frame (air-data probe), FRD, m/s.
+    pub air_vel: [f64; 3],
 }
 
 /// World → agent `i`, once per control tick.
@@ -82,12 +84,24 @@ pub struct StateMsg {
 pub enum Actuation {
     /// Commanded rotor speeds, rpm, in the rotor order of eq. 3.12.
     Rotors([f64; 4]),
+    /// Airship: motor thrusts (N), tilt angles (rad) and fin deflections (rad).
+    Airship(AirshipAct),
+}
+
+/// Airship actuator command, eq. 3.18 order: `act = [f_FL f_FR f_BL f_BR θ_FL θ_FR θ_BL θ_BR
+/// ψ_TL ψ_TR ψ_BL ψ_BR]`, plus the guidance mode and mission leg (for the recording only).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AirshipAct {
+    pub act: [f64; 12],
+    pub mode: u8,
+    pub leg: u8,
 }
 
 impl Actuation {
     pub fn values(&self) -> &[f64] {
         match self {
             Actuation::Rotors(w) => w,
+            Actuation::Airship(a) => &a.act,
         }
     }
 }

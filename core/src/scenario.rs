@@ -49,6 +49,8 @@ pub struct RawScenario {
     /// Scheduled faults, carried out by the launcher on the real processes.
     #[serde(default)]
     pub faults: Vec<FaultSpec>,
+    /// Airship mission, gains and criteria (`vehicle.kind = "airship"` only).
+    pub airship: Option<crate::scenario_airship::AirshipSpec>,
 }
 
 /// One scheduled fault: exactly one of `kill`, `restart`, `stop` (with `for`).
@@ -142,6 +144,8 @@ pub struct TopologySpec {
 #[serde(rename_all = "lowercase")]
 pub enum VehicleKind {
     Multirotor,
+    /// The §2.1.4 airship; needs an `[airship]` section (`params = "airship"`).
+    Airship,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -285,9 +289,11 @@ pub struct PhaseSpec {
 pub struct ControlSpec {
     /// `consensus`: second-order leader–follower consensus (eq. 4.6–4.9).
     pub law: String,
-    /// Position gain k_x, 1/s².
+    /// Position gain k_x, 1/s² (consensus only).
+    #[serde(default)]
     pub k_x: f64,
-    /// Velocity gain k_v, 1/s.
+    /// Velocity gain k_v, 1/s (consensus only).
+    #[serde(default)]
     pub k_v: f64,
     /// Limit on the commanded acceleration magnitude, m/s².
     #[serde(default = "a_max")]
@@ -544,7 +550,42 @@ impl Scenario {
         }
         let ticks = (raw.duration / raw.time.control_dt).round() as u64;
 
-        let Some(base) = MultirotorParams::named(&raw.vehicle.params) else {
+        let airship = raw.vehicle.kind == VehicleKind::Airship;
+        if airship {
+            let Some(a) = &raw.airship else {
+                return Err(err(
+                    "vehicle.kind",
+                    "kind = \"airship\" needs an [airship] section".into(),
+                ));
+            };
+            if raw.vehicle.params != "airship" {
+                return Err(err(
+                    "vehicle.params",
+                    format!(
+                        "unknown airship parameter set {:?}; known: [\"airship\"]",
+                        raw.vehicle.params
+                    ),
+                ));
+            }
+            if raw.control.law != "ndi" {
+                return Err(err(
+                    "control.law",
+                    format!("unknown airship law {:?}; known: ndi", raw.control.law),
+                ));
+            }
+            a.check().map_err(|(f, m)| err(&f, m))?;
+        } else if raw.airship.is_some() {
+            return Err(err(
+                "airship",
+                "[airship] needs vehicle.kind = \"airship\"".into(),
+            ));
+        }
+        let params = if airship {
+            "f450"
+        } else {
+            raw.vehicle.params.as_str()
+        };
+        let Some(base) = MultirotorParams::named(params) else {
             return Err(err(
                 "vehicle.params",
                 format!(
@@ -636,15 +677,15 @@ impl Scenario {
             ));
         }
         pos("formation.spacing", raw.formation.spacing)?;
-        if raw.control.law != "consensus" {
+        if !airship && raw.control.law != "consensus" {
             return Err(err(
                 "control.law",
                 format!("unknown law {:?}; known: consensus", raw.control.law),
             ));
         }
         for (f, v) in [
-            ("control.k_x", raw.control.k_x),
-            ("control.k_v", raw.control.k_v),
+            ("control.k_x", if airship { 1.0 } else { raw.control.k_x }),
+            ("control.k_v", if airship { 1.0 } else { raw.control.k_v }),
             ("control.a_max", raw.control.a_max),
             ("control.k_r", raw.control.k_r),
             ("control.k_omega", raw.control.k_omega),

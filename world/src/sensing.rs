@@ -46,6 +46,7 @@ impl Sensor {
             vel: [v.x, v.y, v.z],
             quat: [qs.w, qs.i, qs.j, qs.k],
             omega: [w.x, w.y, w.z],
+            air_vel: [0.0; 3],
         }
     }
 }

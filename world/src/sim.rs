@@ -8,6 +8,7 @@ use skein_core::math::{Vec3, GRAVITY};
 use skein_core::msg::{Actuation, AgentSet, CmdMsg, LeaderMsg, StateMsg, WIRE_VERSION};
 use skein_core::scenario::{LossPolicy, Scenario};
 
+use crate::airship::{AsInput, AsState};
 use crate::dynamics::{MrInput, MrState, Multirotor};
 use crate::integrators::rk4_step;
 use crate::sensing::Sensor;
@@ -81,6 +82,30 @@ pub struct WorldCore {
     pub events: Vec<Event>,
     /// Offsets Δ_0i per phase, NED.
     offsets: Vec<Vec<Vec3>>,
+    /// Airship bodies when `vehicle.kind = "airship"` (then `bodies` mirrors their rigid state
+    /// for the shared outputs and viewer).
+    pub airship: Option<AirshipFleet>,
+}
+
+/// The airship model and, per agent, its state and command in force.
+pub struct AirshipFleet {
+    pub model: crate::airship::Airship,
+    pub states: Vec<AsState>,
+    pub cmds: Vec<[f64; 12]>,
+    /// Guidance mode and leg each agent reported with its command.
+    pub modes: Vec<(u8, u8)>,
+}
+
+/// Copy an airship's rigid state into the multi-rotor layout (rotor speeds zero).
+fn mirror(x: &AsState, wind: &Vec3) -> MrState {
+    let v = crate::airship::Airship::view(x);
+    let vel = crate::airship::Airship::inertial_velocity(&v, wind);
+    let mut m = MrState::zeros();
+    m.fixed_rows_mut::<3>(0).copy_from(&v.pos);
+    m.fixed_rows_mut::<3>(3).copy_from(&vel);
+    m.fixed_rows_mut::<4>(6).copy_from(&x.fixed_rows::<4>(3));
+    m.fixed_rows_mut::<3>(10).copy_from(&v.omega);
+    m
 }
 
 impl WorldCore {
@@ -98,7 +123,28 @@ impl WorldCore {
             .collect();
         let w = scn.raw.wind.velocity;
         let offsets = (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect();
+        let wind = Vec3::new(w[0], w[1], w[2]);
+        let airship =
+            (scn.raw.vehicle.kind == skein_core::scenario::VehicleKind::Airship).then(|| {
+                let model = crate::airship::Airship::new(Default::default(), scn.raw.world.ground);
+                let states: Vec<AsState> = scn
+                    .initial_positions()
+                    .iter()
+                    .map(|p| model.rest_state(*p, yaw))
+                    .collect();
+                AirshipFleet {
+                    model,
+                    states,
+                    cmds: vec![[0.0; 12]; n],
+                    modes: vec![(0, 0); n],
+                }
+            });
+        let bodies = match &airship {
+            Some(a) => a.states.iter().map(|x| mirror(x, &wind)).collect(),
+            None => bodies,
+        };
         Self {
+            airship,
             model,
             wind: Box::new(Steady(Vec3::new(w[0], w[1], w[2]))),
             bodies,
@@ -145,6 +191,9 @@ impl WorldCore {
                 self.event(format!("agent_lost {id}"));
                 if self.scn.raw.world.on_agent_loss == LossPolicy::MotorsOff {
                     self.applied[i] = [0.0; 4];
+                    if let Some(a) = &mut self.airship {
+                        a.cmds[i] = [0.0; 12];
+                    }
                 }
             }
             AgentStatus::Pending => {}
@@ -184,7 +233,13 @@ impl WorldCore {
     /// Sensed state message for agent `i` at the current tick.
     pub fn sense(&mut self, i: usize) -> StateMsg {
         let v = Multirotor::view(&self.bodies[i]);
-        let sensed = self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega);
+        let mut sensed = self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega);
+        if let Some(a) = &self.airship {
+            // Air-data probe: the true air-relative body velocity plus the velocity noise.
+            let vr = crate::airship::Airship::view(&a.states[i]).v_rel;
+            let e = Vec3::from(sensed.vel) - v.vel;
+            sensed.air_vel = (vr + v.q.inverse_transform_vector(&e)).into();
+        }
         StateMsg {
             version: WIRE_VERSION,
             tick: self.tick,
@@ -212,8 +267,14 @@ impl WorldCore {
         }
         match r {
             Ok(()) => {
-                let Actuation::Rotors(w) = cmd.act;
-                self.applied[i] = w;
+                match (cmd.act, &mut self.airship) {
+                    (Actuation::Rotors(w), _) => self.applied[i] = w,
+                    (Actuation::Airship(a), Some(f)) => {
+                        f.cmds[i] = a.act;
+                        f.modes[i] = (a.mode, a.leg);
+                    }
+                    (Actuation::Airship(_), None) => {}
+                }
                 self.reports[i] = cmd.report;
                 self.received.insert(i);
             }
@@ -242,6 +303,20 @@ impl WorldCore {
         if !vals.iter().all(|x| x.is_finite()) {
             return Err(Reject::NonFinite);
         }
+        match (&cmd.act, &self.airship) {
+            (Actuation::Airship(_), Some(_)) => {
+                // Beyond ten times any actuator limit the command is nonsense.
+                return if vals.iter().all(|x| x.abs() <= 250.0) {
+                    Ok(())
+                } else {
+                    Err(Reject::OutOfRange)
+                };
+            }
+            (Actuation::Airship(_), None) | (Actuation::Rotors(_), Some(_)) => {
+                return Err(Reject::OutOfRange)
+            }
+            _ => {}
+        }
         // Above ω_max the motor saturates; beyond twice that the command is nonsense.
         let max = 2.0 * self.model.p.max_rpm;
         if vals.iter().any(|&x| !(0.0..=max).contains(&x)) {
@@ -256,6 +331,27 @@ impl WorldCore {
         self.contributed = self.received;
         let h = self.scn.raw.time.physics_dt;
         let t0 = self.t();
+        if let Some(a) = &mut self.airship {
+            for i in 0..a.states.len() {
+                let mut x = a.states[i];
+                for s in 0..self.scn.substeps {
+                    let t = t0 + s as f64 * h;
+                    let u = AsInput {
+                        cmd: a.cmds[i],
+                        wind: self.wind.velocity(t, &Vec3::new(x[0], x[1], x[2])),
+                    };
+                    x = rk4_step(&a.model, t, &x, &u, h);
+                }
+                a.states[i] = x;
+                let w = self.wind.velocity(
+                    t0 + h * self.scn.substeps as f64,
+                    &Vec3::new(x[0], x[1], x[2]),
+                );
+                self.bodies[i] = mirror(&x, &w);
+            }
+            self.tick += 1;
+            return;
+        }
         let max = self.model.p.max_rpm;
         for i in 0..self.n() {
             let cmd = self.applied[i].map(|w| w.clamp(0.0, max));

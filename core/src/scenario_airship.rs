@@ -1,0 +1,174 @@
+//! The `[airship]` section of a scenario (`vehicle.kind = "airship"`): mission (take-off,
+//! waypoints, landing), NDI / allocation / TECS / guidance gains and the pass criteria
+//! (dissertation §3.2.2, scenario 9 of SPEC §5). Units SI, angles in the units each field names.
+
+use serde::Deserialize;
+
+/// Mission, gains and criteria of one airship.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AirshipSpec {
+    pub mission: MissionSpec,
+    #[serde(default)]
+    pub control: AirshipControlSpec,
+    #[serde(default)]
+    pub criteria: AirshipCriteria,
+}
+
+/// Take off at the start, fly the waypoints with L1 tracking, land at the start.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionSpec {
+    /// Take-off altitude above ground, m.
+    pub takeoff_altitude: f64,
+    /// Waypoints `[north, east, speed]` (m, m, m/s): `speed` is the airspeed on the leg
+    /// leading to the waypoint. The last one is the landing spot.
+    pub waypoints: Vec<[f64; 3]>,
+    /// Horizontal distance at which take-off (at altitude) and a waypoint count as reached, m.
+    #[serde(default = "acc_radius")]
+    pub acceptance_radius: f64,
+    /// Horizontal distance to the landing spot below which the descent starts, m.
+    #[serde(default = "descent_radius")]
+    pub descent_radius: f64,
+}
+
+fn acc_radius() -> f64 {
+    15.0
+}
+fn descent_radius() -> f64 {
+    3.0
+}
+
+/// Gains; the defaults are the ones the shipped scenarios justify in their comments.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AirshipControlSpec {
+    /// NDI error gains K_ζ for [u w p q r], 1/s (eq. 3.24).
+    pub k_zeta: [f64; 5],
+    /// Command-filter bandwidths Ω_ζ for [u w p q r], rad/s.
+    pub omega_zeta: [f64; 5],
+    /// Attitude gains turning roll and pitch errors into p and q commands, 1/s.
+    pub k_att: f64,
+    /// Altitude gain: climb-rate command per metre of altitude error, 1/s (PD, Remark 3.2.8).
+    pub k_alt: f64,
+    /// Max climb/descent rate in waypoint mode, m/s.
+    pub climb_max: f64,
+    /// Airspeed below which only the motors are allocated (pseudo-inverse), m/s.
+    pub hover_speed: f64,
+    /// Airspeed above which the fins take the full moment share (daisy chain), m/s.
+    pub forward_speed: f64,
+    /// Take-off/landing limits u_Hmax (m/s), w_Hmax (m/s), ψ̇_Hmax (rad/s) of eq. 3.33–3.35.
+    pub u_hmax: f64,
+    pub w_hmax: f64,
+    pub yaw_rate_hmax: f64,
+    /// Distance inside which the take-off/landing position command is proportional, m.
+    pub approach_distance: f64,
+    /// L1 look-ahead distance, m, and gain k_L (eq. 3.36–3.38).
+    pub l1: f64,
+    pub k_l: f64,
+    /// Yaw-rate limit in waypoint mode, rad/s.
+    pub yaw_rate_max: f64,
+    /// Lock the motor tilt forward in waypoint mode and hold altitude with TECS (§3.2.2.3).
+    pub tecs: bool,
+    /// TECS gains K_T and K_D (K_D > K_T), 1/s.
+    pub k_t: f64,
+    pub k_d: f64,
+}
+
+impl Default for AirshipControlSpec {
+    fn default() -> Self {
+        Self {
+            k_zeta: [0.8, 1.0, 2.0, 1.5, 1.5],
+            omega_zeta: [1.0, 1.5, 4.0, 3.0, 3.0],
+            k_att: 1.0,
+            k_alt: 0.3,
+            climb_max: 2.0,
+            hover_speed: 2.0,
+            forward_speed: 4.0,
+            u_hmax: 3.0,
+            w_hmax: 1.0,
+            yaw_rate_hmax: 0.2,
+            approach_distance: 10.0,
+            l1: 40.0,
+            k_l: 2.0,
+            yaw_rate_max: 0.15,
+            tecs: false,
+            k_t: 0.5,
+            k_d: 1.0,
+        }
+    }
+}
+
+/// Pass criteria; each present entry becomes a `[criteria]` row of `summary.toml`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AirshipCriteria {
+    /// Largest per-leg cross-track RMS after the turn transient, m.
+    pub max_leg_xtrack_rms: Option<f64>,
+    /// Seconds after a waypoint switch excluded from the cross-track RMS (turn transient).
+    pub turn_transient: Option<f64>,
+    /// Largest altitude error in waypoint mode after the turn transient, m.
+    pub max_altitude_error: Option<f64>,
+    /// Landing distance from the start, m.
+    pub max_landing_distance: Option<f64>,
+    /// Touch-down speed, m/s.
+    pub max_touchdown_speed: Option<f64>,
+    /// Largest heading error from into-the-wind during take-off climb and landing descent, deg
+    /// (only evaluated when there is wind).
+    pub max_heading_error_deg: Option<f64>,
+}
+
+impl AirshipSpec {
+    /// Validation: `Err((field, message))` with the dotted field under `airship.`.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let m = &self.mission;
+        let bad = |f: &str, msg: String| Err((format!("airship.{f}"), msg));
+        if m.takeoff_altitude <= 0.0 {
+            return bad("mission.takeoff_altitude", "must be > 0".into());
+        }
+        if m.waypoints.len() < 2 {
+            return bad(
+                "mission.waypoints",
+                "need at least two waypoints (the last is the landing spot)".into(),
+            );
+        }
+        if let Some(k) = m.waypoints.iter().position(|w| w[2] <= 0.0) {
+            return bad(
+                "mission.waypoints",
+                format!("waypoint {k}: speed must be > 0"),
+            );
+        }
+        let c = &self.control;
+        let positive = c
+            .k_zeta
+            .iter()
+            .chain(&c.omega_zeta)
+            .chain(&[
+                c.k_att,
+                c.k_alt,
+                c.climb_max,
+                c.u_hmax,
+                c.w_hmax,
+                c.yaw_rate_hmax,
+                c.approach_distance,
+                c.l1,
+                c.k_l,
+                c.yaw_rate_max,
+                c.k_t,
+                c.k_d,
+                m.acceptance_radius,
+                m.descent_radius,
+            ])
+            .all(|&v| v > 0.0);
+        if !positive {
+            return bad("control", "every gain and limit must be > 0".into());
+        }
+        if c.forward_speed <= c.hover_speed {
+            return bad("control.forward_speed", "must be > hover_speed".into());
+        }
+        if c.k_d <= c.k_t {
+            return bad("control.k_d", "TECS needs k_d > k_t".into());
+        }
+        Ok(())
+    }
+}

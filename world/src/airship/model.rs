@@ -1,0 +1,339 @@
+//! Airship 6-DOF Newton–Euler model about the nose (§2.1.4.2, eq. 2.37–2.50 with 2.51–2.58):
+//!
+//!   ẋ_I = R v_B/W + v_W                                   (translational kinematics)
+//!   q̇ = ½ q ⊗ ω                                          (eq. 2.37 as a quaternion)
+//!   (M_RB + M_A) [v̇; ω̇] = Σ[f; τ] − [m(ω×v + ω×ω×ρ_cg); ω×J ω + m ρ_cg×(ω×v)]
+//!
+//! with v = v_B/W the air-relative body velocity (steady wind, so R v̇_W = 0), M_RB the rigid
+//! body mass matrix about the nose (m, ρ_cg, J of Table 2.2), and M_A Lamb's added mass
+//! diag(k1, k2, k2) ρV and k3 ρV(a² + b²)/5 on pitch and yaw, at the COV. The velocity terms
+//! of the added mass are Munk's moment, which the hull aerodynamics (eq. 2.51–2.52) already
+//! hold, so M_A enters the inertia only. Forces: buoyancy ρVg at the COV (eq. 2.47–2.48),
+//! weight at the CG (eq. 2.49–2.50), hull aero, fins, motors and a spring–damper ground
+//! contact at three gear points. Actuators are first order with limits.
+//!
+//! State (25): position of the nose NED 0..3, quaternion body→NED 3..7, v_B/W 7..10, ω 10..13,
+//! motor thrusts 13..17 (N), tilts 17..21 (rad), fin deflections 21..25 (rad).
+
+use nalgebra::{SMatrix, SVector};
+use skein_core::math::{e3, hat, Mat3, Quat, UnitQuat, Vec3, GRAVITY};
+
+use super::aero::HullAero;
+use super::fins::Fins;
+use super::geometry::{AirshipParams, HullCoefficients, RHO_AIR};
+use super::motors;
+use crate::integrators::OdeModel;
+
+pub const AS_DIM: usize = 25;
+pub type AsState = SVector<f64, AS_DIM>;
+pub type Mat6 = SMatrix<f64, 6, 6>;
+pub type Vec6 = SVector<f64, 6>;
+
+/// Ground contact per gear point: natural frequency (rad/s) for a third of the mass, damping
+/// ratio, viscous friction (N s/m).
+const GEAR_OMEGA: f64 = 10.0;
+const GEAR_ZETA: f64 = 0.8;
+const GEAR_FRICTION: f64 = 60.0;
+
+/// Inputs held over a physics step.
+#[derive(Debug, Clone, Copy)]
+pub struct AsInput {
+    /// Commanded [f ×4, θ ×4, ψ ×4] (N, rad, rad), eq. 3.18 order.
+    pub cmd: [f64; 12],
+    /// Wind, NED, m/s.
+    pub wind: Vec3,
+}
+
+/// Named views into the flat state.
+#[derive(Debug, Clone, Copy)]
+pub struct AsView {
+    pub pos: Vec3,
+    pub q: UnitQuat,
+    pub v_rel: Vec3,
+    pub omega: Vec3,
+    pub thrust: [f64; 4],
+    pub tilt: [f64; 4],
+    pub fin: [f64; 4],
+}
+
+/// Net body wrench split by source, for the controller's model and for logging.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Wrenches {
+    pub gravity: Vec6,
+    pub hull: Vec6,
+    pub fins: Vec6,
+    pub motors: Vec6,
+    pub ground: Vec6,
+}
+
+#[derive(Debug, Clone)]
+pub struct Airship {
+    pub p: AirshipParams,
+    pub coeff: HullCoefficients,
+    pub hull: HullAero,
+    pub fins: Fins,
+    /// Total mass matrix about the nose and its inverse.
+    pub m: Mat6,
+    pub m_inv: Mat6,
+    pub ground: bool,
+    gear_k: f64,
+    gear_c: f64,
+}
+
+fn w6(f: Vec3, t: Vec3) -> Vec6 {
+    Vec6::new(f.x, f.y, f.z, t.x, t.y, t.z)
+}
+
+impl Airship {
+    pub fn new(p: AirshipParams, ground: bool) -> Self {
+        let coeff = HullCoefficients::from_geometry(&p);
+        let mut m = Mat6::zeros();
+        let mc = p.mass * hat(&p.r_cg);
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Mat3::identity() * p.mass));
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-mc));
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&mc);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&p.inertia);
+        let m_air = RHO_AIR * p.volume;
+        let a = 0.5 * (p.a1 + p.a2);
+        let i_air = m_air * (a * a + p.b * p.b) / 5.0;
+        let ma_cov = Mat6::from_diagonal(&Vec6::new(
+            coeff.k1 * m_air,
+            coeff.k2 * m_air,
+            coeff.k2 * m_air,
+            0.0,
+            coeff.k3 * i_air,
+            coeff.k3 * i_air,
+        ));
+        // Velocity at the COV: v + ω × r = v − r̂ ω.
+        let mut h = Mat6::identity();
+        h.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hat(&p.r_cov)));
+        m += h.transpose() * ma_cov * h;
+        let m_inv = m.try_inverse().expect("mass matrix is positive definite");
+        let third = p.mass / 3.0;
+        Self {
+            hull: HullAero::new(&p, &coeff),
+            fins: Fins::new(&p),
+            coeff,
+            m,
+            m_inv,
+            ground,
+            gear_k: third * GEAR_OMEGA * GEAR_OMEGA,
+            gear_c: 2.0 * GEAR_ZETA * third * GEAR_OMEGA,
+            p,
+        }
+    }
+
+    /// At rest on the gear at horizontal position `pos` (NED, z ignored when on the ground),
+    /// heading `yaw` (rad).
+    pub fn rest_state(&self, pos: [f64; 3], yaw: f64) -> AsState {
+        let mut x = AsState::zeros();
+        let z = if self.ground && pos[2] >= 0.0 {
+            -self.p.gear[0].z + 0.25 * GRAVITY / (3.0 * self.gear_k)
+        } else {
+            pos[2]
+        };
+        x.fixed_rows_mut::<3>(0)
+            .copy_from(&Vec3::new(pos[0], pos[1], z));
+        let q = UnitQuat::from_euler_angles(0.0, 0.0, yaw);
+        x[3] = q.w;
+        x[4] = q.i;
+        x[5] = q.j;
+        x[6] = q.k;
+        x
+    }
+
+    pub fn view(x: &AsState) -> AsView {
+        let f = |k: usize| [x[k], x[k + 1], x[k + 2], x[k + 3]];
+        AsView {
+            pos: Vec3::new(x[0], x[1], x[2]),
+            q: UnitQuat::new_unchecked(Quat::new(x[3], x[4], x[5], x[6])),
+            v_rel: Vec3::new(x[7], x[8], x[9]),
+            omega: Vec3::new(x[10], x[11], x[12]),
+            thrust: f(13),
+            tilt: f(17),
+            fin: f(21),
+        }
+    }
+
+    /// Inertial velocity of the nose, NED.
+    pub fn inertial_velocity(v: &AsView, wind: &Vec3) -> Vec3 {
+        v.q * v.v_rel + wind
+    }
+
+    /// Gravity and buoyancy wrench about the nose, body frame, for attitude `q`.
+    #[inline]
+    pub fn gravity_wrench(&self, q: &UnitQuat) -> Vec6 {
+        let g = q.inverse_transform_vector(&e3()) * GRAVITY;
+        let w = g * self.p.mass;
+        let b = -g * (RHO_AIR * self.p.volume);
+        w6(w + b, self.p.r_cg.cross(&w) + self.p.r_cov.cross(&b))
+    }
+
+    /// Velocity-dependent inertial terms C(ν) ν (moved to the right-hand side).
+    #[inline]
+    pub fn coriolis(&self, v: &Vec3, w: &Vec3) -> Vec6 {
+        let m = self.p.mass;
+        let r = &self.p.r_cg;
+        let f = m * (w.cross(v) + w.cross(&w.cross(r)));
+        let t = w.cross(&(self.p.inertia * w)) + m * r.cross(&w.cross(v));
+        w6(f, t)
+    }
+
+    /// Ground reaction at the gear points, body frame, about the nose.
+    pub fn ground_wrench(&self, v: &AsView, wind: &Vec3) -> Vec6 {
+        let mut out = Vec6::zeros();
+        if !self.ground {
+            return out;
+        }
+        let vel = Self::inertial_velocity(v, wind);
+        for g in &self.p.gear {
+            let p = v.pos + v.q * g;
+            let pen = p.z;
+            if pen <= 0.0 {
+                continue;
+            }
+            let pv = vel + v.q * v.omega.cross(g);
+            let normal = (self.gear_k * pen + self.gear_c * pv.z).max(0.0);
+            let fw = Vec3::new(-GEAR_FRICTION * pv.x, -GEAR_FRICTION * pv.y, -normal);
+            let fb = v.q.inverse_transform_vector(&fw);
+            out += w6(fb, g.cross(&fb));
+        }
+        out
+    }
+
+    /// Every wrench acting now, body frame, about the nose.
+    pub fn wrenches(&self, x: &AsState, wind: &Vec3) -> Wrenches {
+        let v = Self::view(x);
+        let (fh, th) = self.hull.wrench(&v.v_rel, &v.omega);
+        let (ff, tf) = self.fins.wrench(&v.fin, &v.v_rel, &v.omega);
+        let (fm, tm) = motors::wrench(&self.p.r_motor, &v.thrust, &v.tilt);
+        Wrenches {
+            gravity: self.gravity_wrench(&v.q),
+            hull: w6(fh, th),
+            fins: w6(ff, tf),
+            motors: w6(fm, tm),
+            ground: self.ground_wrench(&v, wind),
+        }
+    }
+
+    /// Body acceleration [v̇; ω̇] for a total external wrench.
+    #[inline]
+    pub fn accel(&self, v: &Vec3, w: &Vec3, wrench: &Vec6) -> Vec6 {
+        self.m_inv * (wrench - self.coriolis(v, w))
+    }
+}
+
+impl OdeModel<AS_DIM> for Airship {
+    type Input = AsInput;
+
+    fn deriv(&self, _t: f64, x: &AsState, u: &AsInput) -> AsState {
+        let v = Self::view(x);
+        let w = self.wrenches(x, &u.wind);
+        let total = w.gravity + w.hull + w.fins + w.motors + w.ground;
+        let acc = self.accel(&v.v_rel, &v.omega, &total);
+        let qd = v.q.quaternion() * Quat::new(0.0, v.omega.x, v.omega.y, v.omega.z) * 0.5;
+        let mut d = AsState::zeros();
+        d.fixed_rows_mut::<3>(0)
+            .copy_from(&Self::inertial_velocity(&v, &u.wind));
+        d[3] = qd.w;
+        d[4] = qd.i;
+        d[5] = qd.j;
+        d[6] = qd.k;
+        d.fixed_rows_mut::<6>(7).copy_from(&acc);
+        let p = &self.p;
+        for i in 0..4 {
+            d[13 + i] = motors::lag(u.cmd[i], x[13 + i], p.thrust_max, p.tau_motor);
+            d[17 + i] = motors::lag(u.cmd[4 + i], x[17 + i], p.tilt_max, p.tau_motor);
+            d[21 + i] = motors::lag(u.cmd[8 + i], x[21 + i], p.fin_max, p.tau_fin);
+        }
+        d
+    }
+
+    fn project(&self, x: &mut AsState) {
+        let n = (x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]).sqrt();
+        for k in 3..7 {
+            x[k] /= n;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrators::rk4_step;
+
+    #[test]
+    fn mass_matrix_is_spd() {
+        let a = Airship::new(AirshipParams::default(), true);
+        assert!((a.m - a.m.transpose()).amax() < 1e-9);
+        assert!(a.m.symmetric_eigenvalues().min() > 0.0);
+    }
+
+    /// Free flight, no thrust: the airship is 0.25 kg heavy, so it sinks from rest at
+    /// 0.25 g / (m + k2 ρV) at first, and stays level (CG under the COV).
+    #[test]
+    fn heavy_by_a_quarter_kilo_sinks_level() {
+        let a = Airship::new(AirshipParams::default(), false);
+        let mut x = a.rest_state([0.0, 0.0, -50.0], 0.0);
+        let d = a.deriv(
+            0.0,
+            &x,
+            &AsInput {
+                cmd: [0.0; 12],
+                wind: Vec3::zeros(),
+            },
+        );
+        let g = a.gravity_wrench(&Airship::view(&x).q);
+        // Net 0.25 g down, acting at the CG's station.
+        assert!((g[2] - 0.25 * GRAVITY).abs() < 1e-9);
+        assert!((g[4] + a.p.r_cg.x * 0.25 * GRAVITY).abs() < 1e-9);
+        let expect = (a.m_inv * g)[2];
+        assert!((d[9] - expect).abs() < 1e-9 && d[9] > 0.0);
+        for k in 0..1000 {
+            x = rk4_step(
+                &a,
+                k as f64 * 0.01,
+                &x,
+                &AsInput {
+                    cmd: [0.0; 12],
+                    wind: Vec3::zeros(),
+                },
+                0.01,
+            );
+        }
+        let v = Airship::view(&x);
+        assert!(v.pos.z > -50.0);
+        let (r, p, _) = v.q.euler_angles();
+        assert!(r.abs() < 1e-3 && p.abs() < 1e-2, "{r} {p}");
+    }
+
+    /// On the ground with no thrust it rests; 4 × 0.7 N up lifts it off.
+    #[test]
+    fn rests_on_gear_and_lifts_off() {
+        let a = Airship::new(AirshipParams::default(), true);
+        let mut x = a.rest_state([0.0, 0.0, 0.0], 0.0);
+        let z0 = x[2];
+        let up = std::f64::consts::FRAC_PI_2;
+        let mut cmd = [0.0; 12];
+        for k in 0..2000 {
+            if k == 1000 {
+                cmd = [1.0, 1.0, 1.0, 1.0, up, up, up, up, 0.0, 0.0, 0.0, 0.0];
+            }
+            if k == 1000 {
+                assert!((x[2] - z0).abs() < 5e-3, "rest drift {}", x[2] - z0);
+            }
+            x = rk4_step(
+                &a,
+                0.0,
+                &x,
+                &AsInput {
+                    cmd,
+                    wind: Vec3::zeros(),
+                },
+                0.002,
+            );
+        }
+        assert!(x[2] < z0 - 0.01, "lifted {}", z0 - x[2]);
+    }
+}
