@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use anyhow::Result;
+use skein_agent::airship::AirshipFlight;
 use skein_agent::FlightSoftware;
 use skein_core::msg::{CmdMsg, ShareMsg, StateMsg};
 use skein_core::scenario::Scenario;
@@ -18,6 +19,8 @@ pub struct InProc {
     pub world: WorldCore,
     leader: LeaderCore,
     agents: Vec<FlightSoftware>,
+    /// Airship flight software per agent (airship scenarios; runs instead of `agents`).
+    airships: Vec<Option<AirshipFlight>>,
     states: Vec<StateMsg>,
     shares: Vec<ShareMsg>,
     cmds: Vec<CmdMsg>,
@@ -34,6 +37,7 @@ impl InProc {
             world,
             leader: LeaderCore::new(scn),
             agents: (0..n).map(|i| FlightSoftware::new(scn, i)).collect(),
+            airships: (0..n).map(|i| AirshipFlight::new(scn, i)).collect(),
             states: Vec::with_capacity(n),
             shares: Vec::with_capacity(n),
             cmds: Vec::with_capacity(n),
@@ -56,7 +60,10 @@ impl InProc {
             // The same links the world relays shares through (loss and delay included).
             self.shares.clear();
             w.deliver(i, &mut self.shares);
-            let (cmd, _) = a.update(st, &self.shares, leader);
+            let (cmd, _) = match &mut self.airships[i] {
+                Some(s) => s.update(st),
+                None => a.update(st, &self.shares, leader),
+            };
             self.cmds.push(cmd);
         }
         for (i, c) in self.cmds.iter().enumerate() {

@@ -1,6 +1,7 @@
 //! Skein agent: one vehicle's flight software (guidance, control, estimation) and the agent
 //! process that runs it over zenoh.
 
+pub mod airship;
 pub mod control;
 pub mod estimation;
 pub mod flight;

@@ -50,6 +50,8 @@ pub struct AgentArgs {
 
 struct Loop {
     fsw: FlightSoftware,
+    /// The airship's flight software, when the scenario flies one (then it runs instead).
+    airship: Option<crate::airship::AirshipFlight>,
     pending: Option<StateMsg>,
     /// shares[j][tick % RING]
     shares: Vec<[Option<ShareMsg>; RING]>,
@@ -76,7 +78,10 @@ impl Loop {
         } else {
             None
         };
-        let (cmd, _) = self.fsw.update(&st, &self.relayed, leader.as_ref());
+        let (cmd, _) = match &mut self.airship {
+            Some(a) => a.update(&st),
+            None => self.fsw.update(&st, &self.relayed, leader.as_ref()),
+        };
         self.publish(&st, &cmd, None);
     }
 
@@ -138,7 +143,10 @@ impl Loop {
             None
         };
         self.pending = None;
-        let (cmd, share) = self.fsw.update(&st, &self.scratch, leader.as_ref());
+        let (cmd, share) = match &mut self.airship {
+            Some(a) => a.update(&st),
+            None => self.fsw.update(&st, &self.scratch, leader.as_ref()),
+        };
         self.publish(&st, &cmd, Some(&share));
     }
 }
@@ -168,6 +176,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
     let state = Arc::new(Mutex::new(Loop {
         fsw,
+        airship: crate::airship::AirshipFlight::new(scn, index),
         pending: None,
         shares: vec![[None; RING]; n],
         leader: [None; RING],

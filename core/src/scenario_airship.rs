@@ -63,6 +63,11 @@ pub struct AirshipControlSpec {
     pub yaw_rate_hmax: f64,
     /// Distance inside which the take-off/landing position command is proportional, m.
     pub approach_distance: f64,
+    /// Ground speed toward the take-off/landing point when farther than that, m/s.
+    pub approach_speed: f64,
+    /// Least ground speed along a leg, m/s: the airspeed command is raised above the leg's
+    /// airspeed when the wind would otherwise stop (or push back) the airship.
+    pub min_ground_speed: f64,
     /// L1 look-ahead distance, m, and gain k_L (eq. 3.36–3.38).
     pub l1: f64,
     pub k_l: f64,
@@ -89,6 +94,8 @@ impl Default for AirshipControlSpec {
             w_hmax: 1.0,
             yaw_rate_hmax: 0.2,
             approach_distance: 10.0,
+            approach_speed: 2.0,
+            min_ground_speed: 2.0,
             l1: 40.0,
             k_l: 2.0,
             yaw_rate_max: 0.15,
@@ -151,7 +158,9 @@ impl AirshipSpec {
                 c.w_hmax,
                 c.yaw_rate_hmax,
                 c.approach_distance,
+                c.approach_speed,
                 c.l1,
+                c.min_ground_speed,
                 c.k_l,
                 c.yaw_rate_max,
                 c.k_t,

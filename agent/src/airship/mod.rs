@@ -1,0 +1,318 @@
+//! Airship flight software (§3.2.2): take-off/landing guidance (eq. 3.33–3.35) and L1 waypoint
+//! tracking (eq. 3.36–3.38) → NDI of ζ = [u w p q r] (eq. 3.19–3.24) → control allocation
+//! (pseudo-inverse in hover, daisy chain in forward flight, §3.2.2.2), with TECS (§3.2.2.3)
+//! when the motor tilt is locked forward. [`AirshipFlight::update`] is the one code path of
+//! both the agent process and the in-process runner: own sensed state in, command out.
+
+pub mod allocation;
+pub mod guidance;
+pub mod l1;
+pub mod ndi;
+pub mod tecs;
+
+use nalgebra::Vector2;
+use skein_core::math::{Quat, UnitQuat, Vec3};
+use skein_core::msg::{Actuation, AirshipAct, CmdMsg, Report, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::scenario::Scenario;
+use skein_core::scenario_airship::AirshipSpec;
+use skein_world::airship::{Airship, AirshipParams};
+
+use allocation::{fin_share, Allocator};
+use guidance::{HoverCmd, HoverLimits};
+use ndi::{Ndi, Vec5};
+
+/// Guidance mode (reported with every command).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Mode {
+    TakeOff = 0,
+    Waypoints = 1,
+    Landing = 2,
+    Landed = 3,
+}
+
+/// Time constant of the wind estimate's low-pass filter, s.
+const WIND_TAU: f64 = 2.0;
+/// Minimum descent rate in the final descent, m/s.
+const MIN_SINK: f64 = 0.25;
+/// Touch-down: the nose within this of its resting height, m.
+const TOUCHDOWN: f64 = 0.1;
+
+/// Internal signals of one update, for logging.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AirshipSignals {
+    pub zeta_c: [f64; 5],
+    pub zeta_d: [f64; 5],
+    pub mu: [f64; 5],
+    pub wind: [f64; 3],
+    pub cross_track: f64,
+    pub fin_share: f64,
+}
+
+pub struct AirshipFlight {
+    pub index: usize,
+    model: Airship,
+    spec: AirshipSpec,
+    dt: f64,
+    ndi: Ndi,
+    alloc: Allocator,
+    tecs: tecs::Tecs,
+    pub mode: Mode,
+    pub leg: usize,
+    /// Resting nose position at the start, NED.
+    start: Option<Vec3>,
+    descending: bool,
+    wind: Option<Vec3>,
+    /// The flight software's model of its actuators: thrust, tilt, fin (first order).
+    act: [f64; 12],
+    cmd: [f64; 12],
+    pub signals: AirshipSignals,
+}
+
+impl AirshipFlight {
+    /// `None` unless the scenario flies an airship.
+    pub fn new(scn: &Scenario, index: usize) -> Option<Self> {
+        let spec = scn.raw.airship.clone()?;
+        let model = Airship::new(AirshipParams::default(), false);
+        let c = &spec.control;
+        Some(Self {
+            index,
+            ndi: Ndi::new(c.k_zeta, c.omega_zeta),
+            alloc: Allocator::new(&model),
+            tecs: tecs::Tecs {
+                mass: model.p.mass,
+                k_t: c.k_t,
+                k_d: c.k_d,
+                gamma_max: 0.15,
+            },
+            model,
+            dt: scn.raw.time.control_dt,
+            spec,
+            mode: Mode::TakeOff,
+            leg: 0,
+            start: None,
+            descending: false,
+            wind: None,
+            act: [0.0; 12],
+            cmd: [0.0; 12],
+            signals: AirshipSignals::default(),
+        })
+    }
+
+    fn limits(&self) -> HoverLimits {
+        let c = &self.spec.control;
+        HoverLimits {
+            u_max: c.u_hmax,
+            w_max: c.w_hmax,
+            yaw_rate_max: c.yaw_rate_hmax,
+            d0: c.approach_distance,
+            speed: c.approach_speed,
+        }
+    }
+
+    fn waypoint(&self, k: usize) -> Vector2<f64> {
+        let w = self.spec.mission.waypoints[k];
+        Vector2::new(w[0], w[1])
+    }
+
+    /// One control tick.
+    pub fn update(&mut self, st: &StateMsg) -> (CmdMsg, ShareMsg) {
+        let s = &st.sensed;
+        let pos = Vec3::from(s.pos);
+        let vel = Vec3::from(s.vel);
+        let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
+        let omega = Vec3::from(s.omega);
+        let v_air = Vec3::from(s.air_vel);
+        let start = *self.start.get_or_insert(pos);
+        // Wind estimate: ground velocity minus air velocity, low-passed.
+        let w_now = vel - q * v_air;
+        let a = 1.0 - (-self.dt / WIND_TAU).exp();
+        let wind = match self.wind {
+            Some(w) => w + (w_now - w) * a,
+            None => w_now,
+        };
+        self.wind = Some(wind);
+        let wind_b = q.inverse_transform_vector(&wind);
+        let (roll, pitch, yaw) = q.euler_angles();
+        let c = self.spec.control.clone();
+        let m = &self.spec.mission;
+        let cruise_z = start.z - m.takeoff_altitude;
+        let n_wp = m.waypoints.len();
+
+        // Guidance → commanded [u, w, r] and the pitch target.
+        let mut pitch_c = 0.0;
+        let mut tecs_fx = None;
+        let hover_to = |me: &Self, target: Vec3| -> HoverCmd {
+            guidance::hover(
+                &q.inverse_transform_vector(&(target - pos)),
+                &wind_b,
+                &me.limits(),
+            )
+        };
+        let (u_c, w_c, r_c) = match self.mode {
+            Mode::TakeOff => {
+                let target = Vec3::new(start.x, start.y, cruise_z);
+                let h = hover_to(self, target);
+                let horiz = Vector2::new(pos.x - start.x, pos.y - start.y).norm();
+                if (pos.z - cruise_z).abs() < 1.0 && horiz < m.acceptance_radius {
+                    self.mode = Mode::Waypoints;
+                }
+                (h.u, h.w, h.yaw_rate)
+            }
+            Mode::Waypoints => {
+                let a = if self.leg == 0 {
+                    Vector2::new(start.x, start.y)
+                } else {
+                    self.waypoint(self.leg - 1)
+                };
+                let b = self.waypoint(self.leg);
+                let p = Vector2::new(pos.x, pos.y);
+                let v = Vector2::new(vel.x, vel.y);
+                let o = l1::track(&a, &b, &p, &v, yaw, c.l1, c.k_l);
+                self.signals.cross_track = o.d;
+                // Airspeed: the leg's, raised so the ground speed along the leg stays at least
+                // `min_ground_speed` whatever the wind: V_a = √((V_g − W_∥)² + W_⊥²).
+                let e = (b - a) / o.length;
+                let w2 = Vector2::new(wind.x, wind.y);
+                let (w_par, w_perp) = (w2.dot(&e), l1::cross(&w2, &e));
+                let need = ((c.min_ground_speed - w_par).powi(2) + w_perp * w_perp).sqrt();
+                let speed = m.waypoints[self.leg][2].max(need);
+                let last = self.leg + 1 == n_wp;
+                let switch = if last {
+                    c.approach_distance
+                } else {
+                    m.acceptance_radius
+                };
+                if o.along >= o.length - switch {
+                    if last {
+                        self.mode = Mode::Landing;
+                    } else {
+                        self.leg += 1;
+                    }
+                }
+                // Altitude: PD on the cruise altitude (Remark 3.2.8).
+                let zdot = (c.k_alt * (cruise_z - pos.z) - 0.5 * c.k_alt * vel.z)
+                    .clamp(-c.climb_max, c.climb_max);
+                let w = zdot - wind_b.z;
+                if c.tecs {
+                    let vt = v_air.norm();
+                    let alpha = v_air.z.atan2(v_air.x.max(0.1));
+                    let beta = (v_air.y / vt.max(0.1)).clamp(-1.0, 1.0).asin();
+                    let out = self.tecs.update(
+                        -pos.z + start.z,
+                        -vel.z,
+                        vt,
+                        m.takeoff_altitude,
+                        0.0,
+                        speed,
+                        0.0,
+                        alpha,
+                        beta,
+                        0.0,
+                        0.0,
+                    );
+                    pitch_c = out.gamma;
+                    tecs_fx = Some(out.fx);
+                }
+                (speed, w, o.yaw_rate.clamp(-c.yaw_rate_max, c.yaw_rate_max))
+            }
+            Mode::Landing | Mode::Landed => {
+                let b = self.waypoint(n_wp - 1);
+                let horiz = Vector2::new(b.x - pos.x, b.y - pos.y).norm();
+                if horiz < m.descent_radius {
+                    self.descending = true;
+                } else if horiz > 3.0 * m.descent_radius {
+                    self.descending = false;
+                }
+                let z = if self.descending { start.z } else { cruise_z };
+                let mut h = hover_to(self, Vec3::new(b.x, b.y, z));
+                if self.descending {
+                    h.w = h.w.max(MIN_SINK);
+                }
+                // After touch-down the loop keeps running with the sink command, so the motors
+                // hold the airship down and level (in wind the bare hull tips over: Munk's
+                // moment outgrows the pendulum's).
+                if self.descending && pos.z > start.z - TOUCHDOWN {
+                    self.mode = Mode::Landed;
+                }
+                (h.u, h.w, h.yaw_rate)
+            }
+        };
+
+        let mut out = [0.0; 12];
+        {
+            let zeta = Vec5::new(v_air.x, v_air.z, omega.x, omega.y, omega.z);
+            let zeta_c = Vec5::new(u_c, w_c, -c.k_att * roll, c.k_att * (pitch_c - pitch), r_c);
+            let (zd, zd_dot) = self.ndi.filter(&zeta_c, &zeta, self.dt);
+            let fins_now = [self.act[8], self.act[9], self.act[10], self.act[11]];
+            let h = ndi::drift(&self.model, &q, &v_air, &omega, &fins_now);
+            let mut mu = self.ndi.law(&zd, &zd_dot, &h, &zeta);
+            if let Some(fx) = tecs_fx {
+                // TECS owns the forward force (eq. 3.31): the net x force it asks for, less
+                // what the uncontrolled forces already give.
+                mu[0] = fx / self.model.m[(0, 0)] - h[0];
+            }
+            let sigma = fin_share(v_air.norm(), c.hover_speed, c.forward_speed);
+            let mu_tau = Vec3::new(mu[2], mu[3], mu[4]);
+            let fins = self
+                .alloc
+                .fins(&self.model, &fins_now, &v_air, &omega, &mu_tau, sigma);
+            let nu = self.alloc.motors(&mu);
+            let tilt_prev = [self.cmd[4], self.cmd[5], self.cmd[6], self.cmd[7]];
+            let tilt_now = [self.act[4], self.act[5], self.act[6], self.act[7]];
+            let (f, th) = self
+                .alloc
+                .motor_commands(&nu, &tilt_prev, &tilt_now, tecs_fx.is_some());
+            out[..4].copy_from_slice(&f);
+            out[4..8].copy_from_slice(&th);
+            out[8..].copy_from_slice(&fins);
+            self.signals.zeta_c = zeta_c.into();
+            self.signals.zeta_d = zd.into();
+            self.signals.mu = mu.into();
+            self.signals.fin_share = sigma;
+        }
+        self.signals.wind = wind.into();
+        // Advance the actuator model one tick (exact first order, limits as the world's).
+        let p = &self.model.p;
+        for (k, (a, o)) in self.act.iter_mut().zip(&out).enumerate() {
+            let (lim, tau) = match k {
+                0..=3 => (p.thrust_max, p.tau_motor),
+                4..=7 => (p.tilt_max, p.tau_motor),
+                _ => (p.fin_max, p.tau_fin),
+            };
+            let g = 1.0 - (-self.dt / tau).exp();
+            *a += (o.clamp(-lim, lim) - *a) * g;
+        }
+        self.cmd = out;
+        let share = ShareMsg {
+            version: WIRE_VERSION,
+            tick: st.tick,
+            agent: self.index as u16,
+            pos: s.pos,
+            vel: s.vel,
+        };
+        let cmd = CmdMsg {
+            version: WIRE_VERSION,
+            tick: st.tick,
+            agent: self.index as u16,
+            act: Actuation::Airship(AirshipAct {
+                act: out,
+                mode: self.mode as u8,
+                leg: self.leg.min(255) as u8,
+            }),
+            share,
+            report: Report {
+                acc_cmd: [
+                    self.signals.zeta_d[0],
+                    self.signals.zeta_d[1],
+                    self.signals.zeta_d[4],
+                ],
+                d_hat: wind.into(),
+                e_x: [self.signals.cross_track, 0.0, 0.0],
+                e_v: [0.0; 3],
+            },
+            tag: 0,
+        };
+        (cmd, share)
+    }
+}
