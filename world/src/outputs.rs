@@ -89,6 +89,8 @@ pub struct Outputs {
     /// Scratch: live agents this tick.
     live: Vec<usize>,
     started: Instant,
+    /// Airship mission metrics (airship scenarios).
+    airship: Option<crate::airship::metrics::AirshipMetrics>,
 }
 
 impl Outputs {
@@ -127,6 +129,17 @@ impl Outputs {
                 header.push_str(&format!(",{id}.{c}"));
             }
         }
+        let airship = world
+            .scn
+            .raw
+            .airship
+            .clone()
+            .filter(|_| world.airship.is_some());
+        if airship.is_some() {
+            header.push_str(&crate::airship::metrics::AirshipMetrics::header(
+                &world.scn.topology.nodes[0],
+            ));
+        }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
         let events = EventLog::create(&dir.join("events.log"))?;
         Ok(Self {
@@ -142,6 +155,8 @@ impl Outputs {
             line: String::with_capacity(4096),
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
+            airship: airship
+                .map(|a| crate::airship::metrics::AirshipMetrics::new(a, world.scn.ticks as usize)),
         })
     }
 
@@ -253,6 +268,9 @@ impl Outputs {
                 norm(&r.e_x),
                 norm(&r.e_v)
             );
+        }
+        if let Some(a) = &mut self.airship {
+            a.record(world, &mut self.line);
         }
         let _ = writeln!(self.metrics, "{}", self.line);
         self.live = live;
@@ -386,6 +404,11 @@ impl Outputs {
         if let Some(l) = cr.min_separation {
             let v = get("min_separation_m");
             crit.push(("no_collision", v, l, v >= l));
+        }
+        if let Some(a) = &self.airship {
+            let (m, c) = a.finish(&world.wind_at(0));
+            metrics.extend(m);
+            crit.extend(c);
         }
         let pass = crit.iter().all(|c| c.3);
         let mut s = String::new();

@@ -4,6 +4,7 @@
 pub mod aero;
 pub mod fins;
 pub mod geometry;
+pub mod metrics;
 pub mod model;
 pub mod motors;
 

@@ -1,0 +1,232 @@
+//! Airship mission metrics for `metrics.csv` and `summary.toml` (scenario 9): per-leg
+//! cross-track RMS after the turn transient, altitude hold, landing distance from the start,
+//! touch-down speed and the heading error from into-the-wind during take-off and landing.
+//!
+//! Legs and modes follow what the flight software reports with each command (mode 0 take-off,
+//! 1 waypoints, 2 landing, 3 landed; leg k flies to waypoint k from waypoint k − 1, leg 0 from
+//! the start). The errors themselves come from the true state.
+
+use std::fmt::Write as _;
+
+use skein_core::math::Vec3;
+use skein_core::scenario_airship::AirshipSpec;
+
+use super::model::Airship;
+use crate::sim::WorldCore;
+
+/// A leg starting with a turn sharper than this has its first `turn_transient` seconds left
+/// out of the cross-track RMS, rad.
+const TURN: f64 = 0.35;
+
+/// A `[criteria]` row: name, value, limit, pass.
+pub type Criterion = (&'static str, f64, f64, bool);
+
+/// One recorded tick.
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    t: f64,
+    mode: u8,
+    leg: u8,
+    pos: Vec3,
+    vel: Vec3,
+    yaw: f64,
+    gear_contact: bool,
+}
+
+pub struct AirshipMetrics {
+    spec: AirshipSpec,
+    start: Option<Vec3>,
+    rows: Vec<Row>,
+}
+
+/// Wrap an angle to (−π, π].
+fn wrap(a: f64) -> f64 {
+    let mut a = a % std::f64::consts::TAU;
+    if a > std::f64::consts::PI {
+        a -= std::f64::consts::TAU;
+    } else if a <= -std::f64::consts::PI {
+        a += std::f64::consts::TAU;
+    }
+    a
+}
+
+impl AirshipMetrics {
+    pub fn new(spec: AirshipSpec, ticks: usize) -> Self {
+        Self {
+            spec,
+            start: None,
+            rows: Vec::with_capacity(ticks + 1),
+        }
+    }
+
+    /// Extra `metrics.csv` columns for agent `id`.
+    pub fn header(id: &str) -> String {
+        let mut h = String::new();
+        for c in [
+            "mode", "leg", "xtrack", "alt", "u", "v", "w", "p", "q", "r", "f_fl", "f_fr", "f_bl",
+            "f_br", "tilt_fl", "tilt_fr", "tilt_bl", "tilt_br", "fin_tl", "fin_tr", "fin_bl",
+            "fin_br",
+        ] {
+            let _ = write!(h, ",{id}.{c}");
+        }
+        h
+    }
+
+    /// Leg `k` as (A, B), horizontal NED.
+    fn leg(&self, start: &Vec3, k: usize) -> (Vec3, Vec3) {
+        let w = &self.spec.mission.waypoints;
+        let p = |i: usize| Vec3::new(w[i][0], w[i][1], 0.0);
+        let a = if k == 0 {
+            Vec3::new(start.x, start.y, 0.0)
+        } else {
+            p(k - 1)
+        };
+        (a, p(k.min(w.len() - 1)))
+    }
+
+    /// Signed cross-track error of `pos` from leg `k`, m (eq. 3.38).
+    fn xtrack(&self, start: &Vec3, k: usize, pos: &Vec3) -> f64 {
+        let (a, b) = self.leg(start, k);
+        let ab = b - a;
+        let e = ab / ab.norm().max(1e-9);
+        let ap = pos - a;
+        ap.x * e.y - ap.y * e.x
+    }
+
+    /// Record agent 0's airship at the current tick; appends its columns to `line`.
+    pub fn record(&mut self, world: &WorldCore, line: &mut String) {
+        let Some(f) = &world.airship else { return };
+        let x = &f.states[0];
+        let v = Airship::view(x);
+        let vel = Airship::inertial_velocity(&v, &world.wind_at(0));
+        let start = *self.start.get_or_insert(v.pos);
+        let (mode, leg) = f.modes[0];
+        let xt = if mode == 1 {
+            self.xtrack(&start, leg as usize, &v.pos)
+        } else {
+            f64::NAN
+        };
+        let gear_contact = f.model.p.gear.iter().any(|g| (v.pos + v.q * g).z > 0.0);
+        let (_, _, yaw) = v.q.euler_angles();
+        self.rows.push(Row {
+            t: world.t(),
+            mode,
+            leg,
+            pos: v.pos,
+            vel,
+            yaw,
+            gear_contact,
+        });
+        let _ = write!(line, ",{mode},{leg},{xt},{}", start.z - v.pos.z);
+        for c in v.v_rel.iter().chain(v.omega.iter()) {
+            let _ = write!(line, ",{c}");
+        }
+        for c in v.thrust.iter().chain(&v.tilt).chain(&v.fin) {
+            let _ = write!(line, ",{c}");
+        }
+    }
+
+    /// Metrics and criteria rows `(name, value, limit, pass)`.
+    pub fn finish(&self, wind: &Vec3) -> (Vec<(String, f64)>, Vec<Criterion>) {
+        let mut m = Vec::new();
+        let mut crit = Vec::new();
+        let (Some(start), Some(last)) = (self.start, self.rows.last()) else {
+            return (m, crit);
+        };
+        let c = &self.spec.criteria;
+        let transient = c.turn_transient.unwrap_or(20.0);
+        let n_legs = self.spec.mission.waypoints.len();
+        let cruise_alt = self.spec.mission.takeoff_altitude;
+        let mut worst_rms: f64 = 0.0;
+        let mut alt_err: f64 = 0.0;
+        for k in 0..n_legs {
+            let rows: Vec<&Row> = self
+                .rows
+                .iter()
+                .filter(|r| r.mode == 1 && r.leg as usize == k)
+                .collect();
+            let Some(first) = rows.first() else { continue };
+            // Turn into this leg: heading change from the previous leg (leg 0: from the nose).
+            let (a, b) = self.leg(&start, k);
+            let course = (b.y - a.y).atan2(b.x - a.x);
+            let before = if k == 0 {
+                first.yaw
+            } else {
+                let (a0, b0) = self.leg(&start, k - 1);
+                (b0.y - a0.y).atan2(b0.x - a0.x)
+            };
+            let skip = if wrap(course - before).abs() > TURN {
+                transient
+            } else {
+                0.0
+            };
+            let steady: Vec<&&Row> = rows.iter().filter(|r| r.t >= first.t + skip).collect();
+            if steady.is_empty() {
+                continue;
+            }
+            let ss: f64 = steady
+                .iter()
+                .map(|r| self.xtrack(&start, k, &r.pos).powi(2))
+                .sum();
+            let rms = (ss / steady.len() as f64).sqrt();
+            worst_rms = worst_rms.max(rms);
+            m.push((format!("leg{k}_xtrack_rms_m"), rms));
+            for r in &steady {
+                alt_err = alt_err.max(((start.z - r.pos.z) - cruise_alt).abs());
+            }
+        }
+        m.push(("max_leg_xtrack_rms_m".into(), worst_rms));
+        m.push(("max_altitude_error_m".into(), alt_err));
+        let landed = last.mode == 3;
+        let land_dist = if landed {
+            ((last.pos.x - start.x).powi(2) + (last.pos.y - start.y).powi(2)).sqrt()
+        } else {
+            f64::NAN
+        };
+        m.push(("landing_distance_m".into(), land_dist));
+        // First gear contact after the mission began.
+        let td = self
+            .rows
+            .iter()
+            .skip_while(|r| r.mode < 2)
+            .find(|r| r.gear_contact)
+            .map_or(f64::NAN, |r| r.vel.z);
+        m.push(("touchdown_speed_mps".into(), td));
+        if let Some(r) = self.rows.iter().find(|r| r.mode == 1) {
+            m.push(("takeoff_time_s".into(), r.t));
+        }
+        if let Some(r) = self.rows.iter().find(|r| r.gear_contact && r.mode >= 2) {
+            m.push(("touchdown_time_s".into(), r.t));
+        }
+        // Heading from into-the-wind: take-off climb and landing descent above the gear.
+        let windy = wind.x.hypot(wind.y) > 0.5;
+        let into = (-wind.y).atan2(-wind.x);
+        let head_err = self
+            .rows
+            .iter()
+            .filter(|r| {
+                let alt = start.z - r.pos.z;
+                let climb_or_descent = r.mode == 0 || (r.mode == 2 && alt < cruise_alt - 1.0);
+                climb_or_descent && alt > 1.0
+            })
+            .map(|r| wrap(r.yaw - into).abs().to_degrees())
+            .fold(0.0, f64::max);
+        if windy {
+            m.push(("heading_into_wind_error_deg".into(), head_err));
+        }
+        let mut push = |name: &'static str, v: f64, lim: Option<f64>, le: bool| {
+            if let Some(l) = lim {
+                let pass = if le { v <= l } else { v >= l };
+                crit.push((name, v, l, pass && v.is_finite()));
+            }
+        };
+        push("leg_cross_track_rms", worst_rms, c.max_leg_xtrack_rms, true);
+        push("altitude_hold", alt_err, c.max_altitude_error, true);
+        push("landing_distance", land_dist, c.max_landing_distance, true);
+        push("touchdown_speed", td.abs(), c.max_touchdown_speed, true);
+        if windy {
+            push("heading_into_wind", head_err, c.max_heading_error_deg, true);
+        }
+        (m, crit)
+    }
+}
