@@ -12,8 +12,10 @@ mod check;
 mod faults;
 mod inject;
 mod inproc;
+mod inspect;
 mod launcher;
 mod plot;
+mod plot_airship;
 mod procs;
 
 #[derive(Parser)]
@@ -61,8 +63,14 @@ enum Cmd {
     Agent(procs::AgentCmd),
     /// Run the leader process by hand.
     Leader(procs::LeaderCmd),
-    /// Write PNG time-series plots of a run's metrics.csv.
-    Plot { run_dir: PathBuf },
+    /// Write PNG time-series plots of a run's metrics.csv (an airship run: also give a second
+    /// run, e.g. `skein plot out/calm out/wind`, for the calm-vs-wind trajectory figure).
+    Plot {
+        run_dir: PathBuf,
+        other: Option<PathBuf>,
+    },
+    /// Print a vehicle's parameters and derived coefficients (`skein inspect airship`).
+    Inspect { vehicle: String },
     /// Misbehave on purpose: forged, malformed or eavesdropping traffic (for testing defences).
     #[command(hide = true)]
     Inject(inject::InjectArgs),
@@ -88,10 +96,13 @@ fn main() -> ExitCode {
         Cmd::World(a) => procs::world(a),
         Cmd::Agent(a) => procs::agent(a),
         Cmd::Leader(a) => procs::leader(a),
-        Cmd::Plot { run_dir } => plot::run(&run_dir).map(|n| {
-            println!("wrote {n} plots to {}", run_dir.join("plots").display());
-            0
-        }),
+        Cmd::Inspect { vehicle } => inspect::run(&vehicle),
+        Cmd::Plot { run_dir, other } => {
+            plot_airship::run_any(&run_dir, other.as_deref()).map(|n| {
+                println!("wrote {n} plots to {}", run_dir.join("plots").display());
+                0
+            })
+        }
         Cmd::Bench(a) => bench::run(a),
         Cmd::Inject(a) => inject::run(a),
         Cmd::BenchFloorAgent(a) => bench::floor_agent(a),

@@ -103,8 +103,8 @@ impl Allocator {
         (f, th)
     }
 
-    /// Daisy-chain step 1: fin deflection commands giving the share `sigma` of the moment
-    /// demand `mu_tau` (angular accelerations p, q, r), from the deflections `fin_now`.
+    /// Daisy-chain step 1: fin deflections for the fins' moment now plus the demand `mu_tau`
+    /// (angular accelerations p, q, r), scaled by the fin share `sigma`.
     pub fn fins(
         &self,
         m: &Airship,
@@ -126,12 +126,15 @@ impl Allocator {
             let a = m.m_inv * Vec6::new(df.x, df.y, df.z, dt.x, dt.y, dt.z);
             b.set_column(j, &Vec3::new(a[3], a[4], a[5]));
         }
-        // Damped pseudo-inverse: well defined at low dynamic pressure.
+        // Minimum-norm deflections for the fins' present moment plus the demand (damped
+        // pseudo-inverse: well defined at low dynamic pressure). Re-solving for the total keeps
+        // the fins out of their moment-free null space, where drag would pile up.
+        let psi = nalgebra::Vector4::from(*fin_now);
         let bbt = b * b.transpose() + nalgebra::Matrix3::identity() * 1e-6;
         let d = b.transpose()
             * bbt.try_inverse().unwrap_or_else(nalgebra::Matrix3::zeros)
-            * (mu_tau * sigma);
-        std::array::from_fn(|j| (sigma * fin_now[j] + d[j]).clamp(-self.fin_max, self.fin_max))
+            * (b * psi + mu_tau);
+        std::array::from_fn(|j| (sigma * d[j]).clamp(-self.fin_max, self.fin_max))
     }
 }
 

@@ -1,0 +1,128 @@
+//! Airship (issue 6): the hull coefficients against the dissertation's table, the 0.25 kg
+//! heavy trim, and the NDI missions end to end — distributed equals in-process bit for bit,
+//! and the calm and wind missions pass their criteria.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{heavy_lock, read_summary, run, TempDir};
+use skein_world::airship::geometry::RHO_AIR;
+use skein_world::airship::{Airship, AirshipParams, HullCoefficients};
+
+fn reference() -> toml::Table {
+    let p = common::root().join("../shared/reference/airship.toml");
+    let src = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    toml::from_str(&src).expect("reference parses")
+}
+
+#[test]
+fn coefficients_match_the_reference_within_tolerance() {
+    let r = reference();
+    let d = r["derived"].as_table().unwrap();
+    let tol = d["tolerance_rel"].as_float().unwrap();
+    let p = AirshipParams::default();
+    let c = HullCoefficients::from_geometry(&p);
+    for (name, v) in c.named() {
+        let want = d[name].as_float().unwrap();
+        let rel = ((v - want) / want).abs();
+        assert!(rel <= tol, "{name}: {v} vs {want} (rel {rel:.4} > {tol})");
+    }
+    let g = r["geometry"].as_table().unwrap();
+    for (k, v) in [
+        ("hull_length", p.length),
+        ("a1", p.a1),
+        ("a2", p.a2),
+        ("b", p.b),
+        ("hull_volume", p.volume),
+        ("lh", p.lh),
+        ("lgz", p.lgz),
+    ] {
+        assert_eq!(v, g[k].as_float().unwrap(), "{k}");
+    }
+    let m = r["mass"].as_table().unwrap();
+    assert!((p.mass - m["total_mass"].as_float().unwrap()).abs() < 1e-9);
+    let a = r["actuators"].as_table().unwrap();
+    assert_eq!(p.tau_motor, a["motor_time_constant"].as_float().unwrap());
+    assert_eq!(p.tau_fin, a["fin_time_constant"].as_float().unwrap());
+}
+
+/// Buoyancy ρVg with V = 35 m³ against the 43.125 kg weight: 0.25 kg heavy; the hover
+/// allocation asks the motors for exactly that, upward.
+#[test]
+fn trim_is_a_quarter_kilo_heavy() {
+    let p = AirshipParams::default();
+    assert!((p.mass - RHO_AIR * p.volume - 0.25).abs() < 1e-12);
+    let model = Airship::new(p, false);
+    let x = model.rest_state([0.0, 0.0, -30.0], 0.0);
+    let v = Airship::view(&x);
+    let g = model.gravity_wrench(&v.q);
+    assert!((g[2] - 0.25 * skein_core::math::GRAVITY).abs() < 1e-9);
+    // Zero acceleration demanded at rest: µ = −h.
+    let h = skein_agent::airship::ndi::drift(&model, &v.q, &v.v_rel, &v.omega, &[0.0; 4]);
+    let alloc = skein_agent::airship::allocation::Allocator::new(&model);
+    let nu = alloc.motors(&(-h));
+    let up: f64 = (4..8).map(|k| nu[k]).sum();
+    let fwd: f64 = (0..4).map(|k| nu[k]).sum();
+    assert!(
+        (up - 0.25 * skein_core::math::GRAVITY).abs() < 1e-6,
+        "vertical thrust {up}"
+    );
+    assert!(fwd.abs() < 1e-9);
+}
+
+fn mission(name: &str, out: &TempDir, duration: Option<&str>, inproc: bool) -> common::Out {
+    let scn = format!("scenarios/airship/ndi-mission-{name}.toml");
+    let out = out.path().display().to_string();
+    let mut args = vec!["run", &scn, "--no-plots", "--no-recording", "--out", &out];
+    if let Some(d) = duration {
+        args.extend(["--duration", d]);
+    }
+    if inproc {
+        args.push("--inproc");
+    }
+    run(&args, Duration::from_secs(120))
+}
+
+/// The take-off in wind, as separate processes over zenoh and in one process: identical
+/// metrics.csv, byte for byte.
+#[test]
+fn take_off_distributed_equals_inproc() {
+    let _g = heavy_lock();
+    let (a, b) = (TempDir::new("as-dist"), TempDir::new("as-inproc"));
+    let oa = mission("wind", &a, Some("40"), false);
+    let ob = mission("wind", &b, Some("40"), true);
+    assert!(!oa.timed_out && !ob.timed_out, "{}", oa.describe());
+    assert!(!oa.stderr.contains("panicked"), "{}", oa.describe());
+    let ma = std::fs::read_to_string(a.join("metrics.csv")).expect("distributed metrics");
+    let mb = std::fs::read_to_string(b.join("metrics.csv")).expect("inproc metrics");
+    assert_eq!(ma.lines().count(), 2001, "header + 2000 ticks");
+    assert!(ma == mb, "distributed and in-process metrics differ");
+    // It climbed to the 25 m take-off altitude.
+    let last = ma.lines().last().unwrap();
+    let hdr: Vec<&str> = ma.lines().next().unwrap().split(',').collect();
+    let col = hdr.iter().position(|h| *h == "airship1.alt").unwrap();
+    let alt: f64 = last.split(',').nth(col).unwrap().parse().unwrap();
+    assert!((alt - 25.0).abs() < 1.5, "altitude {alt}");
+}
+
+/// Both full missions pass (in-process: the same code path as the distributed run above).
+#[test]
+fn calm_and_wind_missions_pass() {
+    for name in ["calm", "wind"] {
+        let d = TempDir::new(&format!("as-{name}"));
+        let o = mission(name, &d, None, true);
+        assert_eq!(o.code, Some(0), "{name}: {}", o.describe());
+        let s = read_summary(d.path());
+        let crit = s["criteria"].as_table().unwrap();
+        for k in [
+            "leg_cross_track_rms",
+            "altitude_hold",
+            "landing_distance",
+            "touchdown_speed",
+        ] {
+            assert_eq!(crit[k]["pass"].as_bool(), Some(true), "{name} {k}");
+        }
+        assert_eq!(crit.contains_key("heading_into_wind"), name == "wind");
+    }
+}
