@@ -162,6 +162,9 @@ impl Viz {
     fn log_static(&self, world: &WorldCore) -> rerun::RecordingStreamResult<()> {
         let rec = &self.rec;
         rec.log_static("world", &rerun::ViewCoordinates::FRD())?;
+        if let Some(a) = &world.airship {
+            return self.log_static_airship(&a.model.p, world);
+        }
         let l = world.model.p.arm_length as f32;
         for (i, id) in self.ids.iter().enumerate() {
             // Body: a flat box spanning the arms, plus a nose arrow so heading is visible.
@@ -184,6 +187,104 @@ impl Viz {
                 .with_colors([rerun::Color::from_rgb(120, 120, 255)])
                 .with_labels([format!("wind {:.1} m/s", w.norm())]),
         )?;
+        Ok(())
+    }
+
+    /// Airship hull: the double ellipsoid as its two ellipsoids (front a1, rear a2, common
+    /// radius b, joined at x = −a1 behind the nose), in the vehicle's body frame.
+    fn log_static_airship(
+        &self,
+        p: &crate::airship::AirshipParams,
+        world: &WorldCore,
+    ) -> rerun::RecordingStreamResult<()> {
+        let rec = &self.rec;
+        rec.log_static("world", &rerun::ViewCoordinates::FRD())?;
+        let (a1, a2, b) = (p.a1 as f32, p.a2 as f32, p.b as f32);
+        for (i, id) in self.ids.iter().enumerate() {
+            rec.log_static(
+                format!("world/vehicles/{id}/hull"),
+                &rerun::Ellipsoids3D::from_centers_and_half_sizes(
+                    [(-a1, 0.0, 0.0), (-a1, 0.0, 0.0)],
+                    [(a1, b, b), (a2, b, b)],
+                )
+                .with_colors([color(i), color(i)])
+                .with_labels([id.as_str(), ""]),
+            )?;
+        }
+        let w = world.wind_at(0);
+        rec.log_static(
+            "world/wind",
+            &rerun::Arrows3D::from_vectors([(
+                2.0 * w.x as f32,
+                2.0 * w.y as f32,
+                2.0 * w.z as f32,
+            )])
+            .with_origins([(0.0, 0.0, -5.0)])
+            .with_colors([rerun::Color::from_rgb(120, 120, 255)])
+            .with_labels([format!("wind {:.1} m/s", w.norm())]),
+        )?;
+        Ok(())
+    }
+
+    /// Airship actuators in the body frame: thrust vectors (0.2 m/N) at the motors and each
+    /// fin's control surface drawn at its deflection; fin angles also as time series.
+    fn log_airship(&self, world: &WorldCore) -> rerun::RecordingStreamResult<()> {
+        let Some(a) = &world.airship else {
+            return Ok(());
+        };
+        let p = &a.model.p;
+        for (i, id) in self.ids.iter().enumerate() {
+            let v = crate::airship::Airship::view(&a.states[i]);
+            let origins: Vec<[f32; 3]> = p
+                .r_motor
+                .iter()
+                .map(|r| r.map(|c| c as f32).into())
+                .collect();
+            let vecs: Vec<[f32; 3]> = (0..4)
+                .map(|k| {
+                    (crate::airship::motors::thrust_dir(v.tilt[k]) * (0.2 * v.thrust[k]))
+                        .map(|c| c as f32)
+                        .into()
+                })
+                .collect();
+            self.rec.log(
+                format!("world/vehicles/{id}/thrust"),
+                &rerun::Arrows3D::from_vectors(vecs)
+                    .with_origins(origins)
+                    .with_colors([rerun::Color::from_rgb(255, 140, 0)]),
+            )?;
+            // Control surfaces: from the hinge (fixed chord behind the fin leading edge, at
+            // mid-span) along the deflected chord, drawn 3x long.
+            let chord = p.fin_chord_fixed + p.fin_chord_ctrl;
+            let x_hinge = -(p.lh - p.fin_chord_ctrl);
+            let r_mid =
+                crate::airship::geometry::hull_radius(p, p.lh - 0.5 * chord) + 0.5 * p.fin_span;
+            let mut strips = Vec::with_capacity(4);
+            for (k, phi) in crate::airship::fins::FIN_PHI_DEG.iter().enumerate() {
+                let (sp, cp) = phi.to_radians().sin_cos();
+                let span_dir = skein_core::math::Vec3::new(0.0, sp, -cp);
+                let hinge = skein_core::math::Vec3::new(x_hinge, 0.0, 0.0) + span_dir * r_mid;
+                let (sd, cd) = v.fin[k].sin_cos();
+                // Chord direction −e1 turned by ψ about the span axis.
+                let n = skein_core::math::Vec3::new(0.0, cp, sp);
+                let tip =
+                    hinge + (-cd * skein_core::math::Vec3::x() - sd * n) * (3.0 * p.fin_chord_ctrl);
+                strips.push(vec![
+                    hinge.map(|c| c as f32).into(),
+                    <[f32; 3]>::from(tip.map(|c| c as f32)),
+                ]);
+                self.rec.log(
+                    format!("plots/fins/{id}/{}", ["tl", "tr", "bl", "br"][k]),
+                    &rerun::Scalars::single(v.fin[k].to_degrees()),
+                )?;
+            }
+            self.rec.log(
+                format!("world/vehicles/{id}/fins"),
+                &rerun::LineStrips3D::new(strips)
+                    .with_colors([rerun::Color::from_rgb(30, 200, 30)])
+                    .with_radii([0.05]),
+            )?;
+        }
         Ok(())
     }
 
@@ -225,7 +326,8 @@ impl Viz {
             rec.log(paths[2].clone(), &rerun::Scalars::single(-v.pos.z))?;
             rec.log(paths[3].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
         }
-        if let Some(l) = world.leader_state() {
+        self.log_airship(world)?;
+        if let Some(l) = world.leader_state().filter(|_| world.airship.is_none()) {
             rec.log(
                 "world/leader",
                 &rerun::Points3D::new([[l.pos[0] as f32, l.pos[1] as f32, l.pos[2] as f32]])
