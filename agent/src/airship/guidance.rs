@@ -9,6 +9,9 @@
 
 use skein_core::math::Vec3;
 
+/// Slowest backing-up airspeed in take-off and landing, m/s.
+pub const U_REVERSE: f64 = 0.5;
+
 /// Commands of eq. 3.33–3.35.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct HoverCmd {
@@ -40,7 +43,9 @@ pub fn hover(r_p: &Vec3, wind_b: &Vec3, l: &HoverLimits) -> HoverCmd {
     let r_hat_y = if n > 1.0 { r_p.y / n } else { 0.0 };
     let yaw_rate = 0.5 * l.yaw_rate_max * (c(r_hat_y) - c(wind_b.y / l.u_max));
     // u_c = clamp(r_px − W_u, 0, u_Hmax); w_c = clamp(r_pz − W_w, ±w_Hmax) (eq. 3.34–3.35).
-    let u = (l.speed * r.x - wind_b.x).clamp(0.0, l.u_max);
+    // The lower bound is −U_REVERSE rather than 0: the reversible motors back out of a small
+    // overshoot instead of leaving the airship parked beside the point.
+    let u = (l.speed * r.x - wind_b.x).clamp(-U_REVERSE, l.u_max);
     let w = (l.speed * r.z - wind_b.z).clamp(-l.w_max, l.w_max);
     HoverCmd { yaw_rate, u, w }
 }

@@ -59,7 +59,7 @@ pub struct AirshipFlight {
     tecs: tecs::Tecs,
     pub mode: Mode,
     pub leg: usize,
-    /// Resting nose position at the start, NED.
+    /// Resting CG position at the start, NED.
     start: Option<Vec3>,
     descending: bool,
     wind: Option<Vec3>,
@@ -118,14 +118,18 @@ impl AirshipFlight {
     /// One control tick.
     pub fn update(&mut self, st: &StateMsg) -> (CmdMsg, ShareMsg) {
         let s = &st.sensed;
-        let pos = Vec3::from(s.pos);
-        let vel = Vec3::from(s.vel);
         let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
         let omega = Vec3::from(s.omega);
+        // Guidance flies the CG (over the gear), about which the airship yaws; the sensed
+        // state is the nose (the body origin).
+        let r_cg = self.model.p.r_cg;
+        let pos = Vec3::from(s.pos) + q * r_cg;
+        let vel_nose = Vec3::from(s.vel);
+        let vel = vel_nose + q * omega.cross(&r_cg);
         let v_air = Vec3::from(s.air_vel);
         let start = *self.start.get_or_insert(pos);
         // Wind estimate: ground velocity minus air velocity, low-passed.
-        let w_now = vel - q * v_air;
+        let w_now = vel_nose - q * v_air;
         let a = 1.0 - (-self.dt / WIND_TAU).exp();
         let wind = match self.wind {
             Some(w) => w + (w_now - w) * a,

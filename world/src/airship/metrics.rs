@@ -4,7 +4,8 @@
 //!
 //! Legs and modes follow what the flight software reports with each command (mode 0 take-off,
 //! 1 waypoints, 2 landing, 3 landed; leg k flies to waypoint k from waypoint k − 1, leg 0 from
-//! the start). The errors themselves come from the true state.
+//! the start). The errors themselves come from the true state of the CG, the point the
+//! guidance flies (it sits over the landing gear).
 
 use std::fmt::Write as _;
 
@@ -99,10 +100,12 @@ impl AirshipMetrics {
         let x = &f.states[0];
         let v = Airship::view(x);
         let vel = Airship::inertial_velocity(&v, &world.wind_at(0));
-        let start = *self.start.get_or_insert(v.pos);
+        // The CG (over the gear) is the reference point, as in the flight software.
+        let pos = v.pos + v.q * f.model.p.r_cg;
+        let start = *self.start.get_or_insert(pos);
         let (mode, leg) = f.modes[0];
         let xt = if mode == 1 {
-            self.xtrack(&start, leg as usize, &v.pos)
+            self.xtrack(&start, leg as usize, &pos)
         } else {
             f64::NAN
         };
@@ -112,12 +115,12 @@ impl AirshipMetrics {
             t: world.t(),
             mode,
             leg,
-            pos: v.pos,
+            pos,
             vel,
             yaw,
             gear_contact,
         });
-        let _ = write!(line, ",{mode},{leg},{xt},{}", start.z - v.pos.z);
+        let _ = write!(line, ",{mode},{leg},{xt},{}", start.z - pos.z);
         for c in v.v_rel.iter().chain(v.omega.iter()) {
             let _ = write!(line, ",{c}");
         }
@@ -192,6 +195,13 @@ impl AirshipMetrics {
             .find(|r| r.gear_contact)
             .map_or(f64::NAN, |r| r.vel.z);
         m.push(("touchdown_speed_mps".into(), td));
+        let td_dist = self
+            .rows
+            .iter()
+            .skip_while(|r| r.mode < 2)
+            .find(|r| r.gear_contact)
+            .map_or(f64::NAN, |r| (r.pos.x - start.x).hypot(r.pos.y - start.y));
+        m.push(("touchdown_distance_m".into(), td_dist));
         if let Some(r) = self.rows.iter().find(|r| r.mode == 1) {
             m.push(("takeoff_time_s".into(), r.t));
         }

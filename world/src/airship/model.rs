@@ -124,8 +124,8 @@ impl Airship {
         }
     }
 
-    /// At rest on the gear at horizontal position `pos` (NED, z ignored when on the ground),
-    /// heading `yaw` (rad).
+    /// At rest on the gear with the CG over `pos` (NED; z ignored when on the ground), heading
+    /// `yaw` (rad). The state holds the nose, ρ_cg ahead of the CG.
     pub fn rest_state(&self, pos: [f64; 3], yaw: f64) -> AsState {
         let mut x = AsState::zeros();
         let z = if self.ground && pos[2] >= 0.0 {
@@ -133,9 +133,10 @@ impl Airship {
         } else {
             pos[2]
         };
-        x.fixed_rows_mut::<3>(0)
-            .copy_from(&Vec3::new(pos[0], pos[1], z));
         let q = UnitQuat::from_euler_angles(0.0, 0.0, yaw);
+        let cg = q * self.p.r_cg;
+        x.fixed_rows_mut::<3>(0)
+            .copy_from(&Vec3::new(pos[0] - cg.x, pos[1] - cg.y, z));
         x[3] = q.w;
         x[4] = q.i;
         x[5] = q.j;
