@@ -74,6 +74,7 @@ pub struct AirshipControlSpec {
     /// Yaw-rate limit in waypoint mode, rad/s.
     pub yaw_rate_max: f64,
     /// Lock the motor tilt forward in waypoint mode and hold altitude with TECS (§3.2.2.3).
+    /// Experimental: not tuned yet (the shipped missions diverge with it); default false.
     pub tecs: bool,
     /// TECS gains K_T and K_D (K_D > K_T), 1/s.
     pub k_t: f64,

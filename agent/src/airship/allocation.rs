@@ -30,6 +30,8 @@ pub struct Allocator {
     /// b̄_hv: columns ν_H,FL..BR then ν_V,FL..BR (constant: M is constant).
     pub b_hv: B5x8,
     pinv: SMatrix<f64, 8, 5>,
+    /// Tilt locked forward (TECS): the ν_H columns on the u and r rows only.
+    pinv_locked: SMatrix<f64, 4, 2>,
     thrust_max: f64,
     tilt_max: f64,
     fin_max: f64,
@@ -48,9 +50,19 @@ impl Allocator {
         }
         let bbt = b * b.transpose();
         let pinv = b.transpose() * bbt.try_inverse().unwrap_or_else(SMatrix::zeros);
+        let mut bl = SMatrix::<f64, 2, 4>::zeros();
+        for j in 0..4 {
+            bl[(0, j)] = b[(0, j)];
+            bl[(1, j)] = b[(4, j)];
+        }
+        let pinv_locked = bl.transpose()
+            * (bl * bl.transpose())
+                .try_inverse()
+                .unwrap_or_else(SMatrix::zeros);
         Self {
             b_hv: b,
             pinv,
+            pinv_locked,
             thrust_max: m.p.thrust_max,
             tilt_max: m.p.tilt_max,
             fin_max: m.p.fin_max,
@@ -61,6 +73,14 @@ impl Allocator {
     #[inline]
     pub fn motors(&self, mu: &Vec5) -> SVector<f64, 8> {
         self.pinv * mu
+    }
+
+    /// Tilt locked forward: ν_H for the u and r demands (minimum norm), ν_V = 0; p, q and the
+    /// flight path are left to the fins and TECS.
+    #[inline]
+    pub fn motors_locked(&self, mu: &Vec5) -> SVector<f64, 8> {
+        let h = self.pinv_locked * nalgebra::Vector2::new(mu[0], mu[4]);
+        SVector::<f64, 8>::from_fn(|k, _| if k < 4 { h[k] } else { 0.0 })
     }
 
     /// Eq. 3.27–3.28 with the nearer of the two equivalent solutions, then the thrust

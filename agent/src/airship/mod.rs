@@ -73,6 +73,12 @@ impl AirshipFlight {
     /// `None` unless the scenario flies an airship.
     pub fn new(scn: &Scenario, index: usize) -> Option<Self> {
         let spec = scn.raw.airship.clone()?;
+        if spec.control.tecs {
+            tracing::warn!(
+                "airship.control.tecs = true is experimental: tilt locked forward with TECS is not \
+                 tuned yet and diverges on the shipped missions"
+            );
+        }
         let model = Airship::new(AirshipParams::default(), false);
         let c = &spec.control;
         Some(Self {
@@ -261,7 +267,11 @@ impl AirshipFlight {
             let fins = self
                 .alloc
                 .fins(&self.model, &fins_now, &v_air, &omega, &mu_tau, sigma);
-            let nu = self.alloc.motors(&mu);
+            let nu = if tecs_fx.is_some() {
+                self.alloc.motors_locked(&mu)
+            } else {
+                self.alloc.motors(&mu)
+            };
             let tilt_prev = [self.cmd[4], self.cmd[5], self.cmd[6], self.cmd[7]];
             let tilt_now = [self.act[4], self.act[5], self.act[6], self.act[7]];
             let (f, th) = self
