@@ -85,6 +85,25 @@ pub fn run(path: &Path, json: bool) -> Result<u8> {
         return Ok(0);
     }
     let scn = Scenario::load(path)?;
+    if scn.raw.airship.is_some() {
+        // No consensus gains to check: the airship flies its own mission.
+        if json {
+            println!(
+                "{}",
+                serde_json::json!({ "scenario": scn.raw.name, "valid": true })
+            );
+        } else {
+            println!(
+                "scenario {} ({}): airship, {} ticks of {} s, {} physics substeps: valid",
+                scn.raw.name,
+                path.display(),
+                scn.ticks,
+                scn.raw.time.control_dt,
+                scn.substeps
+            );
+        }
+        return Ok(0);
+    }
     let (kx, kv) = (scn.raw.control.k_x, scn.raw.control.k_v);
     let mut ok = true;
     let mut out = Vec::new();

@@ -126,3 +126,56 @@ fn calm_and_wind_missions_pass() {
         assert_eq!(crit.contains_key("heading_into_wind"), name == "wind");
     }
 }
+
+/// `skein check` accepts both missions; a bad airship section is refused with the file, line
+/// and field, exit 2, before anything runs.
+#[test]
+fn airship_scenarios_check_and_bad_input_is_located() {
+    for name in ["calm", "wind"] {
+        let o = run(
+            &[
+                "check",
+                &format!("scenarios/airship/ndi-mission-{name}.toml"),
+            ],
+            Duration::from_secs(30),
+        );
+        assert_eq!(o.code, Some(0), "{}", o.describe());
+    }
+    let src =
+        std::fs::read_to_string(common::root().join("scenarios/airship/ndi-mission-calm.toml"))
+            .unwrap();
+    let d = TempDir::new("as-bad");
+    // The topology path is relative to the scenario: point it back at the repository.
+    let topo = common::root().join("topologies/single.toml");
+    let base = src.replace(
+        "file = \"../../topologies/single.toml\"",
+        &format!("file = {:?}", topo.display().to_string()),
+    );
+    for (from, to, field) in [
+        (
+            "  [400.0, 0.0, 10.0],",
+            "  [400.0, 0.0, -10.0],",
+            "airship.mission.waypoints",
+        ),
+        (
+            "takeoff_altitude = 25.0",
+            "takeoff_altitude = 0.0",
+            "airship.mission.takeoff_altitude",
+        ),
+        ("law = \"ndi\"", "law = \"consensus\"", "control.law"),
+        ("k_d = 1.0", "k_d = 0.1", "airship.control.k_d"),
+    ] {
+        assert!(base.contains(from), "{from}");
+        let p = d.write("bad.toml", &base.replacen(from, to, 1));
+        let o = run(
+            &["check", &p.display().to_string()],
+            Duration::from_secs(30),
+        );
+        assert_eq!(o.code, Some(2), "{field}: {}", o.describe());
+        assert!(
+            o.stderr.contains(field) && o.stderr.contains("bad.toml:"),
+            "{field}: {}",
+            o.stderr
+        );
+    }
+}
