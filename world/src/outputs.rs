@@ -406,6 +406,10 @@ impl Outputs {
             crit.push(("no_collision", v, l, v >= l));
         }
         if let Some(a) = &self.airship {
+            // The formation metrics mean nothing for a lone airship.
+            metrics.retain(|(k, _)| {
+                !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
+            });
             let (m, c) = a.finish(&world.wind_at(0));
             metrics.extend(m);
             crit.extend(c);
