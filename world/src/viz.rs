@@ -34,6 +34,8 @@ pub struct Viz {
     paths: Vec<[rerun::EntityPath; 4]>,
     /// Scratch: positions this tick.
     pos: Vec<[f32; 3]>,
+    /// Per agent, built once (airship runs): thrust, fins, and the four fin-angle series.
+    airship_paths: Vec<[rerun::EntityPath; 6]>,
 }
 
 fn rr_err(e: impl std::fmt::Display) -> SkeinError {
@@ -154,6 +156,22 @@ impl Viz {
             strips: Vec::new(),
             paths: ids_paths(&scn.topology.nodes),
             pos: Vec::with_capacity(scn.n_agents()),
+            airship_paths: scn
+                .topology
+                .nodes
+                .iter()
+                .map(|id| {
+                    let f = |k: &str| rerun::EntityPath::from(format!("plots/fins/{id}/{k}"));
+                    [
+                        format!("world/vehicles/{id}/thrust").into(),
+                        format!("world/vehicles/{id}/fins").into(),
+                        f("tl"),
+                        f("tr"),
+                        f("bl"),
+                        f("br"),
+                    ]
+                })
+                .collect(),
         };
         v.log_static(world).map_err(rr_err)?;
         Ok(v)
@@ -233,7 +251,7 @@ impl Viz {
             return Ok(());
         };
         let p = &a.model.p;
-        for (i, id) in self.ids.iter().enumerate() {
+        for (i, paths) in self.airship_paths.iter().enumerate() {
             let v = crate::airship::Airship::view(&a.states[i]);
             let origins: Vec<[f32; 3]> = p
                 .r_motor
@@ -248,7 +266,7 @@ impl Viz {
                 })
                 .collect();
             self.rec.log(
-                format!("world/vehicles/{id}/thrust"),
+                paths[0].clone(),
                 &rerun::Arrows3D::from_vectors(vecs)
                     .with_origins(origins)
                     .with_colors([rerun::Color::from_rgb(255, 140, 0)]),
@@ -274,12 +292,12 @@ impl Viz {
                     <[f32; 3]>::from(tip.map(|c| c as f32)),
                 ]);
                 self.rec.log(
-                    format!("plots/fins/{id}/{}", ["tl", "tr", "bl", "br"][k]),
+                    paths[2 + k].clone(),
                     &rerun::Scalars::single(v.fin[k].to_degrees()),
                 )?;
             }
             self.rec.log(
-                format!("world/vehicles/{id}/fins"),
+                paths[1].clone(),
                 &rerun::LineStrips3D::new(strips)
                     .with_colors([rerun::Color::from_rgb(30, 200, 30)])
                     .with_radii([0.05]),
