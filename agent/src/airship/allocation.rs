@@ -189,6 +189,30 @@ mod tests {
         }
     }
 
+    /// Daisy chain step 1 at cruise: the commanded deflections give the demanded angular
+    /// acceleration (to first order), with no moment-free component.
+    #[test]
+    fn fins_deliver_the_moment_demand_at_cruise() {
+        let m = Airship::new(AirshipParams::default(), false);
+        let a = Allocator::new(&m);
+        let (v, w) = (Vec3::new(10.0, 0.0, 0.0), Vec3::zeros());
+        let demand = Vec3::new(0.0, 0.004, -0.003);
+        let psi = a.fins(&m, &[0.0; 4], &v, &w, &demand, 1.0);
+        let acc = |p: &[f64; 4]| {
+            let (f, t) = m.fins.wrench(p, &v, &w);
+            let x = m.m_inv * Vec6::new(f.x, f.y, f.z, t.x, t.y, t.z);
+            Vec3::new(x[3], x[4], x[5])
+        };
+        let got = acc(&psi) - acc(&[0.0; 4]);
+        assert!(
+            (got - demand).norm() < 0.1 * demand.norm(),
+            "{got} vs {demand}"
+        );
+        // Half the share: fins neutral-ward.
+        let half = a.fins(&m, &[0.0; 4], &v, &w, &demand, 0.5);
+        assert!((half[1] - 0.5 * psi[1]).abs() < 1e-12);
+    }
+
     #[test]
     fn hand_over_is_smooth() {
         assert_eq!(fin_share(1.0, 2.0, 4.0), 0.0);
