@@ -315,6 +315,8 @@ impl AirshipFlight {
                 leg: self.leg.min(255) as u8,
             }),
             share,
+            // The shared report fields, airship meaning: acc_cmd = ζ_d's [u, w, r], d_hat =
+            // the wind estimate (NED), e_x[0] = the L1 cross-track error.
             report: Report {
                 acc_cmd: [
                     self.signals.zeta_d[0],
