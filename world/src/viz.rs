@@ -103,13 +103,46 @@ fn blueprint() -> rerun::blueprint::Blueprint {
     )
 }
 
+/// Airship layout: the 3-D scene with hull, thrust and fins; altitude and fin angles beside it.
+fn airship_blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{
+        Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+    };
+    Blueprint::new(
+        Horizontal::new([
+            Vertical::new([
+                Spatial3DView::new("airship (NED)")
+                    .with_origin("/world")
+                    .into(),
+                TextLogView::new("events").with_origin("/events").into(),
+            ])
+            .with_row_shares([4.0f32, 1.0])
+            .into(),
+            Vertical::new([
+                TimeSeriesView::new("altitude [m]")
+                    .with_origin("/plots/altitude")
+                    .into(),
+                TimeSeriesView::new("fin deflection [deg]")
+                    .with_origin("/plots/fins")
+                    .into(),
+            ])
+            .into(),
+        ])
+        .with_column_shares([3.0f32, 2.0]),
+    )
+}
+
 impl Viz {
     pub fn new(cfg: &VizConfig, world: &WorldCore) -> Result<Self, SkeinError> {
         let builder = rerun::RecordingStreamBuilder::new("skein")
             .recording_id(cfg.recording_id.clone())
             .send_properties(true)
             .recording_name(world.scn.raw.name.clone())
-            .with_default_blueprint(blueprint());
+            .with_default_blueprint(if world.airship.is_some() {
+                airship_blueprint()
+            } else {
+                blueprint()
+            });
         // A gRPC sink with nobody listening fills its queue and then blocks logging, which
         // would stall the lockstep: check the viewer is there first, else record to file only.
         let connect = cfg.connect.as_ref().filter(|url| {
