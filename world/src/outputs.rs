@@ -91,6 +91,8 @@ pub struct Outputs {
     /// Scratch: live agents this tick.
     live: Vec<usize>,
     started: Instant,
+    /// Airship mission metrics (airship scenarios).
+    airship: Option<crate::airship::metrics::AirshipMetrics>,
 }
 
 impl Outputs {
@@ -129,6 +131,17 @@ impl Outputs {
                 header.push_str(&format!(",{id}.{c}"));
             }
         }
+        let airship = world
+            .scn
+            .raw
+            .airship
+            .clone()
+            .filter(|_| world.airship.is_some());
+        if airship.is_some() {
+            header.push_str(&crate::airship::metrics::AirshipMetrics::header(
+                &world.scn.topology.nodes[0],
+            ));
+        }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
         let events = EventLog::create(&dir.join("events.log"))?;
         Ok(Self {
@@ -145,6 +158,8 @@ impl Outputs {
             line: String::with_capacity(4096),
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
+            airship: airship
+                .map(|a| crate::airship::metrics::AirshipMetrics::new(a, world.scn.ticks as usize)),
         })
     }
 
@@ -205,7 +220,8 @@ impl Outputs {
             self.stats.max_err_after_settle = self.stats.max_err_after_settle.max(emax);
         }
         // Rows may be decimated (`[recording] csv_every`); the phase metrics above use every tick.
-        if world.tick.is_multiple_of(self.csv_every) {
+        let due = world.tick.is_multiple_of(self.csv_every);
+        if due {
             self.line.clear();
             let _ = write!(
                 self.line,
@@ -259,6 +275,12 @@ impl Outputs {
                     norm(&r.e_v)
                 );
             }
+        }
+        // The airship's metrics see every tick; its columns go on the row when one is due.
+        if let Some(a) = &mut self.airship {
+            a.record(world, &mut self.line);
+        }
+        if due {
             let _ = writeln!(self.metrics, "{}", self.line);
         }
         self.live = live;
@@ -392,6 +414,15 @@ impl Outputs {
         if let Some(l) = cr.min_separation {
             let v = get("min_separation_m");
             crit.push(("no_collision", v, l, v >= l));
+        }
+        if let Some(a) = &self.airship {
+            // The formation metrics mean nothing for a lone airship.
+            metrics.retain(|(k, _)| {
+                !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
+            });
+            let (m, c) = a.finish(&world.wind_at(0));
+            metrics.extend(m);
+            crit.extend(c);
         }
         let pass = crit.iter().all(|c| c.3);
         let mut s = String::new();
