@@ -590,3 +590,24 @@ fn run_rejects_bad_duration_override() {
         );
     }
 }
+
+/// The flight-software limits and output options added for formation flight are validated
+/// like every other field: file, line and field named, exit 2.
+#[test]
+fn scenario_limits_out_of_range() {
+    for (name, field, value) in [
+        ("tilt_zero", "tilt_max_deg", "0.0"),
+        ("tilt_90", "tilt_max_deg", "90.0"),
+        ("thrust_min_zero", "thrust_min_g", "0.0"),
+        ("thrust_min_big", "thrust_min_g", "1.5"),
+        ("k_avoid_neg", "k_avoid", "-1.0"),
+        ("avoid_radius_neg", "avoid_radius", "-0.5"),
+    ] {
+        let (t, l) = insert_after(&hover8(), "law =", &format!("{field} = {value}"));
+        scenario_rejected(name, &t, at(l, field));
+    }
+    let (t, l) = insert_after(&hover8(), "[criteria]", "settle_fraction = 1.0");
+    scenario_rejected("settle_fraction", &t, at(l, "settle_fraction"));
+    let (t, l) = insert_after(&hover8(), "[recording]", "csv_every = 0");
+    scenario_rejected("csv_every", &t, at(l, "csv_every"));
+}

@@ -31,38 +31,64 @@ const RING: usize = 8;
 /// subscribed.
 pub const SUB_LEAD: u64 = 100;
 
-/// Share subscriptions over the run: from each tick on, the in-neighbours to listen to.
-pub fn subscription_plan(scn: &Scenario, fsw: &FlightSoftware) -> Vec<(u64, Vec<usize>)> {
-    let dt = scn.raw.time.control_dt;
-    let starts: Vec<u64> = scn
-        .phases
-        .iter()
-        .map(|p| (p.at / dt).round() as u64)
-        .collect();
-    let set = |k: usize| -> Vec<usize> { fsw.in_neighbours(k).iter().map(|&(j, _)| j).collect() };
-    let mut plan = vec![(0, set(0))];
-    for (k, &start) in starts.iter().enumerate().skip(1) {
-        let mut both = set(k - 1);
-        both.extend(set(k));
-        both.sort_unstable();
-        both.dedup();
-        plan.push((start.saturating_sub(SUB_LEAD), both));
-        plan.push((start + SUB_LEAD, set(k)));
-    }
-    // Overlapping windows (phases shorter than 2·SUB_LEAD ticks): keep the union.
-    plan.sort_by_key(|p| p.0);
-    let mut out: Vec<(u64, Vec<usize>)> = Vec::with_capacity(plan.len());
-    for (t, s) in plan {
-        match out.last_mut() {
-            Some(last) if last.0 == t => {
-                last.1.extend(s);
-                last.1.sort_unstable();
-                last.1.dedup();
-            }
-            _ => out.push((t, s)),
+/// Which in-neighbours' shares to subscribe to, as the run goes.
+///
+/// At tick k in observed phase p (which changed to p at tick `since`): p's in-neighbours;
+/// every later phase's from `SUB_LEAD` ticks before its scheduled start (kept even if the
+/// leader stalls and the switch comes late: an extra subscription only costs messages); and
+/// the previous phase's until `SUB_LEAD` ticks after the observed switch.
+pub struct SubSchedule {
+    starts: Vec<u64>,
+    sets: Vec<Vec<usize>>,
+}
+
+impl SubSchedule {
+    pub fn new(scn: &Scenario, fsw: &FlightSoftware) -> Self {
+        let dt = scn.raw.time.control_dt;
+        Self {
+            starts: scn
+                .phases
+                .iter()
+                .map(|p| (p.at / dt).round() as u64)
+                .collect(),
+            sets: (0..scn.phases.len())
+                .map(|k| fsw.in_neighbours(k).iter().map(|&(j, _)| j).collect())
+                .collect(),
         }
     }
-    out
+
+    /// Every agent heard in any phase (a restarted agent starts here, then trims).
+    pub fn all(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.sets.iter().flatten().copied().collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// The subscriptions wanted now, and the next tick at which they change.
+    pub fn want(&self, k: u64, phase: usize, since: u64) -> (Vec<usize>, u64) {
+        let p = phase.min(self.sets.len() - 1);
+        let mut v = self.sets[p].clone();
+        let mut next = u64::MAX;
+        if p > 0 {
+            let drop_at = since + SUB_LEAD;
+            if k < drop_at {
+                v.extend(&self.sets[p - 1]);
+                next = next.min(drop_at);
+            }
+        }
+        for q in p + 1..self.sets.len() {
+            let add_at = self.starts[q].saturating_sub(SUB_LEAD);
+            if k >= add_at {
+                v.extend(&self.sets[q]);
+            } else {
+                next = next.min(add_at);
+            }
+        }
+        v.sort_unstable();
+        v.dedup();
+        (v, next)
+    }
 }
 
 /// How an agent process ended.
@@ -113,6 +139,8 @@ struct Loop {
     telemetry: Option<Telemetry>,
     /// Next tick at which the share subscriptions change (`u64::MAX`: none), and where to say so.
     resub_at: u64,
+    /// Last phase seen in a state message, and the tick it was first seen.
+    phase_seen: (usize, u64),
     resub_tx: Option<mpsc::Sender<Wake>>,
 }
 
@@ -169,6 +197,10 @@ impl Loop {
         let Some(st) = self.pending else { return };
         let phase = st.phase as usize;
         let k = st.tick;
+        if phase != self.phase_seen.0 {
+            self.phase_seen = (phase, k);
+            self.resub_at = k;
+        }
         if k >= self.resub_at {
             self.resub_at = u64::MAX;
             if let Some(tx) = &self.resub_tx {
@@ -230,7 +262,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let bus = Bus::open(&args.bus)?;
     let fsw = FlightSoftware::new(scn, index);
     let nbrs = fsw.all_in_neighbours();
-    let plan = subscription_plan(scn, &fsw);
+    let plan = SubSchedule::new(scn, &fsw);
     let pinned = fsw.ever_pinned();
     let n = scn.n_agents();
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
@@ -255,7 +287,10 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         dropped: 0,
         ticks: 0,
         telemetry: Telemetry::new(&args.telemetry, &args.id)?,
-        resub_at: plan.get(1).map_or(u64::MAX, |p| p.0),
+        // The first state settles the subscriptions (from "everyone", so that an agent
+        // restarted mid-run hears its current neighbours at once).
+        resub_at: 0,
+        phase_seen: (0, 0),
         resub_tx: None,
     }));
     let (tx, rx) = mpsc::channel::<Wake>();
@@ -295,19 +330,22 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let mut share_subs: Vec<Option<skein_core::bus::Sub>> = (0..n).map(|_| None).collect();
     let apply_plan = |want: &[usize],
                       share_subs: &mut Vec<Option<skein_core::bus::Sub>>|
-     -> Result<(), SkeinError> {
+     -> Result<bool, SkeinError> {
+        let mut changed = false;
         for (j, s) in share_subs.iter_mut().enumerate() {
             let wanted = want.contains(&j);
             if wanted && s.is_none() {
                 *s = Some(share_sub(j)?);
+                changed = true;
             } else if !wanted && s.is_some() {
                 *s = None;
+                changed = true;
             }
         }
-        Ok(())
+        Ok(changed)
     };
     if !via_world {
-        apply_plan(&plan[0].1, &mut share_subs)?;
+        apply_plan(&plan.all(), &mut share_subs)?;
     }
     if pinned && !via_world {
         let st = state.clone();
@@ -403,20 +441,25 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
                 Ok(Wake::Exit(e)) => break e,
                 Err(_) => break AgentExit::WorldLost,
                 Ok(Wake::Resub(k)) => {
-                    let Some(p) = plan.iter().rposition(|p| p.0 <= k) else {
-                        continue;
-                    };
+                    let (phase, since) = state.lock().unwrap_or_else(|p| p.into_inner()).phase_seen;
+                    let (want, next) = plan.want(k, phase, since);
                     if !via_world {
-                        apply_plan(&plan[p].1, &mut share_subs)?;
-                        tracing::info!(id = %args.id, tick = k, subs = ?plan[p].1, "share subscriptions changed");
+                        // Outside the lock: declaring a subscriber may run callbacks.
+                        match apply_plan(&want, &mut share_subs) {
+                            Ok(true) => {
+                                tracing::info!(id = %args.id, tick = k, phase, subs = ?want, "share subscriptions changed")
+                            }
+                            Ok(false) => {}
+                            Err(e) => tracing::error!(id = %args.id, "re-subscribing failed: {e}"),
+                        }
                     }
-                    let next = plan.get(p + 1).map_or(u64::MAX, |q| q.0);
                     let mut l = state.lock().unwrap_or_else(|p| p.into_inner());
-                    l.resub_at = next;
-                    if k >= next {
-                        // Already past the next change: handle it on the next tick.
-                        l.resub_at = k;
-                    }
+                    // Already past `next` (or the phase changed meanwhile): redo on the next tick.
+                    l.resub_at = if l.phase_seen != (phase, since) {
+                        k
+                    } else {
+                        next.max(k + 1)
+                    };
                 }
             }
         },
@@ -436,4 +479,43 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         Duration::from_secs(1),
     );
     Ok(exit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sched() -> SubSchedule {
+        // Phases at ticks 0, 150 and 250 (closer than 2·SUB_LEAD), neighbours {0}, {1}, {2}.
+        SubSchedule {
+            starts: vec![0, 150, 250],
+            sets: vec![vec![0], vec![1], vec![2]],
+        }
+    }
+
+    /// Overlapping switch windows keep every set that may be needed.
+    #[test]
+    fn overlapping_windows_keep_the_union() {
+        let s = sched();
+        assert_eq!(s.want(10, 0, 0), (vec![0], 50));
+        // From 50 phase 1 is coming; from 150 phase 2 is too.
+        assert_eq!(s.want(60, 0, 0), (vec![0, 1], 150));
+        assert_eq!(s.want(150, 0, 0), (vec![0, 1, 2], u64::MAX));
+        // Switch to 1 observed at 150: 0 is kept until 250, 2 is already wanted.
+        assert_eq!(s.want(150, 1, 150), (vec![0, 1, 2], 250));
+        // Switch to 2 observed at 250: 1 is kept until 350, 0 is gone.
+        assert_eq!(s.want(250, 2, 250), (vec![1, 2], 350));
+        assert_eq!(s.want(350, 2, 250), (vec![2], u64::MAX));
+    }
+
+    /// A stalled leader keeps the world in the old phase: nothing it still needs is dropped.
+    #[test]
+    fn late_switch_drops_nothing_still_needed() {
+        let s = sched();
+        // Still in phase 0 at tick 1000 (the schedule said 1 at 150 and 2 at 250).
+        assert_eq!(s.want(1000, 0, 0), (vec![0, 1, 2], u64::MAX));
+        // The switch to 1 finally seen at 1000: 0 stays until 1100.
+        assert_eq!(s.want(1000, 1, 1000), (vec![0, 1, 2], 1100));
+        assert_eq!(s.all(), vec![0, 1, 2]);
+    }
 }

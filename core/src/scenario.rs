@@ -731,8 +731,40 @@ impl Scenario {
             ("control.k_omega_yaw", raw.control.k_omega_yaw),
             ("control.eso_bandwidth", raw.control.eso_bandwidth),
             ("control.e_x_max", raw.control.e_x_max.unwrap_or(1.0)),
+            ("control.thrust_min_g", raw.control.thrust_min_g),
         ] {
             pos(f, v)?;
+        }
+        let c = &raw.control;
+        if !(c.tilt_max_deg > 0.0 && c.tilt_max_deg < 90.0) {
+            return Err(err(
+                "control.tilt_max_deg",
+                format!("must be in (0, 90), got {}", c.tilt_max_deg),
+            ));
+        }
+        if c.thrust_min_g > 1.0 {
+            return Err(err(
+                "control.thrust_min_g",
+                format!("must be <= 1 (a floor above hover), got {}", c.thrust_min_g),
+            ));
+        }
+        if c.avoid_radius < 0.0 || c.k_avoid < 0.0 {
+            let f = if c.avoid_radius < 0.0 {
+                "control.avoid_radius"
+            } else {
+                "control.k_avoid"
+            };
+            return Err(err(f, "must be >= 0".into()));
+        }
+        if let Some(fr) = raw
+            .criteria
+            .settle_fraction
+            .filter(|f| !(0.0..1.0).contains(f))
+        {
+            return Err(err(
+                "criteria.settle_fraction",
+                format!("must be in [0, 1), got {fr}"),
+            ));
         }
         for (f, v) in [
             ("noise.position", raw.noise.position),
@@ -746,6 +778,9 @@ impl Scenario {
         }
         if raw.recording.every == 0 {
             return Err(err("recording.every", "must be >= 1".into()));
+        }
+        if raw.recording.csv_every == 0 {
+            return Err(err("recording.csv_every", "must be >= 1".into()));
         }
 
         let mut phases = raw.phases.clone();
