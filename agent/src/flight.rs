@@ -199,32 +199,48 @@ impl FlightSoftware {
             Some(eso) => eso.update(&pos, &vel, &self.applied),
             None => Vec3::zeros(),
         };
-        // Collision avoidance on top of eq. 4.9, from what the proximity sensor sees inside the
-        // safety radius R: the consensus command may not drive toward such a vehicle (that
-        // component is removed), and a barrier push k_avoid (R/r − 1) (k_avoid at r = R/2,
-        // capped at 3 k_avoid) drives away from it.
+        // Collision avoidance on top of eq. 4.9, from what the proximity sensor sees (out to
+        // 2R): inside the safety radius R the consensus command may not drive toward another
+        // vehicle (that component is removed) and a barrier push k_avoid (R/r − 1) (k_avoid at
+        // r = R/2, capped at 3 k_avoid) drives away from it.
         let (mut u, mut acc) = consensus::control(&ex, &ev, &d_hat, &self.gains);
         if self.avoid_radius > 0.0 {
             let mut push = Vec3::zeros();
             // Closing speed is damped too, at 2√(k_avoid/R): the barrier alone lets a fast
             // approach coast inside it.
             let c_damp = 2.0 * (self.k_avoid / self.avoid_radius).sqrt();
+            let mut normals = [Vec3::zeros(); skein_core::msg::MAX_NEARBY];
+            let mut nn = 0;
             for (rel, rel_vel) in st.nearby.iter() {
                 let d = -Vec3::from(*rel);
                 let r = d.norm();
-                if r > 1e-6 && r < self.avoid_radius {
-                    let n = d / r;
-                    let toward = acc.dot(&n);
-                    if toward < 0.0 {
-                        acc -= n * toward;
-                    }
-                    let closing = Vec3::from(*rel_vel).dot(&n);
-                    if closing > 0.0 {
-                        push += n * (c_damp * closing);
-                    }
+                if r <= 1e-6 {
+                    continue;
+                }
+                let n = d / r;
+                // Closing-speed damping reaches out to 2R (the sensor's range), fading in from
+                // there: a vehicle closing at several m/s needs more than R to stop.
+                let closing = Vec3::from(*rel_vel).dot(&n);
+                if closing > 0.0 && r < 2.0 * self.avoid_radius {
+                    let w = (2.0 - r / self.avoid_radius).min(1.0);
+                    push += n * (c_damp * closing * w);
+                }
+                if r < self.avoid_radius {
+                    normals[nn] = n;
+                    nn += 1;
                     let mag =
                         (self.k_avoid * (self.avoid_radius / r - 1.0)).min(3.0 * self.k_avoid);
                     push += n * mag;
+                }
+            }
+            // Remove the components toward every close vehicle; a second pass catches what
+            // one projection re-adds toward another.
+            for _ in 0..2 {
+                for n in &normals[..nn] {
+                    let toward = acc.dot(n);
+                    if toward < 0.0 {
+                        acc -= n * toward;
+                    }
                 }
             }
             acc += push;

@@ -352,6 +352,7 @@ impl Outputs {
             ("commands_rejected".into(), c.commands_rejected as f64),
             ("messages_dropped".into(), c.messages_dropped as f64),
             ("late_commands".into(), c.late_commands as f64),
+            ("physics_diverged".into(), c.physics_diverged as f64),
             ("shares_lost".into(), world.links.lost as f64),
             ("wall_time_s".into(), wall),
             (

@@ -49,6 +49,8 @@ pub struct Counters {
     pub commands_rejected: u64,
     pub messages_dropped: u64,
     pub late_commands: u64,
+    /// Vehicles whose integrated state stopped being finite (frozen where they were).
+    pub physics_diverged: u64,
 }
 
 /// A world event, timestamped with simulation time.
@@ -79,6 +81,8 @@ pub struct WorldCore {
     pub leader: Option<LeaderMsg>,
     last_leader: Option<LeaderMsg>,
     pub counters: Counters,
+    /// Per vehicle: its physics diverged and it is held still.
+    pub frozen: Vec<bool>,
     pub events: Vec<Event>,
     /// Offsets Δ_0i per phase, NED.
     offsets: Vec<Vec<Vec3>>,
@@ -159,6 +163,7 @@ impl WorldCore {
             leader: None,
             last_leader: None,
             counters: Counters::default(),
+            frozen: vec![false; n],
             events: Vec::new(),
             offsets,
             scn,
@@ -255,10 +260,11 @@ impl WorldCore {
         }
     }
 
-    /// The proximity sensor: the nearest vehicles within the avoidance radius, nearest first.
+    /// The proximity sensor: the nearest vehicles within twice the avoidance radius, nearest
+    /// first.
     fn proximity(&self, i: usize, pos: &Vec3, vel: &Vec3) -> skein_core::msg::Nearby {
         use skein_core::msg::{Nearby, MAX_NEARBY};
-        let range = self.scn.raw.control.avoid_radius;
+        let range = 2.0 * self.scn.raw.control.avoid_radius;
         let mut out = Nearby::default();
         if range <= 0.0 {
             return out;
@@ -402,7 +408,20 @@ impl WorldCore {
                 };
                 x = rk4_step(&self.model, t, &x, &u, h);
             }
-            self.bodies[i] = x;
+            if x.iter().all(|v| v.is_finite()) {
+                self.bodies[i] = x;
+            } else if !self.frozen[i] {
+                // NaNs never reach the next step or the outputs: the vehicle stays where it
+                // was last finite, at rest, and is reported.
+                self.frozen[i] = true;
+                self.counters.physics_diverged += 1;
+                let id = self.scn.topology.nodes[i].clone();
+                self.event(format!("physics_diverged {id}"));
+            }
+            if self.frozen[i] {
+                self.bodies[i].fixed_rows_mut::<3>(3).fill(0.0);
+                self.bodies[i].fixed_rows_mut::<3>(10).fill(0.0);
+            }
         }
         self.tick += 1;
     }

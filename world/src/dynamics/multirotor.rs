@@ -7,8 +7,8 @@
 //!   Ṙ = R Ω̂
 //!   J Ω̇ = −Ω × JΩ + τ + (−h e3) × f_drag − c Ω (ground only)
 //!   ω̇_i = (ω_c,i − ω_i) / τ_m,   ω_c,i saturated to [0, ω_max]
-//! with rotor thrust f_i = k_F ω_i² − k_z v_z ω_i + k_h v_h² (clamped at 0), v_rel = Rᵀ(v − w)
-//! the air-relative body velocity, v_z its climb component along the thrust axis (−z_body),
+//! with rotor thrust f_i = k_F ω_i² − k_z v_z ω_i + k_h v_h², clamped to [0, 2 k_F ω_i²];
+//! v_rel = Rᵀ(v − w) is the air-relative body velocity, v_z its climb component along the thrust axis (−z_body),
 //! v_h its horizontal norm, P = diag(1, 1, 0), and ω_s = Σ ω_i (rpm). The drag acts at h
 //! above the CG (the rotor plane). Rotor order and moments follow eq. 3.12:
 //!   τ_x = L (f2 − f4),  τ_y = L (f3 − f1),  τ_z = k_M (f1 − f2 + f3 − f4),
@@ -114,12 +114,21 @@ impl Multirotor {
         }
     }
 
-    /// Per-rotor thrusts, N, for rotor speeds `rpm` and air-relative body velocity `v_rel`.
+    /// Per-rotor thrusts, N, for rotor speeds `rpm` and air-relative body velocity `v_rel`:
+    /// f_i = k_F ω² − k_z v_z ω + k_h v_h² (§4.2.4.2, after Ref. [101]).
+    ///
+    /// The identified drag terms are kept inside the model's range: they never reverse, nor
+    /// more than double, the rotor's static thrust k_F ω². Unbounded, k_h v_h² makes a stopped
+    /// rotor "lift" (2.9 N per rotor at 11.6 m/s, 80% of the F450's weight shared by four),
+    /// and past ~30 m/s it grows faster than anything can oppose it.
     #[inline]
     pub fn rotor_thrusts(&self, rpm: &Vec4, v_rel: &Vec3) -> Vec4 {
         let v_z = -v_rel.z;
         let v_h2 = v_rel.x * v_rel.x + v_rel.y * v_rel.y;
-        rpm.map(|w| (self.p.k_f * w * w - self.p.k_z * v_z * w + self.p.k_h * v_h2).max(0.0))
+        rpm.map(|w| {
+            let f0 = self.p.k_f * w * w;
+            (f0 - self.p.k_z * v_z * w + self.p.k_h * v_h2).clamp(0.0, 2.0 * f0)
+        })
     }
 
     /// Body drag force (FRD, N): −k_d ω_s P v_rel.
@@ -299,6 +308,23 @@ mod tests {
         assert!((-f.z - (4.0 * p.k_f * w * w + 4.0 * p.k_h * 64.0)).abs() < 1e-9);
         // Drag above the CG pushing +y tips the top toward +y: positive roll in FRD.
         assert!((tau.x - p.drag_offset_h * f.y).abs() < 1e-12 && tau.x > 0.0);
+    }
+
+    /// The drag-related rotor terms stay inside the model's range: a stopped rotor gives no
+    /// force in any wind, and translational lift at most doubles a turning rotor's thrust.
+    #[test]
+    fn rotor_lift_is_bounded_by_static_thrust() {
+        let p = MultirotorParams::F450;
+        let m = Multirotor::new(p, false);
+        let still = m.rotor_thrusts(&Vec4::zeros(), &Vec3::new(11.6, 0.0, 0.0));
+        assert_eq!(still, Vec4::zeros());
+        let w = hover_rpm(&p);
+        let f = m.rotor_thrusts(&Vec4::repeat(w), &Vec3::new(30.0, 0.0, 0.0));
+        assert!((f[0] - 2.0 * p.k_f * w * w).abs() < 1e-9, "{f}");
+        // Inside the range the formula is untouched.
+        let f = m.rotor_thrusts(&Vec4::repeat(w), &Vec3::new(3.0, 0.0, 0.5));
+        let expect = p.k_f * w * w + p.k_z * 0.5 * w + p.k_h * 9.0;
+        assert!((f[0] - expect).abs() < 1e-12);
     }
 
     #[test]
