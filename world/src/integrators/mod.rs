@@ -1,6 +1,7 @@
 //! Time integrators behind one interface: a model gives `ẋ = f(t, x, u)` on a flat state
 //! vector plus a projection back onto its manifold (unit quaternions); the integrator steps it.
 
+pub mod lie_vi;
 mod rk4;
 
 pub use rk4::rk4_step;
@@ -15,3 +16,6 @@ pub trait OdeModel<const N: usize> {
     /// Restore manifold constraints after a step (e.g. renormalise quaternions).
     fn project(&self, _x: &mut SVector<f64, N>) {}
 }
+
+#[cfg(test)]
+mod lie_vi_tests;

@@ -1,0 +1,701 @@
+//! Shared core of every cable model: a base (fixed point, point payload or rigid payload) with
+//! any number of N-link cables hanging off it, each ending in a lumped mass (a multi-rotor, or
+//! nothing for a bare cable with a forced end).
+//!
+//! Frames: world NED (gravity `+g e3`), payload body frame FRD, `R` body→world. Cable `c`
+//! starts at the base point `x + R r_c` and link `j` (0-based from the base) has unit vector
+//! `q_j` ∈ S², length `l`, a lumped mass `m_l` at its centre and angular velocity `ω_j ⊥ q_j`;
+//! the cable's end mass (the multi-rotor, eq. 2.12) sits at `x + R r_c + Σ_j l q_j`.
+//!
+//! The mass terms are those of the dissertation (0-based `j`, `n` links per cable):
+//!   M0_j  = l (m_l (n − j − ½) + m_Q)                                  eq. 2.1, 2.19
+//!   M_jj  = l² (m_l (n − j − ¾) + m_Q),  M_ij = l² (m_l (n − max − ½) + m_Q)
+//!   M00   = m_P + Σ_c (n m_l + m_Q)
+//! and the continuous equations of motion take the matrix form `A u̇ = d` of eq. 2.4
+//! (single vehicle eq. 2.19–2.20, point payload eq. 2.25–2.29, rigid payload eq. 2.31–2.36),
+//! with `u = (ω_links…, v, Ω)`. `A` is symmetric positive definite and block-arrow shaped
+//! (cables couple only through the base), so it is factored by a profile Cholesky with the base
+//! ordered last: no fill-in, cost linear in the number of cables.
+//!
+//! Multi-rotor attitudes are decoupled (cables attach at the CG, eq. 2.21) and integrate on
+//! their own.
+
+use nalgebra::{DMatrix, DVector};
+use skein_core::math::{e3, hat, Mat3, Vec3, GRAVITY};
+
+/// What the cables hang from.
+#[derive(Debug, Clone)]
+pub enum Base {
+    /// A fixed support at `origin` (world, m): the bare N-link cable of eq. 2.1–2.5.
+    Fixed { origin: Vec3 },
+    /// A point payload of `mass` kg (eq. 2.19, 2.25).
+    Point { mass: f64 },
+    /// A rigid payload of `mass` kg and body-frame `inertia` kg m² about its CG (eq. 2.31).
+    Rigid { mass: f64, inertia: Mat3 },
+}
+
+/// One cable and what hangs at its far end.
+#[derive(Debug, Clone)]
+pub struct CableSpec {
+    /// Attachment on the base, body frame, m (zero for a point payload).
+    pub attach: Vec3,
+    /// Number of links `n` (≥ 1).
+    pub links: usize,
+    /// Link length `l`, m.
+    pub link_length: f64,
+    /// Lumped mass per link `m_l`, kg.
+    pub link_mass: f64,
+    /// End mass `m_Q`, kg (0 for a bare cable end).
+    pub end_mass: f64,
+    /// End body inertia (multi-rotor `J_Q`, kg m²), when the end is a vehicle.
+    pub end_inertia: Option<Mat3>,
+}
+
+/// Inputs held over a step, one per cable end.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EndInput {
+    /// Force applied at the cable end, world frame, N (a forced end or an extra load).
+    pub force: Vec3,
+    /// Vehicle thrust, N, along `−R_Q e3`.
+    pub thrust: f64,
+    /// Vehicle torque, body frame, N m.
+    pub torque: Vec3,
+}
+
+/// Flat state layout. Base slots are always present (unused ones stay constant):
+/// `x 0..3, v 3..6, R 6..15 (column-major), Ω 15..18`, then per link `q, ω` (6 each),
+/// then per cable end `R_Q (9), ω_Q (3)`.
+pub const BASE_SLOTS: usize = 18;
+
+/// Diagnostics of one state.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Diagnostics {
+    /// Total energy, J: kinetic + gravity + potential of the (constant) end forces.
+    pub energy: f64,
+    /// Total linear momentum, kg m/s.
+    pub momentum: Vec3,
+    /// max_j |‖q_j‖ − 1|.
+    pub q_norm_err: f64,
+    /// max_j |q_j · ω_j| / max(1, |ω_j|): the no-twist constraint.
+    pub twist_err: f64,
+    /// max ‖RᵀR − I‖_F over the payload and the vehicles.
+    pub orth_err: f64,
+}
+
+/// The coupled system with its precomputed mass terms.
+#[derive(Debug, Clone)]
+pub struct CableSystem {
+    pub base: Base,
+    pub cables: Vec<CableSpec>,
+    /// Gravitational acceleration, m/s².
+    pub gravity: f64,
+    pub(crate) link_off: Vec<usize>,
+    pub(crate) n_links: usize,
+    /// Base generalised-velocity size: 0, 3 or 6.
+    pub(crate) nb: usize,
+    pub(crate) dim: usize,
+    /// Per cable: n m_l + m_Q.
+    pub(crate) cable_mass: Vec<f64>,
+    /// Per cable: M0_j.
+    pub(crate) m0: Vec<Vec<f64>>,
+    /// Per cable: M_ij, row-major n×n.
+    pub(crate) mm: Vec<Vec<f64>>,
+    pub(crate) m00: f64,
+    /// Rotational block J_P + Σ_c mc r̂_cᵀ r̂_c (constant).
+    pub(crate) a_rot: Mat3,
+    pub(crate) j_p: Mat3,
+    pub(crate) j_q_inv: Vec<Mat3>,
+    /// First non-zero column of each row of `A` (profile Cholesky).
+    pub(crate) env: Vec<usize>,
+}
+
+/// Reusable buffers for one model (allocated once, reused every step).
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub a: DMatrix<f64>,
+    pub d: DVector<f64>,
+    pub(crate) acc: Vec<Vec3>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ChainError {
+    #[error("mass matrix not positive definite at row {0} (state left the manifold?)")]
+    NotPositiveDefinite(usize),
+    #[error("invalid model: {0}")]
+    Invalid(String),
+}
+
+impl CableSystem {
+    /// Builds the model and its constant mass terms.
+    pub fn new(base: Base, cables: Vec<CableSpec>, gravity: f64) -> Result<Self, ChainError> {
+        if cables.is_empty() {
+            return Err(ChainError::Invalid("no cables".into()));
+        }
+        for (i, c) in cables.iter().enumerate() {
+            if c.links == 0 || c.link_length <= 0.0 || c.link_mass <= 0.0 || c.end_mass < 0.0 {
+                return Err(ChainError::Invalid(format!(
+                    "cable {i}: need links ≥ 1, link length > 0, link mass > 0, end mass ≥ 0"
+                )));
+            }
+        }
+        let mut link_off = Vec::with_capacity(cables.len());
+        let mut n_links = 0;
+        for c in &cables {
+            link_off.push(n_links);
+            n_links += c.links;
+        }
+        let nb = match base {
+            Base::Fixed { .. } => 0,
+            Base::Point { .. } => 3,
+            Base::Rigid { .. } => 6,
+        };
+        let dim = 3 * n_links + nb;
+        let mut cable_mass = Vec::new();
+        let mut m0 = Vec::new();
+        let mut mm = Vec::new();
+        for c in &cables {
+            let (n, l, ml, mq) = (c.links, c.link_length, c.link_mass, c.end_mass);
+            cable_mass.push(n as f64 * ml + mq);
+            m0.push(
+                (0..n)
+                    .map(|j| l * (ml * (n as f64 - j as f64 - 0.5) + mq))
+                    .collect(),
+            );
+            let mut m = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    let a = i.max(j) as f64;
+                    let k = if i == j { 0.75 } else { 0.5 };
+                    m[i * n + j] = l * l * (ml * (n as f64 - a - k) + mq);
+                }
+            }
+            mm.push(m);
+        }
+        let (m_p, j_p) = match base {
+            Base::Fixed { .. } => (0.0, Mat3::zeros()),
+            Base::Point { mass } => (mass, Mat3::zeros()),
+            Base::Rigid { mass, inertia } => (mass, inertia),
+        };
+        let m00 = m_p + cable_mass.iter().sum::<f64>();
+        let mut a_rot = j_p;
+        for (c, mc) in cables.iter().zip(&cable_mass) {
+            let rh = hat(&c.attach);
+            a_rot += rh.transpose() * rh * *mc;
+        }
+        let j_q_inv = cables
+            .iter()
+            .map(|c| {
+                c.end_inertia
+                    .and_then(|j| j.try_inverse())
+                    .unwrap_or_else(Mat3::zeros)
+            })
+            .collect();
+        let mut env = vec![0; dim];
+        for (c, spec) in cables.iter().enumerate() {
+            for r in 0..3 * spec.links {
+                env[3 * link_off[c] + r] = 3 * link_off[c];
+            }
+        }
+        Ok(Self {
+            base,
+            cables,
+            gravity,
+            link_off,
+            n_links,
+            nb,
+            dim,
+            cable_mass,
+            m0,
+            mm,
+            m00,
+            a_rot,
+            j_p,
+            j_q_inv,
+            env,
+        })
+    }
+
+    /// Default gravity.
+    pub fn standard_gravity() -> f64 {
+        GRAVITY
+    }
+
+    /// Generalised-velocity dimension (size of `A`).
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Total number of links.
+    pub fn n_links(&self) -> usize {
+        self.n_links
+    }
+
+    /// Flat state length.
+    pub fn state_len(&self) -> usize {
+        BASE_SLOTS + 6 * self.n_links + 12 * self.cables.len()
+    }
+
+    /// Total mass, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.m00
+    }
+
+    /// Fresh workspace.
+    pub fn workspace(&self) -> Workspace {
+        Workspace {
+            a: DMatrix::zeros(self.dim, self.dim),
+            d: DVector::zeros(self.dim),
+            acc: vec![Vec3::zeros(); self.n_links],
+        }
+    }
+
+    // ---- state access ----
+
+    pub fn link_q(&self, s: &DVector<f64>, g: usize) -> Vec3 {
+        v3(s, BASE_SLOTS + 6 * g)
+    }
+    pub fn link_w(&self, s: &DVector<f64>, g: usize) -> Vec3 {
+        v3(s, BASE_SLOTS + 6 * g + 3)
+    }
+    pub fn base_x(&self, s: &DVector<f64>) -> Vec3 {
+        match self.base {
+            Base::Fixed { origin } => origin,
+            _ => v3(s, 0),
+        }
+    }
+    pub fn base_v(&self, s: &DVector<f64>) -> Vec3 {
+        match self.base {
+            Base::Fixed { .. } => Vec3::zeros(),
+            _ => v3(s, 3),
+        }
+    }
+    pub fn base_r(&self, s: &DVector<f64>) -> Mat3 {
+        m3(s, 6)
+    }
+    pub fn base_w(&self, s: &DVector<f64>) -> Vec3 {
+        v3(s, 15)
+    }
+    pub(crate) fn quad_off(&self, c: usize) -> usize {
+        BASE_SLOTS + 6 * self.n_links + 12 * c
+    }
+    pub fn quad_r(&self, s: &DVector<f64>, c: usize) -> Mat3 {
+        m3(s, self.quad_off(c))
+    }
+    pub fn quad_w(&self, s: &DVector<f64>, c: usize) -> Vec3 {
+        v3(s, self.quad_off(c) + 9)
+    }
+
+    /// A state with the base at `x` (at rest, R = I), every cable straight along `dirs[c]`
+    /// and every vehicle level.
+    pub fn straight_state(&self, x: Vec3, dirs: &[Vec3]) -> DVector<f64> {
+        let mut s = DVector::zeros(self.state_len());
+        put3(&mut s, 0, &x);
+        put_m3(&mut s, 6, &Mat3::identity());
+        for (c, spec) in self.cables.iter().enumerate() {
+            let d = dirs[c].normalize();
+            for j in 0..spec.links {
+                put3(&mut s, BASE_SLOTS + 6 * (self.link_off[c] + j), &d);
+            }
+            put_m3(&mut s, self.quad_off(c), &Mat3::identity());
+        }
+        s
+    }
+
+    /// World force at cable `c`'s end.
+    pub fn end_force(&self, s: &DVector<f64>, c: usize, u: &EndInput) -> Vec3 {
+        let f = u.force;
+        if u.thrust != 0.0 {
+            f - self.quad_r(s, c) * e3() * u.thrust
+        } else {
+            f
+        }
+    }
+
+    /// Calls `f(mass, position, velocity)` for every lumped mass (payload, link centres, ends).
+    pub fn for_each_mass(&self, s: &DVector<f64>, mut f: impl FnMut(f64, Vec3, Vec3)) {
+        let x = self.base_x(s);
+        let v = self.base_v(s);
+        let r = self.base_r(s);
+        let w = self.base_w(s);
+        match self.base {
+            Base::Fixed { .. } => {}
+            Base::Point { mass } | Base::Rigid { mass, .. } => f(mass, x, v),
+        }
+        for (c, spec) in self.cables.iter().enumerate() {
+            let (mut p, mut pv) = self.attach_point(c, x, v, &r, &w);
+            let l = spec.link_length;
+            for j in 0..spec.links {
+                let g = self.link_off[c] + j;
+                let q = self.link_q(s, g);
+                let qd = self.link_w(s, g).cross(&q);
+                f(spec.link_mass, p + q * (0.5 * l), pv + qd * (0.5 * l));
+                p += q * l;
+                pv += qd * l;
+            }
+            if spec.end_mass > 0.0 {
+                f(spec.end_mass, p, pv);
+            }
+        }
+    }
+
+    fn attach_point(&self, c: usize, x: Vec3, v: Vec3, r: &Mat3, w: &Vec3) -> (Vec3, Vec3) {
+        match self.base {
+            Base::Rigid { .. } => {
+                let ra = self.cables[c].attach;
+                (x + r * ra, v + r * w.cross(&ra))
+            }
+            _ => (x, v),
+        }
+    }
+
+    /// Position of cable `c`'s end (the vehicle), world, m.
+    pub fn end_position(&self, s: &DVector<f64>, c: usize) -> Vec3 {
+        let (mut p, _) = self.attach_point(
+            c,
+            self.base_x(s),
+            Vec3::zeros(),
+            &self.base_r(s),
+            &Vec3::zeros(),
+        );
+        let spec = &self.cables[c];
+        for j in 0..spec.links {
+            p += self.link_q(s, self.link_off[c] + j) * spec.link_length;
+        }
+        p
+    }
+
+    /// Joint positions of cable `c` from the base (n + 1 points), world, m.
+    pub fn joints(&self, s: &DVector<f64>, c: usize, out: &mut Vec<Vec3>) {
+        out.clear();
+        let (mut p, _) = self.attach_point(
+            c,
+            self.base_x(s),
+            Vec3::zeros(),
+            &self.base_r(s),
+            &Vec3::zeros(),
+        );
+        out.push(p);
+        let spec = &self.cables[c];
+        for j in 0..spec.links {
+            p += self.link_q(s, self.link_off[c] + j) * spec.link_length;
+            out.push(p);
+        }
+    }
+
+    /// Energy, momentum and constraint residuals. The end forces are treated as constant
+    /// (their potential is `−f·x_end`), which holds for the open-loop vertical thrust.
+    pub fn diagnostics(&self, s: &DVector<f64>, u: &[EndInput]) -> Diagnostics {
+        let g = self.gravity;
+        let mut ke = 0.0;
+        let mut pe = 0.0;
+        let mut mom = Vec3::zeros();
+        self.for_each_mass(s, |m, x, v| {
+            ke += 0.5 * m * v.norm_squared();
+            pe -= m * g * x.z;
+            mom += v * m;
+        });
+        if matches!(self.base, Base::Rigid { .. }) {
+            let w = self.base_w(s);
+            ke += 0.5 * w.dot(&(self.j_p * w));
+        }
+        let mut orth = orth_err(&self.base_r(s));
+        for (c, spec) in self.cables.iter().enumerate() {
+            if let Some(j) = spec.end_inertia {
+                let w = self.quad_w(s, c);
+                ke += 0.5 * w.dot(&(j * w));
+                orth = orth.max(orth_err(&self.quad_r(s, c)));
+            }
+            pe -= self.end_force(s, c, &u[c]).dot(&self.end_position(s, c));
+        }
+        let mut qn = 0.0f64;
+        let mut tw = 0.0f64;
+        for gi in 0..self.n_links {
+            let q = self.link_q(s, gi);
+            let w = self.link_w(s, gi);
+            qn = qn.max((q.norm() - 1.0).abs());
+            tw = tw.max(q.dot(&w).abs() / w.norm().max(1.0));
+        }
+        Diagnostics {
+            energy: ke + pe,
+            momentum: mom,
+            q_norm_err: qn,
+            twist_err: tw,
+            orth_err: orth,
+        }
+    }
+
+    /// Assembles `A` (and `d` when `with_rhs`) of `A u̇ = d` at state `s` (eq. 2.4, 2.19–2.20,
+    /// 2.25–2.29, 2.31–2.36).
+    pub fn assemble(&self, s: &DVector<f64>, u: &[EndInput], ws: &mut Workspace, with_rhs: bool) {
+        let a = &mut ws.a;
+        let d = &mut ws.d;
+        a.fill(0.0);
+        d.fill(0.0);
+        let ge3 = e3() * self.gravity;
+        let r = self.base_r(s);
+        let w = self.base_w(s);
+        let rigid = matches!(self.base, Base::Rigid { .. });
+        let tb = 3 * self.n_links; // base translational row
+        let rb = tb + 3; // base rotational row
+        for gi in 0..self.n_links {
+            let q = self.link_q(s, gi);
+            let om = self.link_w(s, gi);
+            ws.acc[gi] = om.cross(&om.cross(&q));
+        }
+        let mut d_t = Vec3::zeros();
+        let mut d_r = Vec3::zeros();
+        for (c, spec) in self.cables.iter().enumerate() {
+            let n = spec.links;
+            let off = self.link_off[c];
+            let l = spec.link_length;
+            let mc = self.cable_mass[c];
+            let m0 = &self.m0[c];
+            let mm = &self.mm[c];
+            let f_end = self.end_force(s, c, &u[c]);
+            let ra = spec.attach;
+            let rra = r * hat(&ra);
+            let cent = if rigid {
+                r * w.cross(&w.cross(&ra))
+            } else {
+                Vec3::zeros()
+            };
+            let mut sum_m0a = Vec3::zeros();
+            for j in 0..n {
+                let gj = off + j;
+                let qj = self.link_q(s, gj);
+                let qh = hat(&qj);
+                let row = 3 * gj;
+                // Diagonal block, regularised along q_j so that q_j · ω̇_j = 0 (eq. 2.4).
+                for k in 0..3 {
+                    a[(row + k, row + k)] = mm[j * n + j];
+                }
+                for i in 0..j {
+                    let gi = off + i;
+                    let qi = self.link_q(s, gi);
+                    // −M_ji q̂_j q̂_i = −M_ji (q_i q_jᵀ − (q_j·q_i) I)
+                    let blk =
+                        (qi * qj.transpose() - Mat3::identity() * qj.dot(&qi)) * -mm[j * n + i];
+                    let col = 3 * gi;
+                    for rr in 0..3 {
+                        for cc in 0..3 {
+                            a[(row + rr, col + cc)] = blk[(rr, cc)];
+                            a[(col + cc, row + rr)] = blk[(rr, cc)];
+                        }
+                    }
+                }
+                if self.nb >= 3 {
+                    let blk = qh * m0[j];
+                    for rr in 0..3 {
+                        for cc in 0..3 {
+                            a[(row + rr, tb + cc)] = blk[(rr, cc)];
+                            a[(tb + cc, row + rr)] = blk[(rr, cc)];
+                        }
+                    }
+                }
+                if rigid {
+                    let blk = qh * rra * -m0[j];
+                    for rr in 0..3 {
+                        for cc in 0..3 {
+                            a[(row + rr, rb + cc)] = blk[(rr, cc)];
+                            a[(rb + cc, row + rr)] = blk[(rr, cc)];
+                        }
+                    }
+                }
+                if with_rhs {
+                    let mut sum = Vec3::zeros();
+                    for i in 0..n {
+                        if i != j {
+                            sum += ws.acc[off + i] * mm[j * n + i];
+                        }
+                    }
+                    let rhs = qj.cross(&(ge3 * m0[j] + f_end * l - cent * m0[j] - sum));
+                    d[row] = rhs.x;
+                    d[row + 1] = rhs.y;
+                    d[row + 2] = rhs.z;
+                    sum_m0a += ws.acc[gj] * m0[j];
+                }
+            }
+            if rigid {
+                let blk = rra * -mc;
+                for rr in 0..3 {
+                    for cc in 0..3 {
+                        a[(tb + rr, rb + cc)] += blk[(rr, cc)];
+                        a[(rb + cc, tb + rr)] += blk[(rr, cc)];
+                    }
+                }
+            }
+            if with_rhs {
+                let fc = ge3 * mc + f_end - cent * mc - sum_m0a;
+                d_t += fc;
+                if rigid {
+                    d_r += ra.cross(&(r.transpose() * fc));
+                }
+            }
+        }
+        if self.nb >= 3 {
+            for k in 0..3 {
+                a[(tb + k, tb + k)] = self.m00;
+            }
+            if with_rhs {
+                d_t += ge3 * (self.m00 - self.cable_mass.iter().sum::<f64>());
+                for k in 0..3 {
+                    d[tb + k] = d_t[k];
+                }
+            }
+        }
+        if rigid {
+            for rr in 0..3 {
+                for cc in 0..3 {
+                    a[(rb + rr, rb + cc)] = self.a_rot[(rr, cc)];
+                }
+            }
+            if with_rhs {
+                d_r -= w.cross(&(self.j_p * w));
+                for k in 0..3 {
+                    d[rb + k] = d_r[k];
+                }
+            }
+        }
+    }
+
+    /// In-place profile Cholesky `A = L Lᵀ` (lower triangle overwritten).
+    pub fn factor(&self, a: &mut DMatrix<f64>) -> Result<(), ChainError> {
+        let n = self.dim;
+        for j in 0..n {
+            for i in j..n {
+                if self.env[i] > j {
+                    continue;
+                }
+                let k0 = self.env[i].max(self.env[j]);
+                let mut sum = a[(i, j)];
+                for k in k0..j {
+                    sum -= a[(i, k)] * a[(j, k)];
+                }
+                if i == j {
+                    if sum <= 0.0 || !sum.is_finite() {
+                        return Err(ChainError::NotPositiveDefinite(j));
+                    }
+                    a[(j, j)] = sum.sqrt();
+                } else {
+                    a[(i, j)] = sum / a[(j, j)];
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Solves `L Lᵀ x = b` in place with the factor from [`Self::factor`].
+    pub fn solve(&self, l: &DMatrix<f64>, b: &mut DVector<f64>) {
+        let n = self.dim;
+        for i in 0..n {
+            let mut sum = b[i];
+            for k in self.env[i]..i {
+                sum -= l[(i, k)] * b[k];
+            }
+            b[i] = sum / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut sum = b[i];
+            for k in i + 1..n {
+                if self.env[k] <= i {
+                    sum -= l[(k, i)] * b[k];
+                }
+            }
+            b[i] = sum / l[(i, i)];
+        }
+    }
+
+    /// Continuous-time state derivative (for RK4). `out` must have `state_len()` entries.
+    pub fn deriv(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        ws: &mut Workspace,
+        out: &mut DVector<f64>,
+    ) -> Result<(), ChainError> {
+        self.assemble(s, u, ws, true);
+        self.factor(&mut ws.a)?;
+        self.solve(&ws.a, &mut ws.d);
+        let d = &ws.d;
+        out.fill(0.0);
+        let tb = 3 * self.n_links;
+        if self.nb >= 3 {
+            put3(out, 0, &self.base_v(s));
+            put3(out, 3, &v3(d, tb));
+        }
+        if self.nb == 6 {
+            let r = self.base_r(s);
+            put_m3(out, 6, &(r * hat(&self.base_w(s))));
+            put3(out, 15, &v3(d, tb + 3));
+        }
+        for gi in 0..self.n_links {
+            let q = self.link_q(s, gi);
+            put3(out, BASE_SLOTS + 6 * gi, &self.link_w(s, gi).cross(&q));
+            put3(out, BASE_SLOTS + 6 * gi + 3, &v3(d, 3 * gi));
+        }
+        for (c, spec) in self.cables.iter().enumerate() {
+            if let Some(j) = spec.end_inertia {
+                let o = self.quad_off(c);
+                let rq = self.quad_r(s, c);
+                let wq = self.quad_w(s, c);
+                put_m3(out, o, &(rq * hat(&wq)));
+                put3(
+                    out,
+                    o + 9,
+                    &(self.j_q_inv[c] * (u[c].torque - wq.cross(&(j * wq)))),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Generalised momentum `p = A u` at the state (continuous Legendre transform, eq. 2.22–2.23).
+    pub fn momentum_of(&self, s: &DVector<f64>, ws: &mut Workspace, p: &mut DVector<f64>) {
+        let dummy = vec![EndInput::default(); self.cables.len()];
+        self.assemble(s, &dummy, ws, false);
+        let uvec = self.velocity_vector(s);
+        ws.a.mul_to(&uvec, p);
+    }
+
+    /// The generalised velocity `u = (ω…, v, Ω)` read from the state.
+    pub fn velocity_vector(&self, s: &DVector<f64>) -> DVector<f64> {
+        let mut u = DVector::zeros(self.dim);
+        for gi in 0..self.n_links {
+            put3(&mut u, 3 * gi, &self.link_w(s, gi));
+        }
+        let tb = 3 * self.n_links;
+        if self.nb >= 3 {
+            put3(&mut u, tb, &self.base_v(s));
+        }
+        if self.nb == 6 {
+            put3(&mut u, tb + 3, &self.base_w(s));
+        }
+        u
+    }
+}
+
+fn orth_err(r: &Mat3) -> f64 {
+    (r.transpose() * r - Mat3::identity()).norm()
+}
+
+#[inline]
+pub(crate) fn v3(s: &DVector<f64>, o: usize) -> Vec3 {
+    Vec3::new(s[o], s[o + 1], s[o + 2])
+}
+
+#[inline]
+pub(crate) fn put3(s: &mut DVector<f64>, o: usize, v: &Vec3) {
+    s[o] = v.x;
+    s[o + 1] = v.y;
+    s[o + 2] = v.z;
+}
+
+#[inline]
+pub(crate) fn m3(s: &DVector<f64>, o: usize) -> Mat3 {
+    Mat3::from_column_slice(&s.as_slice()[o..o + 9])
+}
+
+#[inline]
+pub(crate) fn put_m3(s: &mut DVector<f64>, o: usize, m: &Mat3) {
+    s.as_mut_slice()[o..o + 9].copy_from_slice(m.as_slice());
+}
