@@ -605,6 +605,60 @@ impl CableSystem {
         }
     }
 
+    /// In-place profile LU without pivoting (`A = L U`, unit `L` below the diagonal) for the
+    /// non-symmetric Newton Jacobian, which shares `A`'s block-arrow pattern.
+    pub fn lu_factor(&self, a: &mut DMatrix<f64>) -> Result<(), ChainError> {
+        let n = self.dim;
+        for k in 0..n {
+            for j in k..n {
+                if self.env[j] > k {
+                    continue;
+                }
+                let mut sum = a[(k, j)];
+                for p in self.env[k].max(self.env[j])..k {
+                    sum -= a[(k, p)] * a[(p, j)];
+                }
+                a[(k, j)] = sum;
+            }
+            let piv = a[(k, k)];
+            if piv.abs() < 1e-300 || !piv.is_finite() {
+                return Err(ChainError::NotPositiveDefinite(k));
+            }
+            for i in k + 1..n {
+                if self.env[i] > k {
+                    continue;
+                }
+                let mut sum = a[(i, k)];
+                for p in self.env[i].max(self.env[k])..k {
+                    sum -= a[(i, p)] * a[(p, k)];
+                }
+                a[(i, k)] = sum / piv;
+            }
+        }
+        Ok(())
+    }
+
+    /// Solves with the factor from [`Self::lu_factor`], in place.
+    pub fn lu_solve(&self, lu: &DMatrix<f64>, b: &mut DVector<f64>) {
+        let n = self.dim;
+        for i in 0..n {
+            let mut sum = b[i];
+            for p in self.env[i]..i {
+                sum -= lu[(i, p)] * b[p];
+            }
+            b[i] = sum;
+        }
+        for i in (0..n).rev() {
+            let mut sum = b[i];
+            for j in i + 1..n {
+                if self.env[j] <= i {
+                    sum -= lu[(i, j)] * b[j];
+                }
+            }
+            b[i] = sum / lu[(i, i)];
+        }
+    }
+
     /// Continuous-time state derivative (for RK4). `out` must have `state_len()` entries.
     pub fn deriv(
         &self,

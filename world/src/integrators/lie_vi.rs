@@ -21,7 +21,7 @@
 //! `(F J_d − J_d Fᵀ)^∨ = h Π_k + h²/2 τ_k`, `Π_{k+1} = Fᵀ Π_k + h/2 (Fᵀ τ_k + τ_{k+1})`.
 
 use nalgebra::DVector;
-use skein_core::math::{e3, so3_exp, vee, Mat3, Vec3};
+use skein_core::math::{e3, hat, so3_exp, vee, Mat3, Vec3};
 
 use crate::dynamics::chain::{
     m3, put3, put_m3, v3, Base, CableSystem, ChainError, EndInput, Workspace, BASE_SLOTS,
@@ -79,10 +79,15 @@ pub struct ViWorkspace {
     b: DVector<f64>,
     z: DVector<f64>,
     r: DVector<f64>,
+    dz: DVector<f64>,
     dq: Vec<Vec3>,
     qn: Vec<Vec3>,
     qk: Vec<Vec3>,
+    jac: nalgebra::DMatrix<f64>,
+    dmat: Vec<Mat3>,
     ready: bool,
+    /// Steps that needed the exact-Jacobian Newton iteration.
+    pub exact_steps: u64,
     /// Newton iterations of the last step.
     pub last_iters: usize,
     /// Largest iteration count seen.
@@ -98,9 +103,13 @@ impl ViWorkspace {
             b: DVector::zeros(n),
             z: DVector::zeros(n),
             r: DVector::zeros(n),
+            dz: DVector::zeros(n),
             dq: vec![Vec3::zeros(); sys.n_links()],
             qn: vec![Vec3::zeros(); sys.n_links()],
             qk: vec![Vec3::zeros(); sys.n_links()],
+            jac: nalgebra::DMatrix::zeros(n, n),
+            dmat: vec![Mat3::zeros(); sys.n_links()],
+            exact_steps: 0,
             ready: false,
             last_iters: 0,
             max_iters_seen: 0,
@@ -148,7 +157,7 @@ fn applied(
 }
 
 /// Configuration after a step with unknowns `z`: fills `dq` (Δq per link) and `qn` (q_{k+1}).
-fn displace(
+pub fn displace(
     sys: &CableSystem,
     s: &DVector<f64>,
     z: &DVector<f64>,
@@ -175,7 +184,7 @@ fn displace(
 /// Discrete momentum `J_cfgᵀ P(Δ) + K(F)` at the configuration `cfg` (links `qc`, rotation
 /// `rc`); `minus` selects K⁻ and adds the no-twist gauge term.
 #[allow(clippy::too_many_arguments)]
-fn disc_momentum(
+pub fn disc_momentum(
     sys: &CableSystem,
     r_k: &Mat3,
     z: &DVector<f64>,
@@ -245,6 +254,137 @@ fn disc_momentum(
     }
 }
 
+/// Right Jacobian of the SO(3) exponential: `d exp(φ̂) = exp(φ̂) (J_r(φ) dφ)^`.
+fn so3_right_jacobian(phi: &Vec3) -> Mat3 {
+    let t2 = phi.norm_squared();
+    let k = hat(phi);
+    let (a, b) = if t2 < 1e-8 {
+        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+    } else {
+        let t = t2.sqrt();
+        ((1.0 - t.cos()) / t2, (t - t.sin()) / (t2 * t))
+    };
+    Mat3::identity() - k * a + k * k * b
+}
+
+/// `∂q_{k+1}/∂w` for `q_{k+1} = cos(hρ) q + sin(hρ)/ρ · a`, `a = w × q`, `ρ = |a|`.
+fn s2_step_jacobian(q: &Vec3, w: &Vec3, h: f64) -> Mat3 {
+    let qh = hat(q);
+    let a = w.cross(q);
+    let rho = a.norm();
+    let th = h * rho;
+    if th < 1e-6 {
+        // Series: D = −s(ρ) q̂ + O(h²ρ), s → h(1 − θ²/6).
+        let s = h * (1.0 - th * th / 6.0);
+        let g = if rho > 0.0 {
+            -(qh.transpose() * a) / rho
+        } else {
+            Vec3::zeros()
+        };
+        let sp = -h * th * h / 3.0;
+        return (q * (-h * th.sin()) + a * sp) * g.transpose() - qh * s;
+    }
+    let s = th.sin() / rho;
+    let sp = (th * th.cos() - th.sin()) / (rho * rho);
+    // ∂ρ/∂w = (aᵀ/ρ)(−q̂) as a row: gᵀ with g = −q̂ᵀ a / ρ = q̂ a / ρ.
+    let g = (qh * a) / rho;
+    (q * (-h * th.sin()) + a * sp) * g.transpose() - qh * s
+}
+
+/// Exact Jacobian `∂r/∂z` of the implicit step equation at `z` (same block pattern as `A`).
+#[allow(clippy::too_many_arguments)]
+pub fn exact_jacobian(
+    sys: &CableSystem,
+    s: &DVector<f64>,
+    z: &DVector<f64>,
+    h: f64,
+    qk: &[Vec3],
+    rk: &Mat3,
+    jac: &mut nalgebra::DMatrix<f64>,
+    dmat: &mut [Mat3],
+) {
+    jac.fill(0.0);
+    let tb = 3 * sys.n_links;
+    let rb = tb + 3;
+    let rigid = matches!(sys.base, Base::Rigid { .. });
+    let (f, jr) = if rigid {
+        let phi = v3(z, rb) * h;
+        (so3_exp(&phi), so3_right_jacobian(&phi))
+    } else {
+        (Mat3::identity(), Mat3::identity())
+    };
+    let _ = s;
+    for g in 0..sys.n_links {
+        dmat[g] = s2_step_jacobian(&qk[g], &v3(z, 3 * g), h);
+    }
+    let set = |jac: &mut nalgebra::DMatrix<f64>, r0: usize, c0: usize, m: &Mat3| {
+        for rr in 0..3 {
+            for cc in 0..3 {
+                jac[(r0 + rr, c0 + cc)] += m[(rr, cc)];
+            }
+        }
+    };
+    let mut rot_rot = Mat3::zeros();
+    for (c, spec) in sys.cables.iter().enumerate() {
+        let n = spec.links;
+        let off = sys.link_off[c];
+        let mm = &sys.mm[c];
+        let m0 = &sys.m0[c];
+        let mc = sys.cable_mass[c];
+        // ∂Δa_c/∂Ω̄ = −h R_k F r̂_c J_r
+        let da_dw = if rigid {
+            -(rk * f * hat(&spec.attach) * jr) * h
+        } else {
+            Mat3::zeros()
+        };
+        let rtr = if rigid {
+            hat(&spec.attach) * rk.transpose()
+        } else {
+            Mat3::zeros()
+        };
+        for j in 0..n {
+            let gj = off + j;
+            let qh = hat(&qk[gj]);
+            for i in 0..n {
+                let gi = off + i;
+                let mut blk = qh * dmat[gi] * (mm[j * n + i] / h);
+                if i == j {
+                    blk += qk[gj] * qk[gj].transpose() * mm[j * n + j];
+                }
+                set(jac, 3 * gj, 3 * gi, &blk);
+            }
+            if sys.nb >= 3 {
+                set(jac, 3 * gj, tb, &(qh * m0[j]));
+                set(jac, tb, 3 * gj, &(dmat[gj] * (m0[j] / h)));
+            }
+            if rigid {
+                set(jac, 3 * gj, rb, &(qh * da_dw * (m0[j] / h)));
+                set(jac, rb, 3 * gj, &(rtr * dmat[gj] * (m0[j] / h)));
+            }
+        }
+        if rigid {
+            set(jac, tb, rb, &(da_dw * (mc / h)));
+            set(jac, rb, tb, &(rtr * mc));
+            rot_rot += rtr * da_dw * (mc / h);
+        }
+    }
+    if sys.nb >= 3 {
+        set(jac, tb, tb, &(Mat3::identity() * sys.m00));
+    }
+    if rigid {
+        let jd = Mat3::identity() * (0.5 * sys.j_p.trace()) - sys.j_p;
+        for k in 0..3 {
+            let w = jr * Vec3::ith(k, h);
+            let wh = hat(&w);
+            let col = vee(&(f * wh * jd + jd * wh * f.transpose())) / h;
+            for rr in 0..3 {
+                rot_rot[(rr, k)] += col[rr];
+            }
+        }
+        set(jac, rb, rb, &rot_rot);
+    }
+}
+
 fn add3(s: &mut DVector<f64>, o: usize, v: &Vec3) {
     s[o] += v.x;
     s[o + 1] += v.y;
@@ -296,14 +436,15 @@ pub fn vi_step(
     for g in 0..sys.n_links {
         vw.qk[g] = sys.link_q(s, g);
     }
+    let mut prev = f64::INFINITY;
+    let mut exact = false;
+    let mut alpha = 1.0;
     loop {
         displace(sys, s, &vw.z, h, &mut vw.dq, &mut vw.qn);
         disc_momentum(sys, &rk, &vw.z, h, &vw.dq, &vw.qk, &rk, true, &mut vw.r);
         vw.r -= &vw.b;
         let res = amax(&vw.r);
-        if !res.is_finite() {
-            return Err(ViError::NotFinite);
-        }
+        tracing::trace!(iters, res, tol, exact, alpha, "vi newton");
         if res <= tol {
             break;
         }
@@ -314,9 +455,33 @@ pub fn vi_step(
                 tol,
             });
         }
-        sys.solve(&vw.ws.a, &mut vw.r);
-        vw.z -= &vw.r;
         iters += 1;
+        // Backtrack a full-Newton step that did not reduce the residual.
+        if exact && (res >= prev || res.is_nan()) && alpha > 1e-3 {
+            alpha *= 0.5;
+            vw.z.axpy(alpha, &vw.dz, 1.0);
+            continue;
+        }
+        if !res.is_finite() {
+            return Err(ViError::NotFinite);
+        }
+        // The chord iteration (Jacobian A(q_k), exact at z = 0) contracts by O(h·rates);
+        // when that is slow, switch to full Newton with the exact Jacobian at z.
+        if !exact && iters >= 3 && res > 0.05 * prev {
+            exact = true;
+            vw.exact_steps += 1;
+        }
+        prev = res;
+        alpha = 1.0;
+        if exact {
+            exact_jacobian(sys, s, &vw.z, h, &vw.qk, &rk, &mut vw.jac, &mut vw.dmat);
+            sys.lu_factor(&mut vw.jac)?;
+            sys.lu_solve(&vw.jac, &mut vw.r);
+        } else {
+            sys.solve(&vw.ws.a, &mut vw.r);
+        }
+        vw.dz.copy_from(&vw.r);
+        vw.z -= &vw.dz;
     }
     // Group updates.
     let tb = 3 * sys.n_links;

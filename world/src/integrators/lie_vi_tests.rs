@@ -4,8 +4,10 @@ use nalgebra::DVector;
 use skein_core::math::{Mat3, Vec3, GRAVITY};
 
 use super::lie_vi::*;
-use crate::dynamics::chain::CableSystem;
+use super::lie_vi::{disc_momentum, displace, exact_jacobian};
+use crate::dynamics::chain::{CableSystem, EndInput};
 use crate::dynamics::slung::{self, CableParams, VehicleMass};
+use crate::dynamics::{cable, catenary::Catenary, coop_rigid};
 
 fn vehicle() -> VehicleMass {
     VehicleMass {
@@ -72,5 +74,482 @@ fn probe() {
             t0.elapsed().as_secs_f64() / 20000.0 * 1e6,
             d.momentum
         );
+    }
+}
+
+#[test]
+#[ignore]
+fn probe_catenary() {
+    let a = Vec3::zeros();
+    let b = Vec3::new(1.5, 0.0, -0.3);
+    let cat = Catenary::between(a, b, 2.0, 0.2 * GRAVITY / 2.0).unwrap();
+    for n in [10, 20, 30, 40, 80] {
+        let sh = cable::static_between(a, b, n, 2.0, 0.2, GRAVITY).unwrap();
+        let mut err: f64 = 0.0;
+        for (j, p) in sh.joints.iter().enumerate() {
+            err = err.max((p - cat.point_at_arc(2.0 * j as f64 / n as f64)).norm());
+        }
+        let (t1, t2) = cat.end_tensions();
+        println!(
+            "n {n}: shape {err:.3e}, t1 {:.3e} t2 {:.3e}",
+            (sh.start_force.norm() - t1).abs() / t1,
+            (sh.end_force.norm() - t2).abs() / t2
+        );
+    }
+}
+
+/// A state with every rate non-zero, to exercise all terms.
+fn busy_state(sys: &CableSystem, s0: &DVector<f64>) -> DVector<f64> {
+    let mut s = s0.clone();
+    for g in 0..sys.n_links() {
+        let q = sys.link_q(&s, g);
+        let w = Vec3::new(0.3 + 0.1 * g as f64, -0.7, 0.5 * (g as f64).sin());
+        let w = w - q * q.dot(&w);
+        let o = crate::dynamics::chain::BASE_SLOTS + 6 * g + 3;
+        s[o] = w.x;
+        s[o + 1] = w.y;
+        s[o + 2] = w.z;
+    }
+    s[3] = 0.2;
+    s[4] = -0.1;
+    s[5] = 0.3;
+    s[15] = 0.4;
+    s[16] = -0.2;
+    s[17] = 0.1;
+    s
+}
+
+#[test]
+fn newton_jacobian_at_zero_is_the_mass_matrix() {
+    let v = vehicle();
+    let c = CableParams {
+        links: 3,
+        length: 1.0,
+        link_mass: 0.05,
+    };
+    let sys = coop_rigid::system(
+        3,
+        &v,
+        &c,
+        1.0,
+        Mat3::from_diagonal(&Vec3::new(0.08, 0.09, 0.16)),
+        1.0,
+        GRAVITY,
+    )
+    .unwrap();
+    let s = busy_state(&sys, &coop_rigid::initial_state(&sys, Vec3::zeros(), 0.6));
+    let n = sys.dim();
+    let h = 1e-3;
+    let mut ws = sys.workspace();
+    sys.assemble(&s, &slung::hover_inputs(&sys), &mut ws, false);
+    let qk: Vec<Vec3> = (0..sys.n_links()).map(|g| sys.link_q(&s, g)).collect();
+    let rk = sys.base_r(&s);
+    let mut dq = vec![Vec3::zeros(); sys.n_links()];
+    let mut qn = dq.clone();
+    let mut r = |z: &DVector<f64>| {
+        let mut out = DVector::zeros(n);
+        displace(&sys, &s, z, h, &mut dq, &mut qn);
+        disc_momentum(&sys, &rk, z, h, &dq, &qk, &rk, true, &mut out);
+        out
+    };
+    let eps = 1e-6;
+    let mut worst: f64 = 0.0;
+    for i in 0..n {
+        let mut zp = DVector::zeros(n);
+        zp[i] = eps;
+        let mut zm = DVector::zeros(n);
+        zm[i] = -eps;
+        let col = (r(&zp) - r(&zm)) / (2.0 * eps);
+        for k in 0..n {
+            worst = worst.max((col[k] - ws.a[(k, i)]).abs());
+        }
+    }
+    assert!(worst < 1e-6 * ws.a.amax(), "Jacobian mismatch {worst:.3e}");
+}
+
+#[test]
+fn exact_newton_jacobian_matches_finite_differences() {
+    let v = vehicle();
+    let c = CableParams {
+        links: 3,
+        length: 1.0,
+        link_mass: 0.05,
+    };
+    let sys = coop_rigid::system(
+        3,
+        &v,
+        &c,
+        1.0,
+        Mat3::from_diagonal(&Vec3::new(0.08, 0.09, 0.16)),
+        1.0,
+        GRAVITY,
+    )
+    .unwrap();
+    let s = busy_state(&sys, &coop_rigid::initial_state(&sys, Vec3::zeros(), 0.6));
+    let n = sys.dim();
+    let h = 0.05;
+    let qk: Vec<Vec3> = (0..sys.n_links()).map(|g| sys.link_q(&s, g)).collect();
+    let rk = sys.base_r(&s);
+    let mut dq = vec![Vec3::zeros(); sys.n_links()];
+    let mut qn = dq.clone();
+    let mut r = |z: &DVector<f64>| {
+        let mut out = DVector::zeros(n);
+        displace(&sys, &s, z, h, &mut dq, &mut qn);
+        disc_momentum(&sys, &rk, z, h, &dq, &qk, &rk, true, &mut out);
+        out
+    };
+    // A far-from-zero z so the nonlinear terms matter.
+    let z0 = DVector::from_fn(n, |i, _| 2.0 * ((i as f64) * 0.7).sin());
+    let mut jac = nalgebra::DMatrix::zeros(n, n);
+    let mut dmat = vec![Mat3::zeros(); sys.n_links()];
+    exact_jacobian(&sys, &s, &z0, h, &qk, &rk, &mut jac, &mut dmat);
+    let eps = 1e-6;
+    let mut worst: f64 = 0.0;
+    for i in 0..n {
+        let mut zp = z0.clone();
+        zp[i] += eps;
+        let mut zm = z0.clone();
+        zm[i] -= eps;
+        let col = (r(&zp) - r(&zm)) / (2.0 * eps);
+        for k in 0..n {
+            worst = worst.max((col[k] - jac[(k, i)]).abs());
+        }
+    }
+    assert!(
+        worst < 1e-6 * jac.amax(),
+        "exact Jacobian mismatch {worst:.3e}"
+    );
+    // And the profile LU solves it.
+    let b = DVector::from_fn(n, |i, _| (i as f64).cos());
+    let mut x = b.clone();
+    let mut lu = jac.clone();
+    sys.lu_factor(&mut lu).unwrap();
+    sys.lu_solve(&lu, &mut x);
+    assert!((&jac * &x - &b).amax() < 1e-9);
+}
+
+fn pendulum(n: usize) -> (CableSystem, DVector<f64>) {
+    let sys = cable::nlink(Vec3::zeros(), n, 1.0, 0.1, GRAVITY).unwrap();
+    let d = Vec3::new(0.6f64.sin(), 0.0, 0.6f64.cos());
+    let mut s = sys.straight_state(Vec3::zeros(), &[d]);
+    // Bend the chain a little so the links move relative to each other.
+    for g in 1..n.min(1) {
+        let q = Vec3::new(
+            (0.6 + 0.3 * g as f64).sin(),
+            0.1,
+            (0.6 + 0.3 * g as f64).cos(),
+        )
+        .normalize();
+        let o = crate::dynamics::chain::BASE_SLOTS + 6 * g;
+        s[o] = q.x;
+        s[o + 1] = q.y;
+        s[o + 2] = q.z;
+    }
+    (sys, s)
+}
+
+fn run_free(
+    sys: &CableSystem,
+    s0: &DVector<f64>,
+    integ: CableIntegrator,
+    h: f64,
+    t: f64,
+    mut each: impl FnMut(f64, &DVector<f64>),
+) {
+    let u = vec![EndInput::default(); sys.cables.len()];
+    let mut s = s0.clone();
+    let mut vw = ViWorkspace::new(sys);
+    let mut rw = Rk4Workspace::new(sys);
+    let n = (t / h).round() as usize;
+    for k in 0..n {
+        match integ {
+            CableIntegrator::Vi => {
+                vi_step(sys, &mut s, &u, &u, h, &ViSettings::default(), &mut vw).unwrap();
+            }
+            CableIntegrator::Rk4 => rk4_cable_step(sys, &mut s, &u, h, &mut rw).unwrap(),
+        }
+        each((k + 1) as f64 * h, &s);
+    }
+}
+
+#[test]
+fn single_link_is_a_spherical_pendulum() {
+    // A link with its mass at the centre is a point pendulum of length l/2.
+    let sys = cable::nlink(Vec3::zeros(), 1, 0.8, 0.2, GRAVITY).unwrap();
+    let th0: f64 = 0.02;
+    let s0 = sys.straight_state(Vec3::zeros(), &[Vec3::new(th0.sin(), 0.0, th0.cos())]);
+    let period = 2.0 * std::f64::consts::PI * (0.4 / GRAVITY).sqrt() * (1.0 + th0 * th0 / 16.0);
+    for integ in [CableIntegrator::Vi, CableIntegrator::Rk4] {
+        let mut crossings = Vec::new();
+        let mut last = th0;
+        run_free(&sys, &s0, integ, 1e-3, 5.0 * period, |t, s| {
+            let x = sys.link_q(s, 0).x;
+            if last > 0.0 && x <= 0.0 {
+                crossings.push(t - 1e-3 * x / (x - last));
+            }
+            last = x;
+        });
+        assert!(crossings.len() >= 4, "{integ:?}: {crossings:?}");
+        let measured =
+            (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
+        assert!(
+            (measured / period - 1.0).abs() < 2e-4,
+            "{integ:?}: period {measured} vs {period}"
+        );
+    }
+    // Conical motion: at angle α from the vertical the rate is √(g / (r cos α)), r = l/2.
+    let alpha: f64 = 0.5;
+    let r = 0.4;
+    let rate = (GRAVITY / (r * alpha.cos())).sqrt();
+    let q = Vec3::new(alpha.sin(), 0.0, alpha.cos());
+    let mut s0 = sys.straight_state(Vec3::zeros(), &[q]);
+    let w = Vec3::new(0.0, 0.0, rate);
+    let w = w - q * q.dot(&w);
+    let o = crate::dynamics::chain::BASE_SLOTS + 3;
+    s0[o] = w.x;
+    s0[o + 1] = w.y;
+    s0[o + 2] = w.z;
+    let mut worst: f64 = 0.0;
+    run_free(&sys, &s0, CableIntegrator::Vi, 1e-3, 5.0, |_, s| {
+        worst = worst.max((sys.link_q(s, 0).z - alpha.cos()).abs());
+    });
+    assert!(worst < 1e-5, "cone angle drifted by {worst}");
+}
+
+#[test]
+fn vi_energy_bounded_while_rk4_drifts() {
+    // Coarse step on a free 2-link chain: VI's energy error oscillates without a trend;
+    // RK4's grows (numerical dissipation).
+    let (sys, s0) = pendulum(2);
+    let u = vec![EndInput::default(); 1];
+    let e0 = sys.diagnostics(&s0, &u).energy;
+    let scale = 0.1 * GRAVITY;
+    let h = 0.02;
+    let t = 400.0;
+    let mut out = Vec::new();
+    for integ in [CableIntegrator::Vi, CableIntegrator::Rk4] {
+        let (mut first, mut last, mut end) = (0.0f64, 0.0f64, 0.0);
+        run_free(&sys, &s0, integ, h, t, |tt, s| {
+            let e = (sys.diagnostics(s, &u).energy - e0) / scale;
+            if tt < 0.1 * t {
+                first = first.max(e.abs());
+            }
+            if tt > 0.9 * t {
+                last = last.max(e.abs());
+            }
+            end = e;
+        });
+        out.push((first, last, end));
+    }
+    let (vi, rk) = (out[0], out[1]);
+    // Measured (h = 20 ms, 400 s): VI 2.3e-4 in the first and the last tenth; RK4 5e-5 → 4e-4.
+    assert!(vi.1 < 1.5 * vi.0, "VI energy error grew: {vi:?}");
+    assert!(rk.1 > 5.0 * rk.0, "RK4 energy did not drift: {rk:?}");
+    assert!(rk.2 < 0.0 && rk.2.abs() > vi.1, "RK4 {rk:?} vs VI {vi:?}");
+}
+
+#[test]
+fn vi_keeps_the_manifold_and_momentum() {
+    let v = vehicle();
+    let c = CableParams {
+        links: 5,
+        length: 1.0,
+        link_mass: 0.04,
+    };
+    let sys = coop_rigid::system(
+        4,
+        &v,
+        &c,
+        1.0,
+        Mat3::from_diagonal(&Vec3::new(0.0835, 0.0835, 0.1667)),
+        1.0,
+        GRAVITY,
+    )
+    .unwrap();
+    let s0 = busy_state(&sys, &coop_rigid::initial_state(&sys, Vec3::zeros(), 0.5));
+    let u = slung::hover_inputs(&sys);
+    let p0 = sys.diagnostics(&s0, &u).momentum;
+    let mut s = s0.clone();
+    let mut vw = ViWorkspace::new(&sys);
+    let mut rw = Rk4Workspace::new(&sys);
+    let mut s_rk = s0.clone();
+    for _ in 0..2000 {
+        vi_step(&sys, &mut s, &u, &u, 1e-3, &ViSettings::default(), &mut vw).unwrap();
+        rk4_cable_step(&sys, &mut s_rk, &u, 1e-3, &mut rw).unwrap();
+    }
+    let d = sys.diagnostics(&s, &u);
+    let d_rk = sys.diagnostics(&s_rk, &u);
+    assert!(d.q_norm_err < 1e-13, "VI |q| drift {:.3e}", d.q_norm_err);
+    assert!(d.orth_err < 1e-13, "VI RᵀR drift {:.3e}", d.orth_err);
+    assert!(d.twist_err < 1e-12, "VI twist {:.3e}", d.twist_err);
+    assert!(
+        (d.momentum - p0).amax() < 1e-9,
+        "VI momentum drift {:.3e}",
+        (d.momentum - p0).amax()
+    );
+    // RK4 leaves the manifold measurably in the same run.
+    assert!(
+        d_rk.q_norm_err > 100.0 * d.q_norm_err.max(1e-16),
+        "RK4 {:.3e}",
+        d_rk.q_norm_err
+    );
+}
+
+fn state_error(sys: &CableSystem, a: &DVector<f64>, b: &DVector<f64>) -> f64 {
+    let mut e = (sys.base_x(a) - sys.base_x(b)).norm();
+    for g in 0..sys.n_links() {
+        e = e.max((sys.link_q(a, g) - sys.link_q(b, g)).norm());
+    }
+    e
+}
+
+#[test]
+fn vi_is_second_order_and_matches_the_continuous_model() {
+    let (sys, s0) = {
+        let c = CableParams {
+            links: 4,
+            length: 1.0,
+            link_mass: 0.02,
+        };
+        let sys = slung::system(&vehicle(), &c, 0.5, GRAVITY).unwrap();
+        let s = busy_state(&sys, &slung::initial_state(&sys, Vec3::zeros(), 0.5));
+        (sys, s)
+    };
+    let t = 0.5;
+    let fine = run(&sys, &s0, CableIntegrator::Rk4, 2.5e-5, t, |_, _| {});
+    let e1 = state_error(
+        &sys,
+        &run(&sys, &s0, CableIntegrator::Vi, 1e-3, t, |_, _| {}),
+        &fine,
+    );
+    let e2 = state_error(
+        &sys,
+        &run(&sys, &s0, CableIntegrator::Vi, 5e-4, t, |_, _| {}),
+        &fine,
+    );
+    let e3 = state_error(
+        &sys,
+        &run(&sys, &s0, CableIntegrator::Vi, 2.5e-4, t, |_, _| {}),
+        &fine,
+    );
+    let (r1, r2) = (e1 / e2, e2 / e3);
+    assert!(
+        (3.5..4.5).contains(&r1) && (3.5..4.5).contains(&r2),
+        "order ratios {r1:.3} {r2:.3} ({e1:.3e} {e2:.3e} {e3:.3e})"
+    );
+    // Short horizon: the VI at 1 ms agrees with the continuous model (this initial state is
+    // deliberately violent: every link spinning).
+    assert!(e1 < 5e-4, "VI vs continuous model {e1:.3e}");
+}
+
+#[test]
+fn static_shape_is_an_equilibrium_and_tends_to_the_catenary() {
+    let a = Vec3::zeros();
+    let b = Vec3::new(1.5, 0.2, -0.3);
+    let (len, mass) = (2.0, 0.2);
+    let cat = Catenary::between(a, b, len, mass * GRAVITY / len).unwrap();
+    let mut prev = (f64::INFINITY, f64::INFINITY);
+    for n in [10, 20, 40] {
+        let sh = cable::static_between(a, b, n, len, mass, GRAVITY).unwrap();
+        // The dynamic model at rest in this shape, with the end force of the far support,
+        // has zero acceleration (eq. 2.4), and the fixed-end multiplier λ (eq. 2.5) equals it.
+        let sys = cable::nlink(a, n, len, mass, GRAVITY).unwrap();
+        let mut s = sys.straight_state(a, &[Vec3::z()]);
+        for (g, q) in sh.q.iter().enumerate() {
+            let o = crate::dynamics::chain::BASE_SLOTS + 6 * g;
+            s[o] = q.x;
+            s[o + 1] = q.y;
+            s[o + 2] = q.z;
+        }
+        let mut ws = sys.workspace();
+        let mut ds = DVector::zeros(sys.state_len());
+        let u = [EndInput {
+            force: sh.end_force,
+            ..EndInput::default()
+        }];
+        sys.deriv(&s, &u, &mut ws, &mut ds).unwrap();
+        assert!(
+            ds.amax() < 1e-9,
+            "n={n}: not at rest, max accel {:.3e}",
+            ds.amax()
+        );
+        let lam = cable::fixed_end_accel(&sys, &s, b, (1.0, 10.0), &mut ws).unwrap();
+        assert!(
+            (lam - sh.end_force).norm() < 1e-8 * sh.end_force.norm(),
+            "λ {lam} vs {}",
+            sh.end_force
+        );
+        assert!(ws.d.amax() < 1e-8);
+        // Shape and end tension errors against the catenary shrink with n.
+        let shape = sh
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(j, p)| (p - cat.point_at_arc(len * j as f64 / n as f64)).norm())
+            .fold(0.0, f64::max);
+        let (t1, _) = cat.end_tensions();
+        let tens = (sh.start_force.norm() - t1).abs() / t1;
+        assert!(
+            shape < 0.6 * prev.0 && tens < 0.6 * prev.1,
+            "n={n}: {shape:.3e} {tens:.3e} vs {prev:?}"
+        );
+        prev = (shape, tens);
+    }
+    assert!(prev.0 < 5e-4 && prev.1 < 1e-4, "{prev:?}");
+}
+
+#[test]
+fn free_rigid_body_attitude_vi() {
+    let j = Mat3::from_diagonal(&Vec3::new(1.367e-2, 1.367e-2 * 1.3, 2.586e-2));
+    let ji = j.try_inverse().unwrap();
+    let mut r = Mat3::identity();
+    let mut w = Vec3::new(3.0, 0.5, 1.0);
+    let e0 = 0.5 * w.dot(&(j * w));
+    let l0 = (r * j * w).norm();
+    let mut worst: f64 = 0.0;
+    for _ in 0..20000 {
+        let (r1, w1) = so3_vi_step(
+            &j,
+            &ji,
+            &r,
+            &w,
+            &Vec3::zeros(),
+            &Vec3::zeros(),
+            1e-3,
+            &ViSettings::default(),
+        )
+        .unwrap();
+        r = r1;
+        w = w1;
+        worst = worst.max((0.5 * w.dot(&(j * w)) - e0).abs() / e0);
+    }
+    assert!((r.transpose() * r - Mat3::identity()).norm() < 1e-13);
+    assert!(
+        ((r * j * w).norm() - l0).abs() < 1e-12 * l0,
+        "spatial momentum"
+    );
+    assert!(worst < 1e-5, "energy {worst:.3e}");
+}
+
+#[test]
+#[ignore]
+fn probe_order() {
+    let c = CableParams {
+        links: 4,
+        length: 1.0,
+        link_mass: 0.02,
+    };
+    let sys = slung::system(&vehicle(), &c, 0.5, GRAVITY).unwrap();
+    let s0 = busy_state(&sys, &slung::initial_state(&sys, Vec3::zeros(), 0.5));
+    let t = 0.5;
+    let f1 = run(&sys, &s0, CableIntegrator::Rk4, 2.5e-5, t, |_, _| {});
+    let f2 = run(&sys, &s0, CableIntegrator::Rk4, 5e-5, t, |_, _| {});
+    println!("rk4 ref diff {:.3e}", state_error(&sys, &f1, &f2));
+    let mut prev = None;
+    for h in [8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4] {
+        let v = run(&sys, &s0, CableIntegrator::Vi, h, t, |_, _| {});
+        let e = state_error(&sys, &v, &f1);
+        println!("h {h}: err {e:.3e} ratio {:?}", prev.map(|p: f64| p / e));
+        prev = Some(e);
     }
 }
