@@ -64,7 +64,7 @@ pub fn free_port() -> Result<u16> {
     Ok(l.local_addr()?.port())
 }
 
-fn now_stamp() -> String {
+pub(crate) fn now_stamp() -> String {
     let s = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
@@ -133,6 +133,9 @@ fn wait_port(port: u16, world: &mut Child, timeout: Duration) -> Result<()> {
 }
 
 pub fn run(a: RunArgs) -> Result<u8> {
+    if skein_core::scenario_cable::is_cable_file(&a.scenario) {
+        return crate::cable_run::run(&a);
+    }
     let scn = load(&a.scenario, a.duration)?;
     let seed = a.seed.unwrap_or(scn.raw.seed);
     let out = a

@@ -8,12 +8,14 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 
 mod bench;
+mod cable_run;
 mod check;
 mod faults;
 mod inject;
 mod inproc;
 mod launcher;
 mod plot;
+mod plot_cable;
 mod procs;
 
 #[derive(Parser)]

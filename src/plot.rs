@@ -12,7 +12,7 @@ use plotters::prelude::*;
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
@@ -73,7 +73,7 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(240, 50, 230),
 ];
 
-fn chart(
+pub(crate) fn chart(
     path: &Path,
     title: &str,
     ylabel: &str,
@@ -143,6 +143,9 @@ fn chart(
 
 /// Write every plot; returns how many files were written.
 pub fn run(run_dir: &Path) -> Result<usize> {
+    if crate::plot_cable::is_cable_run(run_dir) {
+        return crate::plot_cable::run(run_dir);
+    }
     register_font();
     let m = Metrics::load(&run_dir.join("metrics.csv"))?;
     let Some(t) = m.col("t") else {

@@ -11,6 +11,7 @@ pub mod math;
 pub mod msg;
 pub mod params;
 pub mod scenario;
+pub mod scenario_cable;
 pub mod topology;
 
 pub use error::{FileError, SkeinError};

@@ -9,6 +9,7 @@ pub mod process;
 pub mod sensing;
 pub mod sim;
 pub mod viz;
+pub mod viz_cable;
 pub mod wind;
 
 pub use sim::WorldCore;

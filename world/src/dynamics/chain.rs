@@ -67,6 +67,9 @@ pub struct EndInput {
 /// then per cable end `R_Q (9), ω_Q (3)`.
 pub const BASE_SLOTS: usize = 18;
 
+/// Scratch for joint positions.
+pub type JointBuf = Vec<Vec3>;
+
 /// Diagnostics of one state.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Diagnostics {
@@ -698,6 +701,61 @@ impl CableSystem {
                     o + 9,
                     &(self.j_q_inv[c] * (u[c].torque - wq.cross(&(j * wq)))),
                 );
+            }
+        }
+        Ok(())
+    }
+
+    /// Tension at every link centre (global link order), N, from the accelerations of the
+    /// continuous model: walking each cable from its end mass back to the base, the force
+    /// carried across a joint is what the part beyond it needs, `F_j = F_{j+1} + m (a − g e3)`.
+    pub fn link_tensions(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        ws: &mut Workspace,
+        sd: &mut DVector<f64>,
+        out: &mut Vec<f64>,
+    ) -> Result<(), ChainError> {
+        self.deriv(s, u, ws, sd)?;
+        out.clear();
+        out.resize(self.n_links, 0.0);
+        let ge3 = e3() * self.gravity;
+        let r = self.base_r(s);
+        let w = self.base_w(s);
+        let a_base = if self.nb >= 3 {
+            v3(sd, 3)
+        } else {
+            Vec3::zeros()
+        };
+        let alpha = if self.nb == 6 {
+            v3(sd, 15)
+        } else {
+            Vec3::zeros()
+        };
+        for (c, spec) in self.cables.iter().enumerate() {
+            let l = spec.link_length;
+            let ra = spec.attach;
+            let mut acc = a_base;
+            if self.nb == 6 {
+                acc += r * (alpha.cross(&ra) + w.cross(&w.cross(&ra)));
+            }
+            // Forward pass: joint accelerations; store link-centre accelerations in ws.acc.
+            for j in 0..spec.links {
+                let g = self.link_off[c] + j;
+                let q = self.link_q(s, g);
+                let om = self.link_w(s, g);
+                let qdd = v3(sd, BASE_SLOTS + 6 * g + 3).cross(&q) + om.cross(&om.cross(&q));
+                ws.acc[g] = acc + qdd * (0.5 * l);
+                acc += qdd * l;
+            }
+            let f_end = self.end_force(s, c, &u[c]);
+            let mut f = (acc - ge3) * spec.end_mass - f_end;
+            for j in (0..spec.links).rev() {
+                let g = self.link_off[c] + j;
+                let f_lo = f + (ws.acc[g] - ge3) * spec.link_mass;
+                out[g] = 0.5 * (f.norm() + f_lo.norm());
+                f = f_lo;
             }
         }
         Ok(())

@@ -1,0 +1,635 @@
+//! `skein run` for cable scenarios (`kind = "cable"`): the N-link cable against the catenary,
+//! and the open-loop slung-load systems under the Lie-group VI and RK4 side by side.
+//!
+//! These runs are world-only, in this process: the dissertation's §2.2.3 cases are open loop
+//! (each vehicle's thrust is vertical and the vehicles together carry the total weight), so
+//! there is no flight software to run as agents. Outputs follow the other runs: `metrics.csv`,
+//! `summary.toml` (metrics and criteria), `events.log`, `recording.rrd` and `plots/`.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use nalgebra::DVector;
+use skein_core::math::{Mat3, Vec3, GRAVITY};
+use skein_core::scenario_cable::{CableModel, CableScenario};
+use skein_world::dynamics::cable;
+use skein_world::dynamics::catenary::Catenary;
+use skein_world::dynamics::chain::{CableSystem, EndInput};
+use skein_world::dynamics::slung::{self, CableParams, VehicleMass};
+use skein_world::dynamics::{coop_point, coop_rigid};
+use skein_world::integrators::lie_vi::{
+    rk4_cable_step, vi_step, CableIntegrator, Rk4Workspace, ViSettings, ViWorkspace,
+};
+use skein_world::viz_cable::CableViz;
+
+use crate::launcher::RunArgs;
+
+/// Run a cable scenario; returns the exit code (0 pass, 1 a criterion failed).
+pub fn run(a: &RunArgs) -> Result<u8> {
+    let mut scn = CableScenario::load(&a.scenario)?;
+    if let Some(d) = a.duration {
+        scn.raw.duration = d;
+    }
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{}-{}", scn.raw.name, crate::launcher::now_stamp()))
+    });
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let rrd = (!a.no_recording && scn.raw.recording.rerun).then(|| out.join("recording.rrd"));
+    let t0 = Instant::now();
+    let mut res = match scn.model {
+        CableModel::Catenary => {
+            println!(
+                "skein run {} (catenary, world-only) -> {}",
+                scn.raw.name,
+                out.display()
+            );
+            run_catenary(&scn, &out, rrd.as_deref())?
+        }
+        _ => {
+            println!(
+                "skein run {} ({:?}, world-only, open loop): {} s at h = {} s with {:?} -> {}",
+                scn.raw.name,
+                scn.model,
+                scn.raw.duration,
+                scn.raw.h,
+                scn.raw.integrators,
+                out.display()
+            );
+            run_dynamic(&scn, &out, rrd.as_deref())?
+        }
+    };
+    res.metrics
+        .insert("wall_time_s".into(), t0.elapsed().as_secs_f64());
+    let code = write_summary(&scn, &out, &res)?;
+    if !a.no_plots {
+        match crate::plot_cable::run(&out) {
+            Ok(n) => println!("wrote {n} plots to {}", out.join("plots").display()),
+            Err(e) => eprintln!("plots: {e:#}"),
+        }
+    }
+    print_summary(&scn, &res, code, t0.elapsed().as_secs_f64(), &out);
+    Ok(code)
+}
+
+/// One-screen summary with enough digits for the small numbers these runs report.
+fn print_summary(scn: &CableScenario, res: &RunResult, code: u8, wall: f64, out: &Path) {
+    println!("\n== summary ({}) ==", out.join("summary.toml").display());
+    for (k, v) in &res.metrics {
+        if !k.starts_with("case") {
+            println!("  {k:<34} {v:.4e}");
+        }
+    }
+    println!("criteria:");
+    for (name, c) in &scn.raw.criteria {
+        let v = res.metrics.get(&c.metric).copied().unwrap_or(f64::NAN);
+        let (lim, pass, op) = match (c.max, c.min) {
+            (Some(m), _) => (m, v <= m, "<="),
+            (_, Some(m)) => (m, v >= m, ">="),
+            _ => (f64::NAN, false, "?"),
+        };
+        println!(
+            "  [{}] {name:<28} {:<30} {v:.4e} {op} {lim:.4e}",
+            if pass { "PASS" } else { "FAIL" },
+            c.metric
+        );
+    }
+    println!(
+        "wall time {wall:.1} s; outputs: metrics.csv summary.toml events.log recording.rrd plots/"
+    );
+    println!("result: {}", if code == 0 { "PASS" } else { "FAIL" });
+}
+
+#[derive(Default)]
+struct RunResult {
+    metrics: BTreeMap<String, f64>,
+    info: BTreeMap<String, String>,
+}
+
+fn write_summary(scn: &CableScenario, out: &Path, res: &RunResult) -> Result<u8> {
+    let mut s = String::new();
+    writeln!(s, "# skein cable run: {}", scn.raw.name)?;
+    writeln!(s, "scenario = {:?}", scn.path.display().to_string())?;
+    writeln!(s, "\n[info]")?;
+    for (k, v) in &res.info {
+        writeln!(s, "{k} = {v:?}")?;
+    }
+    writeln!(s, "\n[metrics]")?;
+    for (k, v) in &res.metrics {
+        writeln!(s, "{k} = {}", toml_f(*v))?;
+    }
+    writeln!(s, "\n[criteria]")?;
+    let mut all = true;
+    for (name, c) in &scn.raw.criteria {
+        let Some(&value) = res.metrics.get(&c.metric) else {
+            return Err(scn
+                .error(
+                    &format!("criteria.{name}.metric"),
+                    format!(
+                        "unknown metric {:?}; this run produces: {}",
+                        c.metric,
+                        res.metrics.keys().cloned().collect::<Vec<_>>().join(", ")
+                    ),
+                )
+                .into());
+        };
+        let (limit, pass) = match (c.max, c.min) {
+            (Some(m), _) => (m, value <= m),
+            (_, Some(m)) => (m, value >= m),
+            _ => unreachable!("validated"),
+        };
+        all &= pass;
+        writeln!(
+            s,
+            "{name} = {{ metric = {:?}, value = {}, limit = {}, kind = {:?}, pass = {pass} }}",
+            c.metric,
+            toml_f(value),
+            toml_f(limit),
+            if c.max.is_some() { "max" } else { "min" }
+        )?;
+    }
+    std::fs::write(out.join("summary.toml"), s)?;
+    Ok(if all { 0 } else { 1 })
+}
+
+fn toml_f(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:e}")
+    } else if v.is_nan() {
+        "nan".into()
+    } else if v > 0.0 {
+        "inf".into()
+    } else {
+        "-inf".into()
+    }
+}
+
+fn arr(a: [f64; 3]) -> Vec3 {
+    Vec3::new(a[0], a[1], a[2])
+}
+
+// ---------------------------------------------------------------- catenary (Fig. 2.6)
+
+fn run_catenary(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<RunResult> {
+    let g = scn.raw.gravity.unwrap_or(GRAVITY);
+    let mut res = RunResult::default();
+    let mut csv = String::from(
+        "case,links,joint,arc_s,x,y,z,cat_x,cat_y,cat_z,tension_nlink,tension_catenary\n",
+    );
+    let mut events = String::new();
+    let mut viz = rrd.map(|p| CableViz::new(p, &scn.raw.name)).transpose()?;
+    let mut shape_ratio_min = f64::INFINITY;
+    let mut tension_ratio_min = f64::INFINITY;
+    let mut last_shape: f64 = 0.0;
+    let mut last_tension: f64 = 0.0;
+    let mut eq_res: f64 = 0.0;
+    for (ci, case) in scn.raw.catenary.iter().enumerate() {
+        let (a, b) = (arr(case.start), arr(case.end));
+        let w0 = case.mass * g / case.length;
+        let cat = Catenary::between(a, b, case.length, w0)
+            .map_err(|e| scn.error(&format!("catenary[{ci}]"), e.to_string()))?;
+        let (t1, t2) = cat.end_tensions();
+        res.metrics.insert(format!("case{ci}_catenary_a"), cat.a);
+        res.metrics.insert(format!("case{ci}_catenary_t_start"), t1);
+        res.metrics.insert(format!("case{ci}_catenary_t_end"), t2);
+        let mut prev: Option<(f64, f64)> = None;
+        for (k, &n) in case.links.iter().enumerate() {
+            let sh = cable::static_between(a, b, n, case.length, case.mass, g)
+                .with_context(|| format!("case {ci}, N = {n}"))?;
+            // The shape is an equilibrium of the dynamic model (eq. 2.4 with the far end
+            // forced by the support): report the residual acceleration.
+            let sys = cable::nlink(a, n, case.length, case.mass, g)?;
+            let mut s = sys.straight_state(a, &[Vec3::z()]);
+            for (gi, q) in sh.q.iter().enumerate() {
+                let o = skein_world::dynamics::chain::BASE_SLOTS + 6 * gi;
+                s[o] = q.x;
+                s[o + 1] = q.y;
+                s[o + 2] = q.z;
+            }
+            let mut ws = sys.workspace();
+            let mut ds = DVector::zeros(sys.state_len());
+            let u = [EndInput {
+                force: sh.end_force,
+                ..EndInput::default()
+            }];
+            sys.deriv(&s, &u, &mut ws, &mut ds)?;
+            eq_res = eq_res.max(ds.amax());
+            let l = case.length / n as f64;
+            let mut shape: f64 = 0.0;
+            for (j, p) in sh.joints.iter().enumerate() {
+                let sarc = l * j as f64;
+                let c = cat.point_at_arc(sarc);
+                shape = shape.max((p - c).norm());
+                let tn = if j == 0 {
+                    sh.start_force.norm()
+                } else if j == n {
+                    sh.end_force.norm()
+                } else {
+                    0.5 * (sh.link_tension[j - 1] + sh.link_tension[j])
+                };
+                writeln!(
+                    csv,
+                    "{ci},{n},{j},{sarc:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{tn:.9},{:.9}",
+                    p.x,
+                    p.y,
+                    p.z,
+                    c.x,
+                    c.y,
+                    c.z,
+                    cat.tension_at_arc(sarc)
+                )?;
+            }
+            let te1 = (sh.start_force.norm() - t1).abs() / t1;
+            let te2 = (sh.end_force.norm() - t2).abs() / t2;
+            let tens = te1.max(te2);
+            res.metrics
+                .insert(format!("case{ci}_n{n}_shape_err_m"), shape);
+            res.metrics
+                .insert(format!("case{ci}_n{n}_shape_err_rel"), shape / case.length);
+            res.metrics
+                .insert(format!("case{ci}_n{n}_end_tension_err_rel"), tens);
+            println!(
+                "  case {ci} N = {n:>3}: shape error {shape:.3e} m, end tension error {:.3e} / {:.3e} (start/end, relative)",
+                te1, te2
+            );
+            if let Some((ps, pt)) = prev {
+                shape_ratio_min = shape_ratio_min.min(ps / shape);
+                tension_ratio_min = tension_ratio_min.min(pt / tens);
+            }
+            prev = Some((shape, tens));
+            if k + 1 == case.links.len() {
+                last_shape = last_shape.max(shape / case.length);
+                last_tension = last_tension.max(tens);
+            }
+            if let Some(v) = viz.as_mut() {
+                v.log_static_cable(ci, n, &sh.joints, &sh.link_tension, &cat)?;
+            }
+            writeln!(events, "t=0 wall_ms={} catenary_case {ci} links {n} shape_err {shape:.3e} tension_err {tens:.3e}", wall_ms())?;
+        }
+    }
+    res.metrics
+        .insert("shape_err_shrink_ratio_min".into(), shape_ratio_min);
+    res.metrics
+        .insert("tension_err_shrink_ratio_min".into(), tension_ratio_min);
+    res.metrics
+        .insert("shape_err_rel_at_max_n".into(), last_shape);
+    res.metrics
+        .insert("end_tension_err_rel_at_max_n".into(), last_tension);
+    res.metrics
+        .insert("nlink_equilibrium_residual".into(), eq_res);
+    res.info.insert("kind".into(), "catenary".into());
+    res.info.insert(
+        "method".into(),
+        "N-link static equilibrium (each link along the tension at its centre, Newton on the start tension) vs analytical catenary eq. 2.6-2.7; errors at the joints at equal arc length".into(),
+    );
+    std::fs::write(out.join("metrics.csv"), csv)?;
+    std::fs::write(out.join("events.log"), events)?;
+    if let Some(v) = viz {
+        v.finish();
+    }
+    Ok(res)
+}
+
+fn wall_ms() -> u128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis())
+        .unwrap_or(0)
+}
+
+// ---------------------------------------------------------------- dynamics (Fig. 2.22–2.26)
+
+fn build(scn: &CableScenario) -> Result<(CableSystem, DVector<f64>)> {
+    let r = &scn.raw;
+    let g = r.gravity.unwrap_or(GRAVITY);
+    let v = r.vehicles.as_ref().expect("validated");
+    let c = r.cable.as_ref().expect("validated");
+    let p = r.payload.as_ref().expect("validated");
+    let init = r.initial.as_ref().expect("validated");
+    let vm = VehicleMass {
+        mass: v.mass,
+        inertia: Mat3::from_diagonal(&arr(v.inertia)),
+    };
+    let cp = CableParams {
+        links: c.links,
+        length: c.length,
+        link_mass: c.link_mass,
+    };
+    let x0 = arr(init.payload_position);
+    let el = init.elevation_deg.to_radians();
+    Ok(match scn.model {
+        CableModel::Slung => {
+            let sys = slung::system(&vm, &cp, p.mass, g)?;
+            let s = slung::initial_state(&sys, x0, el);
+            (sys, s)
+        }
+        CableModel::CoopPoint => {
+            let sys = coop_point::system(v.count, &vm, &cp, p.mass, g)?;
+            let s = coop_point::initial_state(&sys, x0, el);
+            (sys, s)
+        }
+        CableModel::CoopRigid => {
+            let j = Mat3::from_diagonal(&arr(p.inertia.expect("validated")));
+            let sys = coop_rigid::system(v.count, &vm, &cp, p.mass, j, p.side.unwrap_or(1.0), g)?;
+            let s = coop_rigid::initial_state(&sys, x0, el);
+            (sys, s)
+        }
+        CableModel::Catenary => unreachable!(),
+    })
+}
+
+struct Track {
+    name: &'static str,
+    integ: CableIntegrator,
+    s: DVector<f64>,
+    vw: ViWorkspace,
+    rw: Rk4Workspace,
+    alive: bool,
+    diverged_at: Option<f64>,
+    step_secs: f64,
+    steps: u64,
+    e_max: f64,
+    e_first: f64,
+    e_last: f64,
+    p_max: f64,
+    q_max: f64,
+    orth_max: f64,
+    twist_max: f64,
+    iters_max: usize,
+    iters_sum: u64,
+}
+
+fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<RunResult> {
+    let r = &scn.raw;
+    let (sys, s0) = build(scn)?;
+    let u = slung::hover_inputs(&sys);
+    let h = r.h;
+    let n_steps = (r.duration / h).round() as u64;
+    let every = ((r.sample_dt / h).round() as u64).max(1);
+    let frame_every = ((r.recording.frame_dt / h).round() as u64).max(1);
+    let set = ViSettings {
+        tol: r.vi.tol,
+        max_iter: r.vi.max_iter,
+    };
+    let d0 = sys.diagnostics(&s0, &u);
+    let cable_len = r.cable.as_ref().map_or(1.0, |c| c.length);
+    let e_scale = sys.total_mass() * sys.gravity * cable_len;
+    let p_scale = sys.total_mass() * (sys.gravity * cable_len).sqrt();
+    let mut tracks: Vec<Track> = r
+        .integrators
+        .iter()
+        .map(|n| {
+            let (name, integ) = if n == "vi" {
+                ("vi", CableIntegrator::Vi)
+            } else {
+                ("rk4", CableIntegrator::Rk4)
+            };
+            Track {
+                name,
+                integ,
+                s: s0.clone(),
+                vw: ViWorkspace::new(&sys),
+                rw: Rk4Workspace::new(&sys),
+                alive: true,
+                diverged_at: None,
+                step_secs: 0.0,
+                steps: 0,
+                e_max: 0.0,
+                e_first: 0.0,
+                e_last: 0.0,
+                p_max: 0.0,
+                q_max: 0.0,
+                orth_max: 0.0,
+                twist_max: 0.0,
+                iters_max: 0,
+                iters_sum: 0,
+            }
+        })
+        .collect();
+    let mut csv = String::from("t");
+    for tr in &tracks {
+        for col in [
+            "energy_rel",
+            "momentum_x",
+            "momentum_y",
+            "momentum_z",
+            "q_norm_err",
+            "orth_err",
+            "payload_x",
+            "payload_y",
+            "payload_z",
+            "vehicle1_x",
+            "vehicle1_y",
+            "vehicle1_z",
+        ] {
+            write!(csv, ",{}_{col}", tr.name)?;
+        }
+    }
+    csv.push('\n');
+    let mut events = String::new();
+    let mut viz = rrd.map(|p| CableViz::new(p, &r.name)).transpose()?;
+    let (f_lo, f_hi) = (0.1 * r.duration, 0.9 * r.duration);
+    let progress_every = (n_steps / 10).max(1);
+    let wall0 = Instant::now();
+    for k in 1..=n_steps {
+        let t = k as f64 * h;
+        for tr in tracks.iter_mut().filter(|t| t.alive) {
+            let t0 = Instant::now();
+            let step = match tr.integ {
+                CableIntegrator::Vi => {
+                    vi_step(&sys, &mut tr.s, &u, &u, h, &set, &mut tr.vw).map(|it| {
+                        tr.iters_max = tr.iters_max.max(it);
+                        tr.iters_sum += it as u64;
+                    })
+                }
+                CableIntegrator::Rk4 => rk4_cable_step(&sys, &mut tr.s, &u, h, &mut tr.rw),
+            };
+            tr.step_secs += t0.elapsed().as_secs_f64();
+            tr.steps += 1;
+            if let Err(e) = step {
+                tr.alive = false;
+                tr.diverged_at = Some(t);
+                writeln!(
+                    events,
+                    "t={t:.3} wall_ms={} integrator_failed {} {e}",
+                    wall_ms(),
+                    tr.name
+                )?;
+                tracing::warn!("{} failed at t = {t:.3} s: {e}", tr.name);
+            }
+        }
+        if k % every == 0 || k == n_steps {
+            write!(csv, "{t:.4}")?;
+            for tr in tracks.iter_mut() {
+                if !tr.alive && tr.diverged_at.is_some_and(|td| td < t) {
+                    csv.push_str(",nan,nan,nan,nan,nan,nan,nan,nan,nan,nan,nan,nan");
+                    continue;
+                }
+                let d = sys.diagnostics(&tr.s, &u);
+                let e = (d.energy - d0.energy) / e_scale;
+                let dp = (d.momentum - d0.momentum).norm() / p_scale;
+                tr.e_max = tr.e_max.max(e.abs());
+                if t <= f_lo {
+                    tr.e_first = tr.e_first.max(e.abs());
+                }
+                if t >= f_hi {
+                    tr.e_last = tr.e_last.max(e.abs());
+                }
+                tr.p_max = tr.p_max.max(dp);
+                tr.q_max = tr.q_max.max(d.q_norm_err);
+                tr.orth_max = tr.orth_max.max(d.orth_err);
+                tr.twist_max = tr.twist_max.max(d.twist_err);
+                let xp = sys.base_x(&tr.s);
+                let xq = sys.end_position(&tr.s, 0);
+                write!(
+                    csv,
+                    ",{e:.6e},{:.6e},{:.6e},{:.6e},{:.3e},{:.3e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                    d.momentum.x - d0.momentum.x,
+                    d.momentum.y - d0.momentum.y,
+                    d.momentum.z - d0.momentum.z,
+                    d.q_norm_err,
+                    d.orth_err,
+                    xp.x,
+                    xp.y,
+                    xp.z,
+                    xq.x,
+                    xq.y,
+                    xq.z
+                )?;
+                let bad = !e.is_finite()
+                    || d.q_norm_err > r.divergence.q_norm
+                    || e.abs() > r.divergence.energy_rel;
+                if tr.alive && bad {
+                    tr.alive = false;
+                    tr.diverged_at = Some(t);
+                    writeln!(
+                        events,
+                        "t={t:.3} wall_ms={} diverged {} energy_rel {e:.3e} q_norm_err {:.3e}",
+                        wall_ms(),
+                        tr.name,
+                        d.q_norm_err
+                    )?;
+                    println!(
+                        "  {} diverged at t = {t:.2} s (energy {e:.3e}, |q|-1 {:.3e})",
+                        tr.name, d.q_norm_err
+                    );
+                }
+            }
+            csv.push('\n');
+        }
+        if k % frame_every == 0 {
+            if let Some(v) = viz.as_mut() {
+                for tr in tracks.iter().filter(|t| t.alive) {
+                    v.log_system(tr.name, t, &sys, &tr.s, &u)?;
+                }
+            }
+        }
+        if k % progress_every == 0 {
+            let parts: Vec<String> = tracks
+                .iter()
+                .map(|tr| {
+                    format!(
+                        "{} dE {:.2e}{}",
+                        tr.name,
+                        tr.e_max,
+                        if tr.alive { "" } else { " (diverged)" }
+                    )
+                })
+                .collect();
+            println!(
+                "  t = {t:>7.1} s ({:>3.0}%, wall {:.0} s): {}",
+                100.0 * k as f64 / n_steps as f64,
+                wall0.elapsed().as_secs_f64(),
+                parts.join(", ")
+            );
+        }
+    }
+    let mut res = RunResult::default();
+    for tr in &tracks {
+        let n = tr.name;
+        let m = &mut res.metrics;
+        m.insert(format!("{n}_energy_drift_rel"), tr.e_max);
+        m.insert(format!("{n}_energy_err_first_tenth"), tr.e_first);
+        m.insert(format!("{n}_energy_err_last_tenth"), tr.e_last);
+        m.insert(
+            format!("{n}_energy_growth"),
+            if tr.e_first > 0.0 {
+                tr.e_last / tr.e_first
+            } else {
+                f64::NAN
+            },
+        );
+        m.insert(format!("{n}_momentum_drift_rel"), tr.p_max);
+        m.insert(format!("{n}_q_norm_err_max"), tr.q_max);
+        m.insert(format!("{n}_orth_err_max"), tr.orth_max);
+        m.insert(format!("{n}_twist_err_max"), tr.twist_max);
+        m.insert(
+            format!("{n}_diverged"),
+            if tr.diverged_at.is_some() { 1.0 } else { 0.0 },
+        );
+        m.insert(
+            format!("{n}_divergence_time_s"),
+            tr.diverged_at.unwrap_or(r.duration),
+        );
+        m.insert(
+            format!("{n}_us_per_step"),
+            1e6 * tr.step_secs / tr.steps.max(1) as f64,
+        );
+        m.insert(
+            format!("{n}_realtime_factor"),
+            (tr.steps as f64 * h) / tr.step_secs.max(1e-12),
+        );
+        if tr.integ == CableIntegrator::Vi {
+            m.insert("vi_newton_iters_max".into(), tr.iters_max as f64);
+            m.insert(
+                "vi_newton_iters_mean".into(),
+                tr.iters_sum as f64 / tr.steps.max(1) as f64,
+            );
+            m.insert("vi_exact_newton_steps".into(), tr.vw.exact_steps as f64);
+        }
+    }
+    if let (Some(vi), Some(rk)) = (
+        res.metrics.get("vi_energy_drift_rel").copied(),
+        res.metrics.get("rk4_energy_drift_rel").copied(),
+    ) {
+        res.metrics
+            .insert("rk4_over_vi_energy_drift".into(), rk / vi.max(1e-300));
+    }
+    if let (Some(vi), Some(rk)) = (
+        res.metrics.get("vi_q_norm_err_max").copied(),
+        res.metrics.get("rk4_q_norm_err_max").copied(),
+    ) {
+        res.metrics
+            .insert("rk4_over_vi_q_norm_err".into(), rk / vi.max(1e-300));
+    }
+    res.info.insert("kind".into(), "dynamics".into());
+    res.info.insert(
+        "energy_scale".into(),
+        format!("energy errors are |E(t) - E(0)| / (m_total g L_cable) = {e_scale:.4} J; E includes the potential -f.x of the constant vertical thrust"),
+    );
+    res.info.insert(
+        "momentum_scale".into(),
+        format!(
+            "momentum drift is |p(t) - p(0)| / (m_total sqrt(g L_cable)) = {p_scale:.4} kg m/s"
+        ),
+    );
+    res.info.insert(
+        "divergence".into(),
+        format!(
+            "a run diverges when the integrator fails, |q|-1 > {} or the energy error > {}",
+            r.divergence.q_norm, r.divergence.energy_rel
+        ),
+    );
+    res.info.insert(
+        "execution".into(),
+        "world-only in the skein process; vehicles open loop (vertical thrust = total weight / m), no agents".into(),
+    );
+    std::fs::write(out.join("metrics.csv"), csv)?;
+    std::fs::write(out.join("events.log"), events)?;
+    if let Some(v) = viz {
+        v.finish();
+    }
+    Ok(res)
+}

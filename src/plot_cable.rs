@@ -1,0 +1,226 @@
+//! `skein plot` for cable runs: the VI-vs-RK4 energy, momentum and constraint figures (like
+//! Fig. 2.22 and 2.26, both integrators overlaid), and for the catenary run the N-link shapes
+//! and tensions against the analytical catenary (Fig. 2.6).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{bail, Result};
+use plotters::prelude::*;
+
+use crate::plot::{chart, register_font, Metrics};
+
+/// A cable run writes `kind` under `[info]` in its summary.
+pub fn is_cable_run(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("summary.toml"))
+        .ok()
+        .and_then(|s| s.parse::<toml::Table>().ok())
+        .and_then(|t| t.get("info")?.get("kind")?.as_str().map(str::to_string))
+        .is_some_and(|k| k == "catenary" || k == "dynamics")
+}
+
+/// Min/max envelope over at most `buckets` buckets, so long runs plot quickly without
+/// aliasing the energy oscillation away.
+fn envelope(t: &[f64], cols: &[&[f64]], buckets: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let n = t.len();
+    if n <= 2 * buckets {
+        return (t.to_vec(), cols.iter().map(|c| c.to_vec()).collect());
+    }
+    let per = n.div_ceil(buckets);
+    let mut tt = Vec::new();
+    let mut out = vec![Vec::new(); cols.len()];
+    for start in (0..n).step_by(per) {
+        let end = (start + per).min(n);
+        tt.push(t[start]);
+        tt.push(t[end - 1]);
+        for (k, c) in cols.iter().enumerate() {
+            let sl = &c[start..end];
+            let lo = sl
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            let hi = sl
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(f64::NEG_INFINITY, f64::max);
+            let (lo, hi) = if lo.is_finite() {
+                (lo, hi)
+            } else {
+                (f64::NAN, f64::NAN)
+            };
+            out[k].push(lo);
+            out[k].push(hi);
+        }
+    }
+    (tt, out)
+}
+
+pub fn run(run_dir: &Path) -> Result<usize> {
+    register_font();
+    let dir = run_dir.join("plots");
+    std::fs::create_dir_all(&dir)?;
+    let m = Metrics::load(&run_dir.join("metrics.csv"))?;
+    if m.col("case").is_some() {
+        return catenary_plots(&m, &dir);
+    }
+    let Some(t) = m.col("t") else {
+        bail!("metrics.csv has no `t` column")
+    };
+    let integs: Vec<&str> = ["vi", "rk4"]
+        .into_iter()
+        .filter(|n| m.col(&format!("{n}_energy_rel")).is_some())
+        .collect();
+    let figs = [
+        (
+            "energy_rel",
+            "relative total-energy error (E - E0)/(m g L)",
+            "",
+        ),
+        ("momentum_x", "linear momentum change, x", "kg m/s"),
+        ("momentum_y", "linear momentum change, y", "kg m/s"),
+        ("momentum_z", "linear momentum change, z", "kg m/s"),
+        ("q_norm_err", "max |‖q‖ − 1| over the links", ""),
+        ("orth_err", "max ‖RᵀR − I‖", ""),
+        ("payload_z", "payload z (NED, down +)", "m"),
+        ("vehicle1_z", "vehicle 1 z (NED, down +)", "m"),
+    ];
+    let mut count = 0;
+    for (q, title, unit) in figs {
+        let cols: Vec<&[f64]> = integs
+            .iter()
+            .filter_map(|n| m.col(&format!("{n}_{q}")))
+            .collect();
+        if cols.len() != integs.len() {
+            continue;
+        }
+        let (tt, env) = envelope(t, &cols, 3000);
+        let series: Vec<(String, &[f64])> = integs
+            .iter()
+            .zip(&env)
+            .map(|(n, c)| (n.to_uppercase(), c.as_slice()))
+            .collect();
+        chart(
+            &dir.join(format!("{q}.png")),
+            title,
+            unit,
+            &tt,
+            &series,
+            &[],
+        )?;
+        count += 1;
+    }
+    Ok(count)
+}
+
+fn catenary_plots(m: &Metrics, dir: &Path) -> Result<usize> {
+    let col = |n: &str| m.col(n).unwrap_or(&[]);
+    let (case, links, x, y, z) = (col("case"), col("links"), col("x"), col("y"), col("z"));
+    let (cx, cy, cz) = (col("cat_x"), col("cat_y"), col("cat_z"));
+    let (s, tn, tc) = (col("arc_s"), col("tension_nlink"), col("tension_catenary"));
+    // case → N → rows
+    let mut groups: BTreeMap<i64, BTreeMap<i64, Vec<usize>>> = BTreeMap::new();
+    for i in 0..case.len() {
+        groups
+            .entry(case[i] as i64)
+            .or_default()
+            .entry(links[i] as i64)
+            .or_default()
+            .push(i);
+    }
+    let colors = [
+        RGBColor(230, 25, 75),
+        RGBColor(60, 180, 75),
+        RGBColor(0, 130, 200),
+        RGBColor(145, 30, 180),
+    ];
+    let mut count = 0;
+    for (ci, by_n) in &groups {
+        let first = by_n.values().next().map(|v| v[0]).unwrap_or(0);
+        let (x0, y0) = (x[first], y[first]);
+        let horiz = |i: usize, px: f64, py: f64| {
+            let _ = i;
+            ((px - x0).powi(2) + (py - y0).powi(2)).sqrt()
+        };
+        for (kind, fname) in [
+            ("shape", format!("catenary_shape_case{ci}.png")),
+            ("tension", format!("catenary_tension_case{ci}.png")),
+        ] {
+            let path = dir.join(fname);
+            let root = BitMapBackend::new(&path, (1000, 700)).into_drawing_area();
+            root.fill(&WHITE)?;
+            let pts = |rows: &[usize], analytic: bool| -> Vec<(f64, f64)> {
+                rows.iter()
+                    .map(|&i| match (kind, analytic) {
+                        ("shape", false) => (horiz(i, x[i], y[i]), -z[i]),
+                        ("shape", true) => (horiz(i, cx[i], cy[i]), -cz[i]),
+                        (_, false) => (s[i], tn[i]),
+                        (_, true) => (s[i], tc[i]),
+                    })
+                    .collect()
+            };
+            let mut all: Vec<(f64, f64)> = Vec::new();
+            for rows in by_n.values() {
+                all.extend(pts(rows, false));
+                all.extend(pts(rows, true));
+            }
+            let (xl, xh) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                (a.0.min(p.0), a.1.max(p.0))
+            });
+            let (yl, yh) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                (a.0.min(p.1), a.1.max(p.1))
+            });
+            let pad = 0.05 * (yh - yl).max(1e-6);
+            let mut c = ChartBuilder::on(&root)
+                .caption(
+                    if kind == "shape" {
+                        format!("case {ci}: N-link static shape vs catenary")
+                    } else {
+                        format!("case {ci}: tension along the cable")
+                    },
+                    ("sans-serif", 24),
+                )
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d(xl..xh.max(xl + 1e-6), (yl - pad)..(yh + pad))?;
+            c.configure_mesh()
+                .x_desc(if kind == "shape" {
+                    "horizontal distance [m]"
+                } else {
+                    "arc length [m]"
+                })
+                .y_desc(if kind == "shape" {
+                    "height [m]"
+                } else {
+                    "tension [N]"
+                })
+                .label_style(("sans-serif", 14))
+                .draw()?;
+            let last = by_n.values().last().cloned().unwrap_or_default();
+            c.draw_series(LineSeries::new(pts(&last, true), BLACK.stroke_width(1)))?
+                .label("catenary")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
+            for (k, (n, rows)) in by_n.iter().enumerate() {
+                let col = colors[k % colors.len()];
+                c.draw_series(
+                    pts(rows, false)
+                        .into_iter()
+                        .map(|p| Circle::new(p, 3, col.filled())),
+                )?
+                .label(format!("N = {n}"))
+                .legend(move |(x, y)| Circle::new((x + 9, y), 3, col.filled()));
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()?;
+            root.present()?;
+            count += 1;
+        }
+    }
+    Ok(count)
+}

@@ -1,0 +1,189 @@
+//! Rerun output of the cable runs (kept apart from `viz.rs`, which draws the formation
+//! runs): cables as line strips through their joints, link masses as points coloured by
+//! tension (blue slack → red at the reference tension), the payload as a box (a plate for the
+//! rigid payload), vehicles as boxes, and the energy and ‖q‖ − 1 series under `plots/`.
+//! The 3-D scene is NED (`ViewCoordinates::FRD`); the RK4 copy of a run is drawn 3 m east
+//! of the VI copy so both are visible.
+
+use std::path::Path;
+
+use nalgebra::DVector;
+use skein_core::SkeinError;
+
+use crate::dynamics::catenary::Catenary;
+use crate::dynamics::chain::{Base, CableSystem, EndInput, Workspace};
+
+fn rr_err(e: impl std::fmt::Display) -> SkeinError {
+    SkeinError::Other(format!("rerun: {e}"))
+}
+
+/// Blue → red as `x` goes 0 → 1.
+fn heat(x: f64) -> rerun::Color {
+    let x = x.clamp(0.0, 1.0);
+    rerun::Color::from_rgb(
+        (40.0 + 215.0 * x) as u8,
+        (80.0 * (1.0 - x)) as u8,
+        (255.0 * (1.0 - x)) as u8,
+    )
+}
+
+pub struct CableViz {
+    rec: rerun::RecordingStream,
+    ws: Option<(usize, Workspace, DVector<f64>)>,
+    tens: Vec<f64>,
+    joints: Vec<crate::dynamics::chain::JointBuf>,
+    t_ref: Option<f64>,
+}
+
+impl CableViz {
+    pub fn new(path: &Path, name: &str) -> Result<Self, SkeinError> {
+        let rec = rerun::RecordingStreamBuilder::new("skein")
+            .recording_name(name.to_string())
+            .save(path)
+            .map_err(rr_err)?;
+        rec.log_static("world", &rerun::ViewCoordinates::FRD())
+            .map_err(rr_err)?;
+        Ok(Self {
+            rec,
+            ws: None,
+            tens: Vec::new(),
+            joints: Vec::new(),
+            t_ref: None,
+        })
+    }
+
+    /// A static N-link shape with its catenary (catenary scenario).
+    pub fn log_static_cable(
+        &mut self,
+        case: usize,
+        n: usize,
+        joints: &[skein_core::math::Vec3],
+        link_tension: &[f64],
+        cat: &Catenary,
+    ) -> Result<(), SkeinError> {
+        let p = |v: &skein_core::math::Vec3| [v.x as f32, v.y as f32, v.z as f32];
+        let (t1, t2) = cat.end_tensions();
+        let tmax = t1.max(t2);
+        let base = format!("world/case{case}/n{n}");
+        self.rec
+            .log_static(
+                format!("{base}/cable"),
+                &rerun::LineStrips3D::new([joints.iter().map(p).collect::<Vec<_>>()])
+                    .with_radii([0.004])
+                    .with_colors([rerun::Color::from_rgb(200, 200, 200)]),
+            )
+            .map_err(rr_err)?;
+        let centres: Vec<[f32; 3]> = joints
+            .windows(2)
+            .map(|w| p(&((w[0] + w[1]) * 0.5)))
+            .collect();
+        self.rec
+            .log_static(
+                format!("{base}/masses"),
+                &rerun::Points3D::new(centres)
+                    .with_radii([0.01])
+                    .with_colors(link_tension.iter().map(|t| heat(t / tmax))),
+            )
+            .map_err(rr_err)?;
+        let curve: Vec<[f32; 3]> = cat.shape(200).iter().map(|(v, _)| p(v)).collect();
+        self.rec
+            .log_static(
+                format!("world/case{case}/catenary"),
+                &rerun::LineStrips3D::new([curve])
+                    .with_radii([0.002])
+                    .with_colors([rerun::Color::from_rgb(255, 255, 255)]),
+            )
+            .map_err(rr_err)?;
+        Ok(())
+    }
+
+    /// One frame of a dynamic run.
+    pub fn log_system(
+        &mut self,
+        name: &str,
+        t: f64,
+        sys: &CableSystem,
+        s: &DVector<f64>,
+        u: &[EndInput],
+    ) -> Result<(), SkeinError> {
+        let rec = &self.rec;
+        rec.set_duration_secs("sim_time", t);
+        let off = if name == "vi" { 0.0 } else { 3.0 };
+        let p = |v: &skein_core::math::Vec3| [v.x as f32, (v.y + off) as f32, v.z as f32];
+        if self.ws.as_ref().is_none_or(|(d, _, _)| *d != sys.dim()) {
+            self.ws = Some((sys.dim(), sys.workspace(), DVector::zeros(sys.state_len())));
+        }
+        let (_, ws, sd) = self.ws.as_mut().expect("set above");
+        if sys.link_tensions(s, u, ws, sd, &mut self.tens).is_err() {
+            return Ok(());
+        }
+        let t_ref = *self
+            .t_ref
+            .get_or_insert_with(|| sys.total_mass() * sys.gravity / sys.cables.len() as f64);
+        self.joints.resize_with(sys.cables.len(), Vec::new);
+        let mut strips = Vec::with_capacity(sys.cables.len());
+        let mut centres = Vec::with_capacity(sys.n_links());
+        let mut colors = Vec::with_capacity(sys.n_links());
+        let mut vehicles = Vec::with_capacity(sys.cables.len());
+        let mut g = 0;
+        for c in 0..sys.cables.len() {
+            let jb = &mut self.joints[c];
+            sys.joints(s, c, jb);
+            strips.push(jb.iter().map(p).collect::<Vec<_>>());
+            for w in jb.windows(2) {
+                centres.push(p(&((w[0] + w[1]) * 0.5)));
+                colors.push(heat(self.tens[g] / t_ref));
+                g += 1;
+            }
+            vehicles.push(p(jb.last().expect("n + 1 joints")));
+        }
+        let base = format!("world/{name}");
+        rec.log(
+            format!("{base}/cables"),
+            &rerun::LineStrips3D::new(strips)
+                .with_radii([0.005])
+                .with_colors([rerun::Color::from_rgb(180, 180, 180)]),
+        )
+        .map_err(rr_err)?;
+        rec.log(
+            format!("{base}/link_masses"),
+            &rerun::Points3D::new(centres)
+                .with_radii([0.015])
+                .with_colors(colors),
+        )
+        .map_err(rr_err)?;
+        let nv = vehicles.len();
+        rec.log(
+            format!("{base}/vehicles"),
+            &rerun::Boxes3D::from_centers_and_half_sizes(vehicles, vec![[0.15f32, 0.15, 0.03]; nv])
+                .with_labels([name.to_string()]),
+        )
+        .map_err(rr_err)?;
+        let x = sys.base_x(s);
+        let (half, rot) = match sys.base {
+            Base::Rigid { .. } => {
+                let side = 2.0 * sys.cables[0].attach.xy().norm() / std::f64::consts::SQRT_2;
+                let q = nalgebra::UnitQuaternion::from_matrix(&sys.base_r(s));
+                ([0.5 * side as f32, 0.5 * side as f32, 0.02], q)
+            }
+            _ => ([0.06f32, 0.06, 0.06], nalgebra::UnitQuaternion::identity()),
+        };
+        rec.log(
+            format!("{base}/payload"),
+            &rerun::Boxes3D::from_centers_and_half_sizes([p(&x)], [half])
+                .with_quaternions([rerun::Quaternion::from_xyzw([
+                    rot.i as f32,
+                    rot.j as f32,
+                    rot.k as f32,
+                    rot.w as f32,
+                ])])
+                .with_colors([rerun::Color::from_rgb(230, 160, 40)]),
+        )
+        .map_err(rr_err)?;
+        Ok(())
+    }
+
+    pub fn finish(self) {
+        let _ = self.rec.flush_blocking();
+    }
+}
