@@ -74,6 +74,9 @@ pub struct BenchArgs {
     /// to their two ring neighbours (the share traffic of a ring run, without any work).
     #[arg(long)]
     pub floor_shares: bool,
+    /// Cable physics instead: µs per step, VI vs RK4 (Table 4.1 system; 1-40 links).
+    #[arg(long)]
+    pub cable: bool,
 }
 
 /// The floor's agent side, spawned by `skein bench` (hidden subcommand).
@@ -234,6 +237,9 @@ fn write_case(work: &Path, g: Graph, n: usize, ticks: u64) -> Result<Case> {
 }
 
 pub fn run(a: BenchArgs) -> Result<u8> {
+    if a.cable {
+        return crate::bench_cable::run(if a.quick { 500 } else { 3000 });
+    }
     let ticks = a.ticks.unwrap_or(if a.quick { 300 } else { 1000 });
     if ticks == 0 {
         bail!("--ticks must be > 0");

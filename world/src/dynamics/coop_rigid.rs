@@ -49,3 +49,22 @@ pub fn initial_state(sys: &CableSystem, x: Vec3, elevation: f64) -> DVector<f64>
         .collect();
     sys.straight_state(x, &dirs)
 }
+
+/// The dissertation's Table 4.1 system: 4 vehicles (m_Q 1.2 kg), 5-link cables of 2 m and
+/// 0.2 kg, a 1 m × 1 m plate of 1 kg with J_P = diag(8.35, 8.35, 16.67)e-2 kg m², cables 60°
+/// above the horizontal, at rest (the benchmark case of SPEC §8).
+pub fn table_4_1(gravity: f64) -> (CableSystem, DVector<f64>) {
+    let v = VehicleMass {
+        mass: 1.2,
+        inertia: Mat3::from_diagonal(&Vec3::new(1.367e-2, 1.367e-2, 2.586e-2)),
+    };
+    let c = CableParams {
+        links: 5,
+        length: 2.0,
+        link_mass: 0.2 / 5.0,
+    };
+    let j = Mat3::from_diagonal(&Vec3::new(8.35e-2, 8.35e-2, 16.67e-2));
+    let sys = system(4, &v, &c, 1.0, j, 1.0, gravity).expect("valid parameters");
+    let s = initial_state(&sys, Vec3::zeros(), 60f64.to_radians());
+    (sys, s)
+}

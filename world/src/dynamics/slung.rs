@@ -79,3 +79,20 @@ pub fn hover_inputs(sys: &CableSystem) -> Vec<EndInput> {
         sys.cables.len()
     ]
 }
+
+/// The §2.2.3.1 system with `n` links of a 1 m, 0.05 kg cable (n = 10 is the dissertation's
+/// 10 × 0.005 kg), cable 30° above the horizontal, at rest.
+pub fn dissertation_single(n: usize, gravity: f64) -> (CableSystem, DVector<f64>) {
+    let v = VehicleMass {
+        mass: 1.2,
+        inertia: Mat3::from_diagonal(&Vec3::new(1.367e-2, 1.367e-2, 2.586e-2)),
+    };
+    let c = CableParams {
+        links: n,
+        length: 1.0,
+        link_mass: 0.05 / n as f64,
+    };
+    let sys = system(&v, &c, 0.5, gravity).expect("valid parameters");
+    let s = initial_state(&sys, Vec3::zeros(), 30f64.to_radians());
+    (sys, s)
+}

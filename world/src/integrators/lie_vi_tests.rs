@@ -16,17 +16,6 @@ fn vehicle() -> VehicleMass {
     }
 }
 
-fn single(n: usize) -> (CableSystem, DVector<f64>) {
-    let c = CableParams {
-        links: n,
-        length: 1.0,
-        link_mass: 0.005,
-    };
-    let sys = slung::system(&vehicle(), &c, 0.5, GRAVITY).unwrap();
-    let s = slung::initial_state(&sys, Vec3::zeros(), 30f64.to_radians());
-    (sys, s)
-}
-
 fn run(
     sys: &CableSystem,
     s0: &DVector<f64>,
@@ -50,52 +39,6 @@ fn run(
         each((k + 1) as f64 * h, &s);
     }
     s
-}
-
-#[test]
-#[ignore]
-fn probe() {
-    let (sys, s0) = single(10);
-    let u = slung::hover_inputs(&sys);
-    let e0 = sys.diagnostics(&s0, &u).energy;
-    let scale = sys.total_mass() * GRAVITY * 1.0;
-    for integ in [CableIntegrator::Vi, CableIntegrator::Rk4] {
-        let t0 = std::time::Instant::now();
-        let mut maxe: f64 = 0.0;
-        let mut maxq: f64 = 0.0;
-        let s = run(&sys, &s0, integ, 1e-3, 20.0, |_, s| {
-            let d = sys.diagnostics(s, &u);
-            maxe = maxe.max((d.energy - e0).abs() / scale);
-            maxq = maxq.max(d.q_norm_err);
-        });
-        let d = sys.diagnostics(&s, &u);
-        println!(
-            "{integ:?}: {:.2} us/step, max dE {maxe:.3e}, q {maxq:.3e}, mom {:?}",
-            t0.elapsed().as_secs_f64() / 20000.0 * 1e6,
-            d.momentum
-        );
-    }
-}
-
-#[test]
-#[ignore]
-fn probe_catenary() {
-    let a = Vec3::zeros();
-    let b = Vec3::new(1.5, 0.0, -0.3);
-    let cat = Catenary::between(a, b, 2.0, 0.2 * GRAVITY / 2.0).unwrap();
-    for n in [10, 20, 30, 40, 80] {
-        let sh = cable::static_between(a, b, n, 2.0, 0.2, GRAVITY).unwrap();
-        let mut err: f64 = 0.0;
-        for (j, p) in sh.joints.iter().enumerate() {
-            err = err.max((p - cat.point_at_arc(2.0 * j as f64 / n as f64)).norm());
-        }
-        let (t1, t2) = cat.end_tensions();
-        println!(
-            "n {n}: shape {err:.3e}, t1 {:.3e} t2 {:.3e}",
-            (sh.start_force.norm() - t1).abs() / t1,
-            (sh.end_force.norm() - t2).abs() / t2
-        );
-    }
 }
 
 /// A state with every rate non-zero, to exercise all terms.
@@ -532,24 +475,25 @@ fn free_rigid_body_attitude_vi() {
 }
 
 #[test]
-#[ignore]
-fn probe_order() {
-    let c = CableParams {
-        links: 4,
-        length: 1.0,
-        link_mass: 0.02,
-    };
-    let sys = slung::system(&vehicle(), &c, 0.5, GRAVITY).unwrap();
-    let s0 = busy_state(&sys, &slung::initial_state(&sys, Vec3::zeros(), 0.5));
-    let t = 0.5;
-    let f1 = run(&sys, &s0, CableIntegrator::Rk4, 2.5e-5, t, |_, _| {});
-    let f2 = run(&sys, &s0, CableIntegrator::Rk4, 5e-5, t, |_, _| {});
-    println!("rk4 ref diff {:.3e}", state_error(&sys, &f1, &f2));
-    let mut prev = None;
-    for h in [8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4] {
-        let v = run(&sys, &s0, CableIntegrator::Vi, h, t, |_, _| {});
-        let e = state_error(&sys, &v, &f1);
-        println!("h {h}: err {e:.3e} ratio {:?}", prev.map(|p: f64| p / e));
-        prev = Some(e);
+fn non_convergence_is_an_error_not_a_silent_step() {
+    // 40 light links at 1 ms: the chain's zig-zag mode (link centres still, joints
+    // alternating, inertia only from the end masses) is far too stiff; the VI must say so.
+    let (sys, s0) = slung::dissertation_single(40, GRAVITY);
+    let u = slung::hover_inputs(&sys);
+    let mut s = s0.clone();
+    let mut vw = ViWorkspace::new(&sys);
+    let mut failed = false;
+    for _ in 0..50 {
+        match vi_step(&sys, &mut s, &u, &u, 1e-3, &ViSettings::default(), &mut vw) {
+            Ok(_) => assert!(s.iter().all(|x| x.is_finite())),
+            Err(ViError::NoConvergence { .. })
+            | Err(ViError::NotFinite)
+            | Err(ViError::Chain(_)) => {
+                failed = true;
+                break;
+            }
+            Err(e) => panic!("unexpected {e}"),
+        }
     }
+    assert!(failed, "expected the VI to report non-convergence");
 }
