@@ -33,6 +33,7 @@ pub fn run(a: &RunArgs) -> Result<u8> {
     if let Some(d) = a.duration {
         scn.raw.duration = d;
     }
+    check_criteria(&scn)?;
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", scn.raw.name, crate::launcher::now_stamp()))
     });
@@ -100,6 +101,97 @@ fn print_summary(scn: &CableScenario, res: &RunResult, code: u8, wall: f64, out:
         "wall time {wall:.1} s; outputs: metrics.csv summary.toml events.log recording.rrd plots/"
     );
     println!("result: {}", if code == 0 { "PASS" } else { "FAIL" });
+}
+
+/// Every metric a run of this scenario reports (criteria are checked against it up front).
+fn metric_names(scn: &CableScenario) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    if scn.model == CableModel::Catenary {
+        for (ci, c) in scn.raw.catenary.iter().enumerate() {
+            for k in ["catenary_a", "catenary_t_start", "catenary_t_end"] {
+                v.push(format!("case{ci}_{k}"));
+            }
+            for n in &c.links {
+                for k in ["shape_err_m", "shape_err_rel", "end_tension_err_rel"] {
+                    v.push(format!("case{ci}_n{n}_{k}"));
+                }
+            }
+        }
+        for k in [
+            "shape_err_shrink_ratio_min",
+            "tension_err_shrink_ratio_min",
+            "shape_err_rel_at_max_n",
+            "end_tension_err_rel_at_max_n",
+            "nlink_equilibrium_residual",
+        ] {
+            v.push(k.into());
+        }
+    } else {
+        for n in &scn.raw.integrators {
+            for k in [
+                "energy_drift_rel",
+                "energy_err_first_tenth",
+                "energy_err_last_tenth",
+                "energy_growth",
+                "momentum_drift_rel",
+                "q_norm_err_max",
+                "orth_err_max",
+                "twist_err_max",
+                "diverged",
+                "divergence_time_s",
+                "failed",
+                "time_q_norm_exceeded_s",
+                "time_energy_exceeded_s",
+                "time_payload_drift_exceeded_s",
+                "payload_horizontal_max_m",
+                "us_per_step",
+                "realtime_factor",
+            ] {
+                v.push(format!("{n}_{k}"));
+            }
+            if n == "vi" {
+                for k in [
+                    "vi_newton_iters_max",
+                    "vi_newton_iters_mean",
+                    "vi_exact_newton_steps",
+                ] {
+                    v.push(k.into());
+                }
+            }
+        }
+        if scn.raw.integrators.iter().any(|n| n == "vi")
+            && scn.raw.integrators.iter().any(|n| n == "rk4")
+        {
+            for k in [
+                "rk4_over_vi_energy_drift",
+                "rk4_over_vi_q_norm_err",
+                "rk4_over_vi_momentum_drift",
+            ] {
+                v.push(k.into());
+            }
+        }
+    }
+    v.push("wall_time_s".into());
+    v
+}
+
+fn check_criteria(scn: &CableScenario) -> Result<()> {
+    let names = metric_names(scn);
+    for (name, c) in &scn.raw.criteria {
+        if !names.contains(&c.metric) {
+            return Err(scn
+                .error(
+                    &format!("criteria.{name}.metric"),
+                    format!(
+                        "unknown metric {:?}; this scenario reports: {}",
+                        c.metric,
+                        names.join(", ")
+                    ),
+                )
+                .into());
+        }
+    }
+    Ok(())
 }
 
 #[derive(Default)]
@@ -347,7 +439,14 @@ struct Track {
     vw: ViWorkspace,
     rw: Rk4Workspace,
     alive: bool,
+    /// Hard failure (integrator error or blow-up): integration stopped.
+    failed_at: Option<f64>,
+    /// First crossing of a divergence threshold (integration continues).
     diverged_at: Option<f64>,
+    t_q_exceeded: Option<f64>,
+    t_e_exceeded: Option<f64>,
+    t_drift_exceeded: Option<f64>,
+    drift_max: f64,
     step_secs: f64,
     steps: u64,
     e_max: f64,
@@ -393,7 +492,12 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
                 vw: ViWorkspace::new(&sys),
                 rw: Rk4Workspace::new(&sys),
                 alive: true,
+                failed_at: None,
                 diverged_at: None,
+                t_q_exceeded: None,
+                t_e_exceeded: None,
+                t_drift_exceeded: None,
+                drift_max: 0.0,
                 step_secs: 0.0,
                 steps: 0,
                 e_max: 0.0,
@@ -431,6 +535,7 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
     let mut events = String::new();
     let mut viz = rrd.map(|p| CableViz::new(p, &r.name)).transpose()?;
     let (f_lo, f_hi) = (0.1 * r.duration, 0.9 * r.duration);
+    let x0 = sys.base_x(&s0);
     let progress_every = (n_steps / 10).max(1);
     let wall0 = Instant::now();
     for k in 1..=n_steps {
@@ -450,7 +555,8 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
             tr.steps += 1;
             if let Err(e) = step {
                 tr.alive = false;
-                tr.diverged_at = Some(t);
+                tr.failed_at = Some(t);
+                tr.diverged_at.get_or_insert(t);
                 writeln!(
                     events,
                     "t={t:.3} wall_ms={} integrator_failed {} {e}",
@@ -463,7 +569,7 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
         if k % every == 0 || k == n_steps {
             write!(csv, "{t:.4}")?;
             for tr in tracks.iter_mut() {
-                if !tr.alive && tr.diverged_at.is_some_and(|td| td < t) {
+                if !tr.alive && tr.failed_at.is_some_and(|td| td < t) {
                     csv.push_str(",nan,nan,nan,nan,nan,nan,nan,nan,nan,nan,nan,nan");
                     continue;
                 }
@@ -498,23 +604,51 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
                     xq.y,
                     xq.z
                 )?;
-                let bad = !e.is_finite()
-                    || d.q_norm_err > r.divergence.q_norm
-                    || e.abs() > r.divergence.energy_rel;
-                if tr.alive && bad {
-                    tr.alive = false;
-                    tr.diverged_at = Some(t);
+                let drift = (xp - x0).xy().norm();
+                tr.drift_max = tr.drift_max.max(drift);
+                let mut newly = Vec::new();
+                if tr.t_q_exceeded.is_none() && d.q_norm_err > r.divergence.q_norm {
+                    tr.t_q_exceeded = Some(t);
+                    newly.push(format!(
+                        "q_norm_err {:.3e} > {:.1e}",
+                        d.q_norm_err, r.divergence.q_norm
+                    ));
+                }
+                if tr.t_e_exceeded.is_none() && (e.is_nan() || e.abs() > r.divergence.energy_rel) {
+                    tr.t_e_exceeded = Some(t);
+                    newly.push(format!(
+                        "energy_rel {e:.3e} > {:.1e}",
+                        r.divergence.energy_rel
+                    ));
+                }
+                if let Some(lim) = r.divergence.payload_horizontal {
+                    if tr.t_drift_exceeded.is_none() && drift > lim {
+                        tr.t_drift_exceeded = Some(t);
+                        newly.push(format!("payload_horizontal {drift:.3e} m > {lim} m"));
+                    }
+                }
+                for why in &newly {
                     writeln!(
                         events,
-                        "t={t:.3} wall_ms={} diverged {} energy_rel {e:.3e} q_norm_err {:.3e}",
+                        "t={t:.3} wall_ms={} diverged {} {why}",
                         wall_ms(),
-                        tr.name,
-                        d.q_norm_err
+                        tr.name
                     )?;
-                    println!(
-                        "  {} diverged at t = {t:.2} s (energy {e:.3e}, |q|-1 {:.3e})",
-                        tr.name, d.q_norm_err
-                    );
+                    println!("  {} at t = {t:.2} s: {why}", tr.name);
+                }
+                if !newly.is_empty() {
+                    tr.diverged_at.get_or_insert(t);
+                }
+                // Blown up: stop integrating this copy.
+                if tr.alive && (!e.is_finite() || d.q_norm_err > 0.1) {
+                    tr.alive = false;
+                    tr.failed_at = Some(t);
+                    writeln!(
+                        events,
+                        "t={t:.3} wall_ms={} blown_up {}",
+                        wall_ms(),
+                        tr.name
+                    )?;
                 }
             }
             csv.push('\n');
@@ -574,6 +708,18 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
             tr.diverged_at.unwrap_or(r.duration),
         );
         m.insert(
+            format!("{n}_failed"),
+            if tr.failed_at.is_some() { 1.0 } else { 0.0 },
+        );
+        for (key, v) in [
+            ("time_q_norm_exceeded_s", tr.t_q_exceeded),
+            ("time_energy_exceeded_s", tr.t_e_exceeded),
+            ("time_payload_drift_exceeded_s", tr.t_drift_exceeded),
+        ] {
+            m.insert(format!("{n}_{key}"), v.unwrap_or(r.duration));
+        }
+        m.insert(format!("{n}_payload_horizontal_max_m"), tr.drift_max);
+        m.insert(
             format!("{n}_us_per_step"),
             1e6 * tr.step_secs / tr.steps.max(1) as f64,
         );
@@ -604,6 +750,13 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
         res.metrics
             .insert("rk4_over_vi_q_norm_err".into(), rk / vi.max(1e-300));
     }
+    if let (Some(vi), Some(rk)) = (
+        res.metrics.get("vi_momentum_drift_rel").copied(),
+        res.metrics.get("rk4_momentum_drift_rel").copied(),
+    ) {
+        res.metrics
+            .insert("rk4_over_vi_momentum_drift".into(), rk / vi.max(1e-300));
+    }
     res.info.insert("kind".into(), "dynamics".into());
     res.info.insert(
         "energy_scale".into(),
@@ -618,8 +771,8 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
     res.info.insert(
         "divergence".into(),
         format!(
-            "a run diverges when the integrator fails, |q|-1 > {} or the energy error > {}",
-            r.divergence.q_norm, r.divergence.energy_rel
+            "a copy counts as diverged (and keeps running) at the first time |q|-1 > {}, the energy error > {} or the payload's horizontal drift > {:?} m; it stops only on an integrator error or |q|-1 > 0.1",
+            r.divergence.q_norm, r.divergence.energy_rel, r.divergence.payload_horizontal
         ),
     );
     res.info.insert(

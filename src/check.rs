@@ -79,6 +79,11 @@ pub fn run(path: &Path, json: bool) -> Result<u8> {
         }
         .into());
     }
+    if skein_core::scenario_cable::is_cable_file(path) {
+        let c = skein_core::scenario_cable::CableScenario::load(path)?;
+        println!("cable scenario {} ({:?}): valid", c.raw.name, c.model);
+        return Ok(0);
+    }
     if !is_scenario(path) {
         let t = Topology::load(path)?;
         print_topology(&t, json);

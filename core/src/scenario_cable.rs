@@ -156,12 +156,15 @@ pub struct InitialSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DivergenceSpec {
-    /// A run counts as diverged once max |‖q‖ − 1| exceeds this.
+    /// A run counts as diverged once max |‖q‖ − 1| exceeds this (it keeps running).
     #[serde(default = "default_qdiv")]
     pub q_norm: f64,
     /// … or once the relative energy error exceeds this.
     #[serde(default = "default_ediv")]
     pub energy_rel: f64,
+    /// … or once the payload has moved this far horizontally from its start, m (for the
+    /// symmetric cooperative case, whose payload can only move vertically).
+    pub payload_horizontal: Option<f64>,
 }
 
 impl Default for DivergenceSpec {
@@ -169,15 +172,16 @@ impl Default for DivergenceSpec {
         Self {
             q_norm: default_qdiv(),
             energy_rel: default_ediv(),
+            payload_horizontal: None,
         }
     }
 }
 
 fn default_qdiv() -> f64 {
-    0.01
+    1e-5
 }
 fn default_ediv() -> f64 {
-    0.5
+    1e-2
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -390,6 +394,9 @@ impl CableScenario {
             }
             pos("divergence.q_norm", raw.divergence.q_norm)?;
             pos("divergence.energy_rel", raw.divergence.energy_rel)?;
+            if let Some(d) = raw.divergence.payload_horizontal {
+                pos("divergence.payload_horizontal", d)?;
+            }
             pos("recording.frame_dt", raw.recording.frame_dt)?;
         }
         for (k, c) in &raw.criteria {

@@ -1,0 +1,150 @@
+//! `skein run` on the shipped cable scenarios (short horizons; the 1000 s runs are the
+//! scenarios themselves), and bad cable scenario input.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{run, TempDir};
+
+fn summary(dir: &TempDir) -> toml::Table {
+    let text = std::fs::read_to_string(dir.join("summary.toml")).expect("summary.toml");
+    text.parse().expect("summary.toml parses")
+}
+
+fn metric(t: &toml::Table, k: &str) -> f64 {
+    t["metrics"][k]
+        .as_float()
+        .unwrap_or_else(|| panic!("metric {k} missing"))
+}
+
+/// The exit code agrees with the criteria table.
+fn code_matches_criteria(t: &toml::Table, code: Option<i32>) {
+    let all = t["criteria"]
+        .as_table()
+        .expect("criteria")
+        .values()
+        .all(|c| c["pass"].as_bool() == Some(true));
+    assert_eq!(code, Some(if all { 0 } else { 1 }));
+}
+
+#[test]
+fn catenary_scenario_passes_and_errors_shrink_with_n() {
+    let dir = TempDir::new("cable-catenary");
+    let out = run(
+        &[
+            "run",
+            "scenarios/cable/catenary.toml",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    assert_eq!(out.code, Some(0), "{}", out.describe());
+    let t = summary(&dir);
+    code_matches_criteria(&t, out.code);
+    for case in 0..3 {
+        let e: Vec<f64> = [20, 30, 40]
+            .iter()
+            .map(|n| metric(&t, &format!("case{case}_n{n}_shape_err_m")))
+            .collect();
+        assert!(e[0] > e[1] && e[1] > e[2], "case {case}: {e:?}");
+        let te: Vec<f64> = [20, 30, 40]
+            .iter()
+            .map(|n| metric(&t, &format!("case{case}_n{n}_end_tension_err_rel")))
+            .collect();
+        assert!(te[0] > te[1] && te[1] > te[2], "case {case}: {te:?}");
+    }
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    // 3 cases × (21 + 31 + 41 joints) + header.
+    assert_eq!(csv.lines().count(), 1 + 3 * (21 + 31 + 41));
+    assert!(dir.join("plots/catenary_shape_case0.png").exists());
+}
+
+#[test]
+fn vi_single_short_run_keeps_invariants() {
+    let dir = TempDir::new("cable-single");
+    let out = run(
+        &[
+            "run",
+            "scenarios/cable/vi-single.toml",
+            "--duration",
+            "5",
+            "--no-plots",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ],
+        Duration::from_secs(120),
+    );
+    assert!(matches!(out.code, Some(0 | 1)), "{}", out.describe());
+    let t = summary(&dir);
+    code_matches_criteria(&t, out.code);
+    assert!(metric(&t, "vi_q_norm_err_max") < 1e-13);
+    assert!(metric(&t, "rk4_q_norm_err_max") > 1e3 * metric(&t, "vi_q_norm_err_max"));
+    assert!(metric(&t, "vi_momentum_drift_rel") < 1e-9);
+    assert!(metric(&t, "vi_energy_drift_rel") < 2e-6);
+    assert_eq!(metric(&t, "vi_diverged"), 0.0);
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 500, "one row per 10 ms");
+    assert!(csv.lines().next().unwrap().starts_with("t,vi_energy_rel,"));
+    assert!(dir.join("recording.rrd").exists());
+}
+
+#[test]
+fn vi_coop3_short_run_keeps_the_payload_on_axis() {
+    let dir = TempDir::new("cable-coop3");
+    let out = run(
+        &[
+            "run",
+            "scenarios/cable/vi-coop3.toml",
+            "--duration",
+            "3",
+            "--no-plots",
+            "--no-recording",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ],
+        Duration::from_secs(120),
+    );
+    assert!(matches!(out.code, Some(0 | 1)), "{}", out.describe());
+    let t = summary(&dir);
+    code_matches_criteria(&t, out.code);
+    assert!(metric(&t, "vi_q_norm_err_max") < 1e-13);
+    assert!(
+        metric(&t, "vi_payload_horizontal_max_m") < 1e-9,
+        "symmetric: payload stays on the axis"
+    );
+    // Over 3 s nothing diverges yet, so the RK4 criterion must fail: exit 1.
+    assert_eq!(metric(&t, "rk4_diverged"), 0.0);
+    assert_eq!(out.code, Some(1));
+}
+
+#[test]
+fn bad_cable_scenarios_exit_2_naming_file_line_and_field() {
+    let dir = TempDir::new("cable-bad");
+    let cases = [
+        ("kind = \"cable\"\nname = \"x\"\nmodel = \"slung\"\nduration = 1.0\nh = -0.001\nintegrators = [\"vi\"]\n", "h", 5),
+        ("kind = \"cable\"\nname = \"x\"\nmodel = \"pendulum\"\n", "model", 3),
+        ("kind = \"cable\"\nname = \"x\"\nmodel = \"catenary\"\n\n[[catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = nan\nmass = 0.1\nlinks = [10]\n", "catenary[0].length", 8),
+        ("kind = \"cable\"\nname = \"x\"\nmodel = \"catenary\"\n\n[[catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria]\nc = { metric = \"no_such_metric\", max = 1.0 }\n", "criteria.c.metric", 13),
+    ];
+    for (i, (src, field, line)) in cases.iter().enumerate() {
+        let p = dir.write(&format!("bad{i}.toml"), src);
+        let out = run(
+            &[
+                "run",
+                p.to_str().unwrap(),
+                "--out",
+                dir.join(format!("o{i}")).to_str().unwrap(),
+            ],
+            Duration::from_secs(30),
+        );
+        assert_eq!(out.code, Some(2), "case {i}: {}", out.describe());
+        let needle = format!("bad{i}.toml:{line}: field `{field}`");
+        assert!(
+            out.stderr.contains(&needle),
+            "case {i}: want {needle:?} in {}",
+            out.stderr
+        );
+    }
+}
