@@ -95,7 +95,36 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         if cols.len() != integs.len() {
             continue;
         }
-        let (tt, env) = envelope(t, &cols, 3000);
+        let (tt, mut env) = envelope(t, &cols, 3000);
+        // The errors span many decades: constraint errors on a log scale, the rest scaled by
+        // a power of ten so the axis is readable (the shared chart pads by at least 1e-3).
+        let log = matches!(q, "q_norm_err" | "orth_err");
+        let label = if log {
+            for c in &mut env {
+                for v in c.iter_mut() {
+                    *v = v.abs().max(1e-17).log10();
+                }
+            }
+            "log10".to_string()
+        } else {
+            let m = env
+                .iter()
+                .flatten()
+                .filter(|v| v.is_finite())
+                .fold(0.0f64, |a, v| a.max(v.abs()));
+            let k = if m > 0.0 { m.log10().floor() as i32 } else { 0 };
+            if k < 0 {
+                let sc = 10f64.powi(-k);
+                for c in &mut env {
+                    for v in c.iter_mut() {
+                        *v *= sc;
+                    }
+                }
+                format!("x 1e{k} {unit}")
+            } else {
+                unit.to_string()
+            }
+        };
         let series: Vec<(String, &[f64])> = integs
             .iter()
             .zip(&env)
@@ -104,7 +133,7 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         chart(
             &dir.join(format!("{q}.png")),
             title,
-            unit,
+            &label,
             &tt,
             &series,
             &[],
