@@ -67,6 +67,25 @@ pub struct EndInput {
 /// then per cable end `R_Q (9), ω_Q (3)`.
 pub const BASE_SLOTS: usize = 18;
 
+/// What vehicle `c` would sense of its own state and of the load: the world publishes this to
+/// the vehicle's agent (own state plus the cable direction and the payload attachment point
+/// relative to the vehicle).
+#[derive(Debug, Clone, Copy)]
+pub struct VehicleSense {
+    /// Vehicle position, world NED, m.
+    pub position: Vec3,
+    /// Vehicle velocity, world NED, m/s.
+    pub velocity: Vec3,
+    /// Vehicle attitude, body→world.
+    pub attitude: Mat3,
+    /// Body rate, body frame, rad/s.
+    pub rate: Vec3,
+    /// Unit direction from the vehicle along its last cable link (towards the load), world.
+    pub cable_direction: Vec3,
+    /// Payload attachment point relative to the vehicle, world, m.
+    pub attachment_relative: Vec3,
+}
+
 /// Scratch for joint positions.
 pub type JointBuf = Vec<Vec3>;
 
@@ -382,6 +401,33 @@ impl CableSystem {
         for j in 0..spec.links {
             p += self.link_q(s, self.link_off[c] + j) * spec.link_length;
             out.push(p);
+        }
+    }
+
+    /// The sensed view of vehicle `c` (see [`VehicleSense`]).
+    pub fn vehicle_sense(&self, s: &DVector<f64>, c: usize) -> VehicleSense {
+        let x = self.base_x(s);
+        let v = self.base_v(s);
+        let r = self.base_r(s);
+        let w = self.base_w(s);
+        let (mut p, mut pv) = self.attach_point(c, x, v, &r, &w);
+        let attach = p;
+        let spec = &self.cables[c];
+        let mut last = Vec3::z();
+        for j in 0..spec.links {
+            let g = self.link_off[c] + j;
+            let q = self.link_q(s, g);
+            p += q * spec.link_length;
+            pv += self.link_w(s, g).cross(&q) * spec.link_length;
+            last = q;
+        }
+        VehicleSense {
+            position: p,
+            velocity: pv,
+            attitude: self.quad_r(s, c),
+            rate: self.quad_w(s, c),
+            cable_direction: -last,
+            attachment_relative: attach - p,
         }
     }
 

@@ -497,3 +497,41 @@ fn non_convergence_is_an_error_not_a_silent_step() {
     }
     assert!(failed, "expected the VI to report non-convergence");
 }
+
+#[test]
+fn hanging_chain_tensions_and_vehicle_sense() {
+    // A cable hanging straight down from a fixed point, at rest: the tension at link j's
+    // centre is the weight below it.
+    let n = 8;
+    let sys = cable::nlink(Vec3::zeros(), n, 1.0, 0.4, GRAVITY).unwrap();
+    let s = sys.straight_state(Vec3::zeros(), &[Vec3::z()]);
+    let u = [EndInput::default()];
+    let mut ws = sys.workspace();
+    let mut sd = DVector::zeros(sys.state_len());
+    let mut t = Vec::new();
+    sys.link_tensions(&s, &u, &mut ws, &mut sd, &mut t).unwrap();
+    let ml = 0.4 / n as f64;
+    for (j, tj) in t.iter().enumerate() {
+        let want = ml * GRAVITY * (n as f64 - j as f64 - 0.5);
+        assert!((tj - want).abs() < 1e-9, "link {j}: {tj} vs {want}");
+    }
+    // The vehicle's view of the slung load: payload straight below a level vehicle.
+    let c = CableParams {
+        links: 4,
+        length: 1.0,
+        link_mass: 0.01,
+    };
+    let sys = slung::system(&vehicle(), &c, 0.5, GRAVITY).unwrap();
+    let s = slung::initial_state(&sys, Vec3::new(1.0, 2.0, 3.0), std::f64::consts::FRAC_PI_2);
+    let v = sys.vehicle_sense(&s, 0);
+    assert!((v.position - Vec3::new(1.0, 2.0, 2.0)).norm() < 1e-12);
+    assert!((v.cable_direction - Vec3::z()).norm() < 1e-12);
+    assert!((v.attachment_relative - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-12);
+    // And the tensions in the hovering system: payload weight at the bottom, more above.
+    let u = slung::hover_inputs(&sys);
+    let mut ws = sys.workspace();
+    let mut sd = DVector::zeros(sys.state_len());
+    sys.link_tensions(&s, &u, &mut ws, &mut sd, &mut t).unwrap();
+    let want0 = (0.5 + 0.5 * 0.01) * GRAVITY;
+    assert!((t[0] - want0).abs() < 1e-9, "{} vs {want0}", t[0]);
+}
