@@ -73,7 +73,7 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(240, 50, 230),
 ];
 
-pub(crate) fn chart(
+fn chart(
     path: &Path,
     title: &str,
     ylabel: &str,

@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::{bail, Result};
 use plotters::prelude::*;
 
-use crate::plot::{chart, register_font, Metrics};
+use crate::plot::{register_font, Metrics};
 
 /// A cable run writes `kind` under `[info]` in its summary.
 pub fn is_cable_run(dir: &Path) -> bool {
@@ -19,42 +19,92 @@ pub fn is_cable_run(dir: &Path) -> bool {
         .is_some_and(|k| k == "catenary" || k == "dynamics")
 }
 
-/// Min/max envelope over at most `buckets` buckets, so long runs plot quickly without
-/// aliasing the energy oscillation away.
-fn envelope(t: &[f64], cols: &[&[f64]], buckets: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+/// Lower and upper envelopes over at most `buckets` buckets, so long runs plot quickly
+/// without aliasing the energy oscillation away: (bucket times, per column (lo, hi)).
+fn envelope(t: &[f64], cols: &[&[f64]], buckets: usize) -> (Vec<f64>, Vec<Band>) {
     let n = t.len();
-    if n <= 2 * buckets {
-        return (t.to_vec(), cols.iter().map(|c| c.to_vec()).collect());
-    }
-    let per = n.div_ceil(buckets);
+    let per = n.div_ceil(buckets.max(1)).max(1);
     let mut tt = Vec::new();
-    let mut out = vec![Vec::new(); cols.len()];
+    let mut out = vec![(Vec::new(), Vec::new()); cols.len()];
     for start in (0..n).step_by(per) {
         let end = (start + per).min(n);
-        tt.push(t[start]);
-        tt.push(t[end - 1]);
+        tt.push(0.5 * (t[start] + t[end - 1]));
         for (k, c) in cols.iter().enumerate() {
-            let sl = &c[start..end];
-            let lo = sl
-                .iter()
-                .copied()
-                .filter(|v| v.is_finite())
-                .fold(f64::INFINITY, f64::min);
-            let hi = sl
-                .iter()
-                .copied()
-                .filter(|v| v.is_finite())
-                .fold(f64::NEG_INFINITY, f64::max);
+            let fin = c[start..end].iter().copied().filter(|v| v.is_finite());
+            let lo = fin.clone().fold(f64::INFINITY, f64::min);
+            let hi = fin.fold(f64::NEG_INFINITY, f64::max);
             let (lo, hi) = if lo.is_finite() {
                 (lo, hi)
             } else {
                 (f64::NAN, f64::NAN)
             };
-            out[k].push(lo);
-            out[k].push(hi);
+            out[k].0.push(lo);
+            out[k].1.push(hi);
         }
     }
     (tt, out)
+}
+
+/// Lower and upper envelope of one series.
+type Band = (Vec<f64>, Vec<f64>);
+
+/// A band chart: each series drawn as its lower and upper envelope in one colour.
+fn band_chart(
+    path: &Path,
+    title: &str,
+    ylabel: &str,
+    t: &[f64],
+    series: &[(String, &Band)],
+) -> Result<()> {
+    let root = BitMapBackend::new(path, (1200, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, (a, b)) in series {
+        for &v in a.iter().chain(b.iter()).filter(|v| v.is_finite()) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-12 * hi.abs().max(lo.abs()).max(1e-300));
+    let t1 = t.last().copied().unwrap_or(1.0).max(1e-3);
+    let mut c = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..t1, (lo - pad)..(hi + pad))?;
+    c.configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(ylabel)
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    let colors = [RGBColor(230, 25, 75), RGBColor(60, 160, 75)];
+    for (k, (name, (a, b))) in series.iter().enumerate() {
+        let col = colors[k % colors.len()];
+        for e in [a, b] {
+            c.draw_series(LineSeries::new(
+                t.iter()
+                    .zip(e.iter())
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(x, y)| (*x, *y)),
+                col.stroke_width(1),
+            ))?;
+        }
+        c.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    root.present()?;
+    Ok(())
 }
 
 pub fn run(run_dir: &Path) -> Result<usize> {
@@ -95,13 +145,13 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         if cols.len() != integs.len() {
             continue;
         }
-        let (tt, mut env) = envelope(t, &cols, 3000);
+        let (tt, mut env) = envelope(t, &cols, 1500);
         // The errors span many decades: constraint errors on a log scale, the rest scaled by
-        // a power of ten so the axis is readable (the shared chart pads by at least 1e-3).
+        // a power of ten so the axis labels stay readable.
         let log = matches!(q, "q_norm_err" | "orth_err");
         let label = if log {
-            for c in &mut env {
-                for v in c.iter_mut() {
+            for (a, b) in &mut env {
+                for v in a.iter_mut().chain(b.iter_mut()) {
                     *v = v.abs().max(1e-17).log10();
                 }
             }
@@ -109,14 +159,14 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         } else {
             let m = env
                 .iter()
-                .flatten()
+                .flat_map(|(a, b)| a.iter().chain(b.iter()))
                 .filter(|v| v.is_finite())
                 .fold(0.0f64, |a, v| a.max(v.abs()));
             let k = if m > 0.0 { m.log10().floor() as i32 } else { 0 };
             if k < 0 {
                 let sc = 10f64.powi(-k);
-                for c in &mut env {
-                    for v in c.iter_mut() {
+                for (a, b) in &mut env {
+                    for v in a.iter_mut().chain(b.iter_mut()) {
                         *v *= sc;
                     }
                 }
@@ -125,19 +175,12 @@ pub fn run(run_dir: &Path) -> Result<usize> {
                 unit.to_string()
             }
         };
-        let series: Vec<(String, &[f64])> = integs
+        let series: Vec<(String, &Band)> = integs
             .iter()
             .zip(&env)
-            .map(|(n, c)| (n.to_uppercase(), c.as_slice()))
+            .map(|(n, c)| (n.to_uppercase(), c))
             .collect();
-        chart(
-            &dir.join(format!("{q}.png")),
-            title,
-            &label,
-            &tt,
-            &series,
-            &[],
-        )?;
+        band_chart(&dir.join(format!("{q}.png")), title, &label, &tt, &series)?;
         count += 1;
     }
     Ok(count)
