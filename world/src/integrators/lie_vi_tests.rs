@@ -535,3 +535,30 @@ fn hanging_chain_tensions_and_vehicle_sense() {
     let want0 = (0.5 + 0.5 * 0.01) * GRAVITY;
     assert!((t[0] - want0).abs() < 1e-9, "{} vs {want0}", t[0]);
 }
+
+#[test]
+fn rigid_payload_vi_is_second_order_against_the_continuous_model() {
+    let c = CableParams {
+        links: 2,
+        length: 1.0,
+        link_mass: 0.05,
+    };
+    let j = Mat3::from_diagonal(&Vec3::new(0.08, 0.09, 0.16));
+    let sys = coop_rigid::system(3, &vehicle(), &c, 1.0, j, 1.0, GRAVITY).unwrap();
+    let s0 = busy_state(&sys, &coop_rigid::initial_state(&sys, Vec3::zeros(), 0.7));
+    let t = 0.3;
+    let err = |a: &DVector<f64>, b: &DVector<f64>| {
+        state_error(&sys, a, b).max((sys.base_r(a) - sys.base_r(b)).norm())
+    };
+    let fine = run(&sys, &s0, CableIntegrator::Rk4, 2.5e-5, t, |_, _| {});
+    let e: Vec<f64> = [2e-3, 1e-3, 5e-4]
+        .iter()
+        .map(|&h| err(&run(&sys, &s0, CableIntegrator::Vi, h, t, |_, _| {}), &fine))
+        .collect();
+    let (r1, r2) = (e[0] / e[1], e[1] / e[2]);
+    assert!(
+        (3.3..4.7).contains(&r1) && (3.3..4.7).contains(&r2),
+        "order ratios {r1:.3} {r2:.3} ({e:?})"
+    );
+    assert!(e[1] < 1e-3, "VI vs continuous model {:.3e}", e[1]);
+}
