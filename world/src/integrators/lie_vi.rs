@@ -157,6 +157,7 @@ fn applied(
 }
 
 /// Configuration after a step with unknowns `z`: fills `dq` (Δq per link) and `qn` (q_{k+1}).
+#[doc(hidden)]
 pub fn displace(
     sys: &CableSystem,
     s: &DVector<f64>,
@@ -184,6 +185,7 @@ pub fn displace(
 /// Discrete momentum `J_cfgᵀ P(Δ) + K(F)` at the configuration `cfg` (links `qc`, rotation
 /// `rc`); `minus` selects K⁻ and adds the no-twist gauge term.
 #[allow(clippy::too_many_arguments)]
+#[doc(hidden)]
 pub fn disc_momentum(
     sys: &CableSystem,
     r_k: &Mat3,
@@ -293,9 +295,9 @@ fn s2_step_jacobian(q: &Vec3, w: &Vec3, h: f64) -> Mat3 {
 
 /// Exact Jacobian `∂r/∂z` of the implicit step equation at `z` (same block pattern as `A`).
 #[allow(clippy::too_many_arguments)]
+#[doc(hidden)]
 pub fn exact_jacobian(
     sys: &CableSystem,
-    s: &DVector<f64>,
     z: &DVector<f64>,
     h: f64,
     qk: &[Vec3],
@@ -313,7 +315,6 @@ pub fn exact_jacobian(
     } else {
         (Mat3::identity(), Mat3::identity())
     };
-    let _ = s;
     for g in 0..sys.n_links {
         dmat[g] = s2_step_jacobian(&qk[g], &v3(z, 3 * g), h);
     }
@@ -474,7 +475,7 @@ pub fn vi_step(
         prev = res;
         alpha = 1.0;
         if exact {
-            exact_jacobian(sys, s, &vw.z, h, &vw.qk, &rk, &mut vw.jac, &mut vw.dmat);
+            exact_jacobian(sys, &vw.z, h, &vw.qk, &rk, &mut vw.jac, &mut vw.dmat);
             sys.lu_factor(&mut vw.jac)?;
             sys.lu_solve(&vw.jac, &mut vw.r);
         } else {

@@ -145,7 +145,7 @@ fn exact_newton_jacobian_matches_finite_differences() {
     let z0 = DVector::from_fn(n, |i, _| 2.0 * ((i as f64) * 0.7).sin());
     let mut jac = nalgebra::DMatrix::zeros(n, n);
     let mut dmat = vec![Mat3::zeros(); sys.n_links()];
-    exact_jacobian(&sys, &s, &z0, h, &qk, &rk, &mut jac, &mut dmat);
+    exact_jacobian(&sys, &z0, h, &qk, &rk, &mut jac, &mut dmat);
     let eps = 1e-6;
     let mut worst: f64 = 0.0;
     for i in 0..n {
