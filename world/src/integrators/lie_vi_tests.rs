@@ -562,3 +562,63 @@ fn rigid_payload_vi_is_second_order_against_the_continuous_model() {
     );
     assert!(e[1] < 1e-3, "VI vs continuous model {:.3e}", e[1]);
 }
+
+#[test]
+fn damped_fixed_end_cable_settles_onto_the_static_shape() {
+    // Eq. 2.5: both ends held, λ from the constraint. Start from a straight-ish guess that
+    // misses the far support, add joint damping, and let it settle: the rest shape is the
+    // static equilibrium (and so approaches the catenary as N grows) and λ the end force.
+    let (a, b) = (Vec3::zeros(), Vec3::new(1.2, 0.0, -0.2));
+    let (n, len, mass) = (10, 1.6, 0.16);
+    let sys = cable::nlink(a, n, len, mass, GRAVITY).unwrap();
+    let sh = cable::static_between(a, b, n, len, mass, GRAVITY).unwrap();
+    let mut s = sys.straight_state(a, &[Vec3::z()]);
+    for (g, q) in sh.q.iter().enumerate() {
+        // Perturb the static shape by a smooth bend.
+        let bend = Vec3::new(
+            0.0,
+            0.15 * (g as f64 * 0.7).sin(),
+            0.1 * (g as f64 * 0.4).cos(),
+        );
+        let q = (q + bend).normalize();
+        let o = crate::dynamics::chain::BASE_SLOTS + 6 * g;
+        s[o] = q.x;
+        s[o + 1] = q.y;
+        s[o + 2] = q.z;
+    }
+    let mut ws = sys.workspace();
+    let (h, damping) = (5e-4, 4.0);
+    let mut lam = Vec3::zeros();
+    for _ in 0..(30.0 / h) as usize {
+        lam = cable::fixed_end_accel(&sys, &s, b, (1.0, 20.0), &mut ws).unwrap();
+        for g in 0..n {
+            let o = crate::dynamics::chain::BASE_SLOTS + 6 * g;
+            let q = sys.link_q(&s, g);
+            let mut w = sys.link_w(&s, g);
+            let wd = Vec3::new(ws.d[3 * g], ws.d[3 * g + 1], ws.d[3 * g + 2]);
+            w += (wd - w * damping) * h;
+            w -= q * q.dot(&w);
+            let q1 = skein_core::math::so3_exp(&(w * h)) * q;
+            for k in 0..3 {
+                s[o + k] = q1[k];
+                s[o + 3 + k] = w[k];
+            }
+        }
+    }
+    let worst = (0..n)
+        .map(|g| (sys.link_q(&s, g) - sh.q[g]).norm())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-4,
+        "rest shape differs from the static solution by {worst:.3e}"
+    );
+    assert!(
+        (lam - sh.end_force).norm() < 1e-3 * sh.end_force.norm(),
+        "λ {lam} vs {}",
+        sh.end_force
+    );
+    assert!(
+        (sys.end_position(&s, 0) - b).norm() < 1e-6,
+        "end constraint"
+    );
+}
