@@ -657,6 +657,8 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
             if let Some(v) = viz.as_mut() {
                 for tr in tracks.iter().filter(|t| t.alive) {
                     v.log_system(tr.name, t, &sys, &tr.s, &u)?;
+                    let d = sys.diagnostics(&tr.s, &u);
+                    v.log_scalars(tr.name, t, (d.energy - d0.energy) / e_scale, d.q_norm_err)?;
                 }
             }
         }

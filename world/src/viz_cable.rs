@@ -183,6 +183,30 @@ impl CableViz {
         Ok(())
     }
 
+    /// Time series: relative energy error and max |‖q‖ − 1| of one integrator's copy.
+    pub fn log_scalars(
+        &self,
+        name: &str,
+        t: f64,
+        energy_rel: f64,
+        q_norm_err: f64,
+    ) -> Result<(), SkeinError> {
+        self.rec.set_duration_secs("sim_time", t);
+        self.rec
+            .log(
+                format!("plots/energy_rel/{name}"),
+                &rerun::Scalars::single(energy_rel),
+            )
+            .map_err(rr_err)?;
+        self.rec
+            .log(
+                format!("plots/log10_q_norm_err/{name}"),
+                &rerun::Scalars::single(q_norm_err.max(1e-17).log10()),
+            )
+            .map_err(rr_err)?;
+        Ok(())
+    }
+
     pub fn finish(self) {
         let _ = self.rec.flush_blocking();
     }
