@@ -3,7 +3,8 @@
 //!
 //! These runs are world-only, in this process: the dissertation's §2.2.3 cases are open loop
 //! (each vehicle's thrust is vertical and the vehicles together carry the total weight), so
-//! there is no flight software to run as agents. Outputs follow the other runs: `metrics.csv`,
+//! each vehicle's "flight software" is an in-process open-loop agent driving a `CableWorld`
+//! through its sensed view and command, not an agent process. Outputs follow the other runs: `metrics.csv`,
 //! `summary.toml` (metrics and criteria), `events.log`, `recording.rrd` and `plots/`.
 
 use std::collections::BTreeMap;
@@ -15,14 +16,14 @@ use anyhow::{Context, Result};
 use nalgebra::DVector;
 use skein_core::math::{Mat3, Vec3, GRAVITY};
 use skein_core::scenario_cable::{CableModel, CableScenario};
+use skein_world::cable_world::CableWorld;
 use skein_world::dynamics::cable;
 use skein_world::dynamics::catenary::Catenary;
+use skein_world::dynamics::chain::VehicleSense;
 use skein_world::dynamics::chain::{CableSystem, EndInput};
 use skein_world::dynamics::slung::{self, CableParams, VehicleMass};
 use skein_world::dynamics::{coop_point, coop_rigid};
-use skein_world::integrators::lie_vi::{
-    rk4_cable_step, vi_step, CableIntegrator, Rk4Workspace, ViSettings, ViWorkspace,
-};
+use skein_world::integrators::lie_vi::{CableIntegrator, ViSettings};
 use skein_world::viz_cable::CableViz;
 
 use crate::launcher::RunArgs;
@@ -432,12 +433,27 @@ fn build(scn: &CableScenario) -> Result<(CableSystem, DVector<f64>)> {
     })
 }
 
+/// The vehicles' flight software for these open-loop cases: vertical thrust carrying an
+/// equal share of the total weight, whatever the vehicle senses (§2.2.3). It has the shape of
+/// an agent (sensed view in, command out), so a closed-loop controller drops in here.
+struct OpenLoopHover {
+    thrust: f64,
+}
+
+impl OpenLoopHover {
+    fn update(&mut self, _t: f64, _own: &VehicleSense) -> EndInput {
+        EndInput {
+            thrust: self.thrust,
+            ..EndInput::default()
+        }
+    }
+}
+
 struct Track {
     name: &'static str,
     integ: CableIntegrator,
-    s: DVector<f64>,
-    vw: ViWorkspace,
-    rw: Rk4Workspace,
+    world: CableWorld,
+    agents: Vec<OpenLoopHover>,
     alive: bool,
     /// Hard failure (integrator error or blow-up): integration stopped.
     failed_at: Option<f64>,
@@ -488,9 +504,11 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
             Track {
                 name,
                 integ,
-                s: s0.clone(),
-                vw: ViWorkspace::new(&sys),
-                rw: Rk4Workspace::new(&sys),
+                world: CableWorld::new(sys.clone(), s0.clone(), integ, h, set),
+                agents: u
+                    .iter()
+                    .map(|e| OpenLoopHover { thrust: e.thrust })
+                    .collect(),
                 alive: true,
                 failed_at: None,
                 diverged_at: None,
@@ -541,16 +559,17 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
     for k in 1..=n_steps {
         let t = k as f64 * h;
         for tr in tracks.iter_mut().filter(|t| t.alive) {
+            // Each vehicle's agent sees its own sensed state and returns its command.
+            let tk = tr.world.time();
+            for (c, ag) in tr.agents.iter_mut().enumerate() {
+                let cmd = ag.update(tk, &tr.world.sense(c));
+                tr.world.command(c, cmd);
+            }
             let t0 = Instant::now();
-            let step = match tr.integ {
-                CableIntegrator::Vi => {
-                    vi_step(&sys, &mut tr.s, &u, &u, h, &set, &mut tr.vw).map(|it| {
-                        tr.iters_max = tr.iters_max.max(it);
-                        tr.iters_sum += it as u64;
-                    })
-                }
-                CableIntegrator::Rk4 => rk4_cable_step(&sys, &mut tr.s, &u, h, &mut tr.rw),
-            };
+            let step = tr.world.step().map(|it| {
+                tr.iters_max = tr.iters_max.max(it);
+                tr.iters_sum += it as u64;
+            });
             tr.step_secs += t0.elapsed().as_secs_f64();
             tr.steps += 1;
             if let Err(e) = step {
@@ -573,7 +592,7 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
                     csv.push_str(",nan,nan,nan,nan,nan,nan,nan,nan,nan,nan,nan,nan");
                     continue;
                 }
-                let d = sys.diagnostics(&tr.s, &u);
+                let d = sys.diagnostics(tr.world.state(), tr.world.commands());
                 let e = (d.energy - d0.energy) / e_scale;
                 let dp = (d.momentum - d0.momentum).norm() / p_scale;
                 tr.e_max = tr.e_max.max(e.abs());
@@ -587,8 +606,8 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
                 tr.q_max = tr.q_max.max(d.q_norm_err);
                 tr.orth_max = tr.orth_max.max(d.orth_err);
                 tr.twist_max = tr.twist_max.max(d.twist_err);
-                let xp = sys.base_x(&tr.s);
-                let xq = sys.end_position(&tr.s, 0);
+                let xp = sys.base_x(tr.world.state());
+                let xq = sys.end_position(tr.world.state(), 0);
                 write!(
                     csv,
                     ",{e:.6e},{:.6e},{:.6e},{:.6e},{:.3e},{:.3e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
@@ -656,8 +675,8 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
         if k % frame_every == 0 {
             if let Some(v) = viz.as_mut() {
                 for tr in tracks.iter().filter(|t| t.alive) {
-                    v.log_system(tr.name, t, &sys, &tr.s, &u)?;
-                    let d = sys.diagnostics(&tr.s, &u);
+                    v.log_system(tr.name, t, &sys, tr.world.state(), tr.world.commands())?;
+                    let d = sys.diagnostics(tr.world.state(), tr.world.commands());
                     v.log_scalars(tr.name, t, (d.energy - d0.energy) / e_scale, d.q_norm_err)?;
                 }
             }
@@ -735,7 +754,10 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
                 "vi_newton_iters_mean".into(),
                 tr.iters_sum as f64 / tr.steps.max(1) as f64,
             );
-            m.insert("vi_exact_newton_steps".into(), tr.vw.exact_steps as f64);
+            m.insert(
+                "vi_exact_newton_steps".into(),
+                tr.world.exact_newton_steps() as f64,
+            );
         }
     }
     if let (Some(vi), Some(rk)) = (
@@ -779,7 +801,7 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
     );
     res.info.insert(
         "execution".into(),
-        "world-only in the skein process; vehicles open loop (vertical thrust = total weight / m), no agents".into(),
+        "world-only in the skein process: each vehicle's open-loop agent (vertical thrust = total weight / m) runs in-process against its sensed view; no agent processes".into(),
     );
     std::fs::write(out.join("metrics.csv"), csv)?;
     std::fs::write(out.join("events.log"), events)?;

@@ -1,6 +1,7 @@
 //! Skein world: physics, wind, sensing, the clock, outputs and rerun streaming, and the world
 //! process that drives them over zenoh.
 
+pub mod cable_world;
 pub mod dynamics;
 pub mod integrators;
 pub mod links;
