@@ -5,7 +5,8 @@
 //! finite differences `(y_{k+1} − y_k)/h`, rigid-body terms `Tr[(I − F)J_d]/h` (eq. 2.67), and
 //! the trapezoidal potential. Group updates: `R_{k+1} = R_k F_k` on SO(3) and
 //! `q_{k+1} = F_k q_k` on S², with `F_k = exp(h ŵ)`. The discrete Legendre transforms
-//! (eq. 2.71–2.74, and their point-payload/rigid-payload analogues 2.75–2.78) are
+//! (eq. 2.71–2.74 for one vehicle, 2.75–2.78 for the point payload; the rigid payload adds
+//! its SO(3) terms in the same form) are
 //!   p_k     = J_kᵀ P(Δ) + K⁻(F) − h/2 Q_k          (solved for the step, implicit)
 //!   p_{k+1} = J_{k+1}ᵀ P(Δ) + K⁺(F) + h/2 Q_{k+1}  (explicit)
 //! with `P` the discrete momenta of the lumped masses, `K⁻ = (F J_d − J_d Fᵀ)^∨/h`,
@@ -14,8 +15,11 @@
 //! over the step). Its Jacobian at `z = 0` is exactly the continuous mass matrix `A(q_k)`
 //! (checked against finite differences in the tests), which is factored once per step and
 //! reused for the Legendre transform back to velocities, so each step costs one profile
-//! Cholesky. The iteration is a simplified (chord) Newton: it contracts by O(h·|rates|) per
-//! iteration. Not reaching the tolerance within the iteration cap is an error.
+//! Cholesky. That chord iteration contracts by O(h·|rates|) per iteration; when it is slow
+//! (violent motion, stiff light links) the step switches to full Newton with the exact analytic
+//! Jacobian at `z` (same block pattern; profile LU; backtracking line search; also checked
+//! against finite differences). Not reaching the tolerance within the iteration cap is an
+//! error, never a silent step.
 //!
 //! Vehicle attitudes are decoupled (eq. 2.21) and use Lee's SO(3) variational integrator:
 //! `(F J_d − J_d Fᵀ)^∨ = h Π_k + h²/2 τ_k`, `Π_{k+1} = Fᵀ Π_k + h/2 (Fᵀ τ_k + τ_{k+1})`.
