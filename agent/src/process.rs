@@ -3,6 +3,11 @@
 //!
 //! The control step runs inside the subscriber callback that completes a tick's inputs (as
 //! zenoh's z_pong does), so a tick costs one wake-up per agent and no extra thread hop.
+//!
+//! With direct shares the agent follows the topology schedule at run time: it subscribes to
+//! the next phase's in-neighbours [`SUB_LEAD`] ticks before the switch (share(k−1) of a new
+//! neighbour is published before state(k) announces the new phase, so subscribing on the
+//! switch itself would miss it) and drops the old ones as long after it.
 
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
@@ -21,6 +26,70 @@ use crate::telemetry::{Telemetry, TelemetryConfig};
 
 /// Ring depth for buffered shares and leader messages, in ticks.
 const RING: usize = 8;
+
+/// Ticks before (and after) a topology switch during which both phases' in-neighbours are
+/// subscribed.
+pub const SUB_LEAD: u64 = 100;
+
+/// Which in-neighbours' shares to subscribe to, as the run goes.
+///
+/// At tick k in observed phase p (which changed to p at tick `since`): p's in-neighbours;
+/// every later phase's from `SUB_LEAD` ticks before its scheduled start (kept even if the
+/// leader stalls and the switch comes late: an extra subscription only costs messages); and
+/// the previous phase's until `SUB_LEAD` ticks after the observed switch.
+pub struct SubSchedule {
+    starts: Vec<u64>,
+    sets: Vec<Vec<usize>>,
+}
+
+impl SubSchedule {
+    pub fn new(scn: &Scenario, fsw: &FlightSoftware) -> Self {
+        let dt = scn.raw.time.control_dt;
+        Self {
+            starts: scn
+                .phases
+                .iter()
+                .map(|p| (p.at / dt).round() as u64)
+                .collect(),
+            sets: (0..scn.phases.len())
+                .map(|k| fsw.in_neighbours(k).iter().map(|&(j, _)| j).collect())
+                .collect(),
+        }
+    }
+
+    /// Every agent heard in any phase (a restarted agent starts here, then trims).
+    pub fn all(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.sets.iter().flatten().copied().collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// The subscriptions wanted now, and the next tick at which they change.
+    pub fn want(&self, k: u64, phase: usize, since: u64) -> (Vec<usize>, u64) {
+        let p = phase.min(self.sets.len() - 1);
+        let mut v = self.sets[p].clone();
+        let mut next = u64::MAX;
+        if p > 0 {
+            let drop_at = since + SUB_LEAD;
+            if k < drop_at {
+                v.extend(&self.sets[p - 1]);
+                next = next.min(drop_at);
+            }
+        }
+        for q in p + 1..self.sets.len() {
+            let add_at = self.starts[q].saturating_sub(SUB_LEAD);
+            if k >= add_at {
+                v.extend(&self.sets[q]);
+            } else {
+                next = next.min(add_at);
+            }
+        }
+        v.sort_unstable();
+        v.dedup();
+        (v, next)
+    }
+}
 
 /// How an agent process ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -50,6 +119,8 @@ pub struct AgentArgs {
 
 struct Loop {
     fsw: FlightSoftware,
+    /// The airship's flight software, when the scenario flies one (then it runs instead).
+    airship: Option<crate::airship::AirshipFlight>,
     pending: Option<StateMsg>,
     /// shares[j][tick % RING]
     shares: Vec<[Option<ShareMsg>; RING]>,
@@ -66,6 +137,18 @@ struct Loop {
     dropped: u64,
     ticks: u64,
     telemetry: Option<Telemetry>,
+    /// Next tick at which the share subscriptions change (`u64::MAX`: none), and where to say so.
+    resub_at: u64,
+    /// Last phase seen in a state message, and the tick it was first seen.
+    phase_seen: (usize, u64),
+    resub_tx: Option<mpsc::Sender<Wake>>,
+}
+
+/// What wakes the agent's main thread.
+enum Wake {
+    Exit(AgentExit),
+    /// The tick reached the next change of the share subscriptions.
+    Resub(u64),
 }
 
 impl Loop {
@@ -76,7 +159,10 @@ impl Loop {
         } else {
             None
         };
-        let (cmd, _) = self.fsw.update(&st, &self.relayed, leader.as_ref());
+        let (cmd, _) = match &mut self.airship {
+            Some(a) => a.update(&st),
+            None => self.fsw.update(&st, &self.relayed, leader.as_ref()),
+        };
         self.publish(&st, &cmd, None);
     }
 
@@ -111,6 +197,16 @@ impl Loop {
         let Some(st) = self.pending else { return };
         let phase = st.phase as usize;
         let k = st.tick;
+        if phase != self.phase_seen.0 {
+            self.phase_seen = (phase, k);
+            self.resub_at = k;
+        }
+        if k >= self.resub_at {
+            self.resub_at = u64::MAX;
+            if let Some(tx) = &self.resub_tx {
+                let _ = tx.send(Wake::Resub(k));
+            }
+        }
         self.scratch.clear();
         for &(j, _) in self.fsw.in_neighbours(phase) {
             let want = k.checked_sub(1);
@@ -138,7 +234,10 @@ impl Loop {
             None
         };
         self.pending = None;
-        let (cmd, share) = self.fsw.update(&st, &self.scratch, leader.as_ref());
+        let (cmd, share) = match &mut self.airship {
+            Some(a) => a.update(&st),
+            None => self.fsw.update(&st, &self.scratch, leader.as_ref()),
+        };
         self.publish(&st, &cmd, Some(&share));
     }
 }
@@ -163,11 +262,13 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let bus = Bus::open(&args.bus)?;
     let fsw = FlightSoftware::new(scn, index);
     let nbrs = fsw.all_in_neighbours();
+    let plan = SubSchedule::new(scn, &fsw);
     let pinned = fsw.ever_pinned();
     let n = scn.n_agents();
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
     let state = Arc::new(Mutex::new(Loop {
         fsw,
+        airship: crate::airship::AirshipFlight::new(scn, index),
         pending: None,
         shares: vec![[None; RING]; n],
         leader: [None; RING],
@@ -186,8 +287,14 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         dropped: 0,
         ticks: 0,
         telemetry: Telemetry::new(&args.telemetry, &args.id)?,
+        // The first state settles the subscriptions (from "everyone", so that an agent
+        // restarted mid-run hears its current neighbours at once).
+        resub_at: 0,
+        phase_seen: (0, 0),
+        resub_tx: None,
     }));
-    let (tx, rx) = mpsc::channel::<AgentExit>();
+    let (tx, rx) = mpsc::channel::<Wake>();
+    state.lock().unwrap_or_else(|p| p.into_inner()).resub_tx = Some(tx.clone());
 
     let mut subs = Vec::new();
     {
@@ -205,10 +312,10 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
             }
         })?);
     }
-    for &j in nbrs.iter().filter(|_| !via_world) {
+    let share_sub = |j: usize| {
         let st = state.clone();
         let key = keys.share(&scn.topology.nodes[j]);
-        subs.push(bus.subscribe(key, move |_, bytes| {
+        bus.subscribe(key, move |_, bytes| {
             let mut l = st.lock().unwrap_or_else(|p| p.into_inner());
             match decode::<ShareMsg>(bytes) {
                 Ok(m) if m.agent as usize == j => {
@@ -217,7 +324,28 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
                 }
                 _ => l.dropped += 1,
             }
-        })?);
+        })
+    };
+    // Share subscriptions by neighbour index, changed at run time by the plan.
+    let mut share_subs: Vec<Option<skein_core::bus::Sub>> = (0..n).map(|_| None).collect();
+    let apply_plan = |want: &[usize],
+                      share_subs: &mut Vec<Option<skein_core::bus::Sub>>|
+     -> Result<bool, SkeinError> {
+        let mut changed = false;
+        for (j, s) in share_subs.iter_mut().enumerate() {
+            let wanted = want.contains(&j);
+            if wanted && s.is_none() {
+                *s = Some(share_sub(j)?);
+                changed = true;
+            } else if !wanted && s.is_some() {
+                *s = None;
+                changed = true;
+            }
+        }
+        Ok(changed)
+    };
+    if !via_world {
+        apply_plan(&plan.all(), &mut share_subs)?;
     }
     if pinned && !via_world {
         let st = state.clone();
@@ -236,7 +364,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
         let tx = tx.clone();
         subs.push(bus.subscribe(keys.end(), move |_, bytes| {
             if decode::<EndMsg>(bytes).is_ok() {
-                let _ = tx.send(AgentExit::Finished);
+                let _ = tx.send(Wake::Exit(AgentExit::Finished));
             }
         })?);
     }
@@ -247,7 +375,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
             if alive {
                 let _ = seen_tx.send(());
             } else {
-                let _ = tx.send(AgentExit::WorldLost);
+                let _ = tx.send(Wake::Exit(AgentExit::WorldLost));
             }
         })?);
     }
@@ -307,7 +435,34 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
 
     let startup = Duration::from_secs_f64(scn.raw.time.startup_timeout);
     let exit = match seen_rx.recv_timeout(startup) {
-        Ok(()) => rx.recv().unwrap_or(AgentExit::WorldLost),
+        Ok(()) => loop {
+            // Topology schedule: re-subscribe here, outside the zenoh callbacks.
+            match rx.recv() {
+                Ok(Wake::Exit(e)) => break e,
+                Err(_) => break AgentExit::WorldLost,
+                Ok(Wake::Resub(k)) => {
+                    let (phase, since) = state.lock().unwrap_or_else(|p| p.into_inner()).phase_seen;
+                    let (want, next) = plan.want(k, phase, since);
+                    if !via_world {
+                        // Outside the lock: declaring a subscriber may run callbacks.
+                        match apply_plan(&want, &mut share_subs) {
+                            Ok(true) => {
+                                tracing::info!(id = %args.id, tick = k, phase, subs = ?want, "share subscriptions changed")
+                            }
+                            Ok(false) => {}
+                            Err(e) => tracing::error!(id = %args.id, "re-subscribing failed: {e}"),
+                        }
+                    }
+                    let mut l = state.lock().unwrap_or_else(|p| p.into_inner());
+                    // Already past `next` (or the phase changed meanwhile): redo on the next tick.
+                    l.resub_at = if l.phase_seen != (phase, since) {
+                        k
+                    } else {
+                        next.max(k + 1)
+                    };
+                }
+            }
+        },
         Err(_) => AgentExit::NoWorld,
     };
     let (ticks, dropped) = {
@@ -319,9 +474,48 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     };
     tracing::info!(id = %args.id, ticks, dropped, ?exit, "agent done");
     skein_core::bus::shutdown(
-        (subs, _token, event_pub, state),
+        (subs, share_subs, _token, event_pub, state),
         bus,
         Duration::from_secs(1),
     );
     Ok(exit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sched() -> SubSchedule {
+        // Phases at ticks 0, 150 and 250 (closer than 2·SUB_LEAD), neighbours {0}, {1}, {2}.
+        SubSchedule {
+            starts: vec![0, 150, 250],
+            sets: vec![vec![0], vec![1], vec![2]],
+        }
+    }
+
+    /// Overlapping switch windows keep every set that may be needed.
+    #[test]
+    fn overlapping_windows_keep_the_union() {
+        let s = sched();
+        assert_eq!(s.want(10, 0, 0), (vec![0], 50));
+        // From 50 phase 1 is coming; from 150 phase 2 is too.
+        assert_eq!(s.want(60, 0, 0), (vec![0, 1], 150));
+        assert_eq!(s.want(150, 0, 0), (vec![0, 1, 2], u64::MAX));
+        // Switch to 1 observed at 150: 0 is kept until 250, 2 is already wanted.
+        assert_eq!(s.want(150, 1, 150), (vec![0, 1, 2], 250));
+        // Switch to 2 observed at 250: 1 is kept until 350, 0 is gone.
+        assert_eq!(s.want(250, 2, 250), (vec![1, 2], 350));
+        assert_eq!(s.want(350, 2, 250), (vec![2], u64::MAX));
+    }
+
+    /// A stalled leader keeps the world in the old phase: nothing it still needs is dropped.
+    #[test]
+    fn late_switch_drops_nothing_still_needed() {
+        let s = sched();
+        // Still in phase 0 at tick 1000 (the schedule said 1 at 150 and 2 at 250).
+        assert_eq!(s.want(1000, 0, 0), (vec![0, 1, 2], u64::MAX));
+        // The switch to 1 finally seen at 1000: 0 stays until 1100.
+        assert_eq!(s.want(1000, 1, 1000), (vec![0, 1, 2], 1100));
+        assert_eq!(s.all(), vec![0, 1, 2]);
+    }
 }

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Wire protocol version; bump on any layout change.
-pub const WIRE_VERSION: u8 = 1;
+pub const WIRE_VERSION: u8 = 2;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
 pub const MAX_MSG: usize = 16 * 1024;
@@ -55,6 +55,8 @@ pub struct RigidSensed {
     pub quat: [f64; 4],
     /// Body angular rate, FRD, rad/s.
     pub omega: [f64; 3],
+    /// Air-relative velocity in the body frame (air-data probe), FRD, m/s.
+    pub air_vel: [f64; 3],
 }
 
 /// World → agent `i`, once per control tick.
@@ -75,6 +77,29 @@ pub struct StateMsg {
     pub leader: Option<LeaderMsg>,
     /// Number of in-neighbour [`ShareMsg`]s appended after this header (`shares = "world"`).
     pub n_shares: u16,
+    /// Vehicles the on-board proximity sensor sees (any vehicle, heard on the graph or not).
+    pub nearby: Nearby,
+}
+
+/// Most vehicles a proximity sensor reports.
+pub const MAX_NEARBY: usize = 4;
+
+/// Proximity-sensor return: relative positions (other − own, NED, m) and velocities (m/s) of
+/// the nearest vehicles within the sensing range, nearest first (a ranging radar's view). Collision avoidance cannot rely on the
+/// communication graph: in a sparse graph the vehicle about to hit you may be one you never hear.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Nearby {
+    pub n: u8,
+    pub rel: [[f64; 3]; MAX_NEARBY],
+    pub rel_vel: [[f64; 3]; MAX_NEARBY],
+}
+
+impl Nearby {
+    /// `(relative position, relative velocity)` of each return.
+    pub fn iter(&self) -> impl Iterator<Item = (&[f64; 3], &[f64; 3])> {
+        let n = (self.n as usize).min(MAX_NEARBY);
+        self.rel.iter().zip(&self.rel_vel).take(n)
+    }
 }
 
 /// Actuator command for one vehicle.
@@ -82,12 +107,24 @@ pub struct StateMsg {
 pub enum Actuation {
     /// Commanded rotor speeds, rpm, in the rotor order of eq. 3.12.
     Rotors([f64; 4]),
+    /// Airship: motor thrusts (N), tilt angles (rad) and fin deflections (rad).
+    Airship(AirshipAct),
+}
+
+/// Airship actuator command, eq. 3.18 order: `act = [f_FL f_FR f_BL f_BR θ_FL θ_FR θ_BL θ_BR
+/// ψ_TL ψ_TR ψ_BL ψ_BR]`, plus the guidance mode and mission leg (for the recording only).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AirshipAct {
+    pub act: [f64; 12],
+    pub mode: u8,
+    pub leg: u8,
 }
 
 impl Actuation {
     pub fn values(&self) -> &[f64] {
         match self {
             Actuation::Rotors(w) => w,
+            Actuation::Airship(a) => &a.act,
         }
     }
 }
@@ -303,6 +340,7 @@ mod tests {
             },
             leader: None,
             n_shares: 0,
+            nearby: Nearby::default(),
         };
         let mut buf = [0u8; MAX_MSG];
         let n = encode(&m, &mut buf).unwrap().len();

@@ -49,6 +49,8 @@ pub struct RawScenario {
     /// Scheduled faults, carried out by the launcher on the real processes.
     #[serde(default)]
     pub faults: Vec<FaultSpec>,
+    /// Airship mission, gains and criteria (`vehicle.kind = "airship"` only).
+    pub airship: Option<crate::scenario_airship::AirshipSpec>,
 }
 
 /// One scheduled fault: exactly one of `kill`, `restart`, `stop` (with `for`).
@@ -142,6 +144,8 @@ pub struct TopologySpec {
 #[serde(rename_all = "lowercase")]
 pub enum VehicleKind {
     Multirotor,
+    /// The §2.1.4 airship; needs an `[airship]` section (`params = "airship"`).
+    Airship,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -256,6 +260,19 @@ pub struct FormationSpec {
     /// phase's graph is relabelled with the same assignment, which leaves its spectrum intact.
     #[serde(default)]
     pub assign: bool,
+    /// Pinning gains g_i of the pinned nodes: `"file"` keeps the topology file's values;
+    /// `"in_degree"` sets g_i = d_i, the node's in-degree in each phase's graph (§4.2.2 gives
+    /// G = diag{d_1, …, d_N}), so the leader weighs as much as the neighbourhood.
+    #[serde(default)]
+    pub pin_gain: PinGain,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PinGain {
+    #[default]
+    File,
+    InDegree,
 }
 
 impl Default for FormationSpec {
@@ -263,6 +280,7 @@ impl Default for FormationSpec {
         Self {
             spacing: 2.0,
             assign: false,
+            pin_gain: PinGain::File,
         }
     }
 }
@@ -285,9 +303,11 @@ pub struct PhaseSpec {
 pub struct ControlSpec {
     /// `consensus`: second-order leader–follower consensus (eq. 4.6–4.9).
     pub law: String,
-    /// Position gain k_x, 1/s².
+    /// Position gain k_x, 1/s² (consensus only).
+    #[serde(default)]
     pub k_x: f64,
-    /// Velocity gain k_v, 1/s.
+    /// Velocity gain k_v, 1/s (consensus only).
+    #[serde(default)]
     pub k_v: f64,
     /// Limit on the commanded acceleration magnitude, m/s².
     #[serde(default = "a_max")]
@@ -314,14 +334,31 @@ pub struct ControlSpec {
     /// ESO bandwidth ω_o, rad/s (all observer poles at −ω_o).
     #[serde(default = "eso_bw")]
     pub eso_bandwidth: f64,
-    /// Saturation of ‖e_x‖, m (Remark 4.2.4): long transitions at bounded speed.
+    /// Saturation of the horizontal part of e_x, m (Remark 4.2.4): long transitions at bounded
+    /// speed.
     pub e_x_max: Option<f64>,
     /// Collision avoidance: neighbours closer than this push the agent away, m (0 = off).
     #[serde(default)]
     pub avoid_radius: f64,
-    /// Gain of the avoidance push, m/s² at contact.
+    /// Gain of the avoidance barrier k_avoid (R/r − 1), m/s² (reached at r = R/2).
     #[serde(default = "k_avoid")]
     pub k_avoid: f64,
+    /// Largest commanded tilt, deg: the horizontal part of the thrust vector is clipped so
+    /// the vertical part is never traded away.
+    #[serde(default = "tilt_max")]
+    pub tilt_max_deg: f64,
+    /// Smallest commanded vertical thrust, as a fraction of g: rotors never idle, so moment
+    /// authority stays (an upward disturbance estimate can otherwise cancel most of g).
+    #[serde(default = "thrust_min")]
+    pub thrust_min_g: f64,
+}
+
+fn tilt_max() -> f64 {
+    35.0
+}
+
+fn thrust_min() -> f64 {
+    0.3
 }
 
 fn k_avoid() -> f64 {
@@ -432,6 +469,9 @@ pub struct RecordingSpec {
     /// Agents also record their own estimates (`agents/<id>.rrd`, same recording id).
     #[serde(default)]
     pub agents: bool,
+    /// Write a `metrics.csv` row every this many ticks (summary metrics use every tick).
+    #[serde(default = "onep")]
+    pub csv_every: u64,
 }
 
 fn onep() -> u64 {
@@ -444,6 +484,7 @@ impl Default for RecordingSpec {
             rerun: true,
             every: 1,
             agents: false,
+            csv_every: 1,
         }
     }
 }
@@ -462,6 +503,9 @@ pub struct CriteriaSpec {
     pub messages_dropped: Option<f64>,
     /// Band on the worst formation error that counts as settled, m (default 0.5).
     pub settle_band: Option<f64>,
+    /// Settling band as a fraction of the transient's peak excursion (0.05 = 5% settling);
+    /// the band is the larger of this and `settle_band`.
+    pub settle_fraction: Option<f64>,
     /// Every phase after the first must settle within this, s.
     pub max_settle_time: Option<f64>,
     /// Largest steady formation offset allowed in any phase after the first, m.
@@ -544,7 +588,42 @@ impl Scenario {
         }
         let ticks = (raw.duration / raw.time.control_dt).round() as u64;
 
-        let Some(base) = MultirotorParams::named(&raw.vehicle.params) else {
+        let airship = raw.vehicle.kind == VehicleKind::Airship;
+        if airship {
+            let Some(a) = &raw.airship else {
+                return Err(err(
+                    "vehicle.kind",
+                    "kind = \"airship\" needs an [airship] section".into(),
+                ));
+            };
+            if raw.vehicle.params != "airship" {
+                return Err(err(
+                    "vehicle.params",
+                    format!(
+                        "unknown airship parameter set {:?}; known: [\"airship\"]",
+                        raw.vehicle.params
+                    ),
+                ));
+            }
+            if raw.control.law != "ndi" {
+                return Err(err(
+                    "control.law",
+                    format!("unknown airship law {:?}; known: ndi", raw.control.law),
+                ));
+            }
+            a.check().map_err(|(f, m)| err(&f, m))?;
+        } else if raw.airship.is_some() {
+            return Err(err(
+                "airship",
+                "[airship] needs vehicle.kind = \"airship\"".into(),
+            ));
+        }
+        let params = if airship {
+            "f450"
+        } else {
+            raw.vehicle.params.as_str()
+        };
+        let Some(base) = MultirotorParams::named(params) else {
             return Err(err(
                 "vehicle.params",
                 format!(
@@ -636,15 +715,15 @@ impl Scenario {
             ));
         }
         pos("formation.spacing", raw.formation.spacing)?;
-        if raw.control.law != "consensus" {
+        if !airship && raw.control.law != "consensus" {
             return Err(err(
                 "control.law",
                 format!("unknown law {:?}; known: consensus", raw.control.law),
             ));
         }
         for (f, v) in [
-            ("control.k_x", raw.control.k_x),
-            ("control.k_v", raw.control.k_v),
+            ("control.k_x", if airship { 1.0 } else { raw.control.k_x }),
+            ("control.k_v", if airship { 1.0 } else { raw.control.k_v }),
             ("control.a_max", raw.control.a_max),
             ("control.k_r", raw.control.k_r),
             ("control.k_omega", raw.control.k_omega),
@@ -652,8 +731,40 @@ impl Scenario {
             ("control.k_omega_yaw", raw.control.k_omega_yaw),
             ("control.eso_bandwidth", raw.control.eso_bandwidth),
             ("control.e_x_max", raw.control.e_x_max.unwrap_or(1.0)),
+            ("control.thrust_min_g", raw.control.thrust_min_g),
         ] {
             pos(f, v)?;
+        }
+        let c = &raw.control;
+        if !(c.tilt_max_deg > 0.0 && c.tilt_max_deg < 90.0) {
+            return Err(err(
+                "control.tilt_max_deg",
+                format!("must be in (0, 90), got {}", c.tilt_max_deg),
+            ));
+        }
+        if c.thrust_min_g > 1.0 {
+            return Err(err(
+                "control.thrust_min_g",
+                format!("must be <= 1 (a floor above hover), got {}", c.thrust_min_g),
+            ));
+        }
+        if c.avoid_radius < 0.0 || c.k_avoid < 0.0 {
+            let f = if c.avoid_radius < 0.0 {
+                "control.avoid_radius"
+            } else {
+                "control.k_avoid"
+            };
+            return Err(err(f, "must be >= 0".into()));
+        }
+        if let Some(fr) = raw
+            .criteria
+            .settle_fraction
+            .filter(|f| !(0.0..1.0).contains(f))
+        {
+            return Err(err(
+                "criteria.settle_fraction",
+                format!("must be in [0, 1), got {fr}"),
+            ));
         }
         for (f, v) in [
             ("noise.position", raw.noise.position),
@@ -667,6 +778,9 @@ impl Scenario {
         }
         if raw.recording.every == 0 {
             return Err(err("recording.every", "must be >= 1".into()));
+        }
+        if raw.recording.csv_every == 0 {
+            return Err(err("recording.csv_every", "must be >= 1".into()));
         }
 
         let mut phases = raw.phases.clone();
@@ -814,7 +928,17 @@ impl Scenario {
         let phase_topologies = phase_topologies
             .iter()
             .zip(&slots)
-            .map(|(t, s)| t.relabelled(s))
+            .map(|(t, s)| {
+                let mut t = t.relabelled(s);
+                if raw.formation.pin_gain == PinGain::InDegree {
+                    for i in 0..t.len() {
+                        if t.pin[i] > 0.0 {
+                            t.pin[i] = t.in_nbrs[i].iter().map(|&(_, a)| a).sum::<f64>().max(1.0);
+                        }
+                    }
+                }
+                t
+            })
             .collect();
         Ok(Scenario {
             slots,

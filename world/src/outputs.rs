@@ -84,11 +84,15 @@ pub struct Outputs {
     pub events: EventLog,
     pub viz: Option<Viz>,
     last_flush: Instant,
+    /// Write a `metrics.csv` row every this many ticks.
+    csv_every: u64,
     stats: Stats,
     line: String,
     /// Scratch: live agents this tick.
     live: Vec<usize>,
     started: Instant,
+    /// Airship mission metrics (airship scenarios).
+    airship: Option<crate::airship::metrics::AirshipMetrics>,
 }
 
 impl Outputs {
@@ -127,6 +131,17 @@ impl Outputs {
                 header.push_str(&format!(",{id}.{c}"));
             }
         }
+        let airship = world
+            .scn
+            .raw
+            .airship
+            .clone()
+            .filter(|_| world.airship.is_some());
+        if airship.is_some() {
+            header.push_str(&crate::airship::metrics::AirshipMetrics::header(
+                &world.scn.topology.nodes[0],
+            ));
+        }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
         let events = EventLog::create(&dir.join("events.log"))?;
         Ok(Self {
@@ -135,6 +150,7 @@ impl Outputs {
             events,
             viz,
             last_flush: Instant::now(),
+            csv_every: world.scn.raw.recording.csv_every.max(1),
             stats: Stats {
                 history: Vec::with_capacity(world.scn.ticks as usize + 1),
                 ..Stats::default()
@@ -142,6 +158,8 @@ impl Outputs {
             line: String::with_capacity(4096),
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
+            airship: airship
+                .map(|a| crate::airship::metrics::AirshipMetrics::new(a, world.scn.ticks as usize)),
         })
     }
 
@@ -201,60 +219,70 @@ impl Outputs {
             self.stats.err_count += live.len() as u64;
             self.stats.max_err_after_settle = self.stats.max_err_after_settle.max(emax);
         }
-        self.line.clear();
-        let _ = write!(
-            self.line,
-            "{},{},{},{},{},{},{},{},{}",
-            world.tick,
-            t,
-            world.phase(),
-            leader.x,
-            leader.y,
-            leader.z,
-            emax,
-            emean,
-            alt_min
-        );
-        for (i, e) in errs.iter().enumerate().take(n) {
-            let v = Multirotor::view(&world.bodies[i]);
-            let (roll, pitch, yaw) = v.q.euler_angles();
-            let alive = u8::from(world.status[i] != AgentStatus::Lost);
+        // Rows may be decimated (`[recording] csv_every`); the phase metrics above use every tick.
+        let due = world.tick.is_multiple_of(self.csv_every);
+        if due {
+            self.line.clear();
             let _ = write!(
                 self.line,
-                ",{},{},{},{},{},{},{},{},{},{},{},{}",
-                v.pos.x,
-                v.pos.y,
-                v.pos.z,
-                v.vel.x,
-                v.vel.y,
-                v.vel.z,
-                roll,
-                pitch,
-                yaw,
-                v.rpm.mean(),
-                e,
-                alive
+                "{},{},{},{},{},{},{},{},{}",
+                world.tick,
+                t,
+                world.phase(),
+                leader.x,
+                leader.y,
+                leader.z,
+                emax,
+                emean,
+                alt_min
             );
-            let r = &world.reports[i];
-            let d = world.aero_disturbance(i);
-            let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-            let _ = write!(
-                self.line,
-                ",{},{},{},{},{},{},{},{},{},{},{}",
-                r.acc_cmd[0],
-                r.acc_cmd[1],
-                r.acc_cmd[2],
-                r.d_hat[0],
-                r.d_hat[1],
-                r.d_hat[2],
-                d.x,
-                d.y,
-                d.z,
-                norm(&r.e_x),
-                norm(&r.e_v)
-            );
+            for (i, e) in errs.iter().enumerate().take(n) {
+                let v = Multirotor::view(&world.bodies[i]);
+                let (roll, pitch, yaw) = v.q.euler_angles();
+                let alive = u8::from(world.status[i] != AgentStatus::Lost);
+                let _ = write!(
+                    self.line,
+                    ",{},{},{},{},{},{},{},{},{},{},{},{}",
+                    v.pos.x,
+                    v.pos.y,
+                    v.pos.z,
+                    v.vel.x,
+                    v.vel.y,
+                    v.vel.z,
+                    roll,
+                    pitch,
+                    yaw,
+                    v.rpm.mean(),
+                    e,
+                    alive
+                );
+                let r = &world.reports[i];
+                let d = world.aero_disturbance(i);
+                let norm = |a: &[f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                let _ = write!(
+                    self.line,
+                    ",{},{},{},{},{},{},{},{},{},{},{}",
+                    r.acc_cmd[0],
+                    r.acc_cmd[1],
+                    r.acc_cmd[2],
+                    r.d_hat[0],
+                    r.d_hat[1],
+                    r.d_hat[2],
+                    d.x,
+                    d.y,
+                    d.z,
+                    norm(&r.e_x),
+                    norm(&r.e_v)
+                );
+            }
         }
-        let _ = writeln!(self.metrics, "{}", self.line);
+        // The airship's metrics see every tick; its columns go on the row when one is due.
+        if let Some(a) = &mut self.airship {
+            a.record(world, &mut self.line);
+        }
+        if due {
+            let _ = writeln!(self.metrics, "{}", self.line);
+        }
         self.live = live;
         if let Some(v) = &mut self.viz {
             v.log_tick(world, &errs[..n]);
@@ -387,6 +415,15 @@ impl Outputs {
             let v = get("min_separation_m");
             crit.push(("no_collision", v, l, v >= l));
         }
+        if let Some(a) = &self.airship {
+            // The formation metrics mean nothing for a lone airship.
+            metrics.retain(|(k, _)| {
+                !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
+            });
+            let (m, c) = a.finish(&world.wind_at(0));
+            metrics.extend(m);
+            crit.extend(c);
+        }
         let pass = crit.iter().all(|c| c.3);
         let mut s = String::new();
         s.push_str(&format!(
@@ -404,6 +441,29 @@ impl Outputs {
                 toml_f64(*l)
             ));
         }
+        // One row per phase: the settle time next to the graph's λ_min(L+G) and Fiedler value
+        // (the dissertation's scenario-2 comparison).
+        let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
+        for (k, ph) in world.scn.phases.iter().enumerate() {
+            let p = format!("phase{k}_{}", ph.formation);
+            s.push_str(&format!(
+                "\n[[phases]]\nindex = {k}\nstart_s = {}\nformation = {:?}\ntopology = {:?}\n",
+                toml_f64(ph.at),
+                ph.formation,
+                world.scn.phase_topologies[k].name
+            ));
+            for q in [
+                "lambda_min_lg",
+                "fiedler",
+                "settle_s",
+                "steady_offset_m",
+                "eso_rel_error",
+            ] {
+                if let Some(v) = get(&format!("{p}_{q}")) {
+                    s.push_str(&format!("{q} = {}\n", toml_f64(v)));
+                }
+            }
+        }
         let path = self.dir.join("summary.toml");
         std::fs::write(&path, s).map_err(|e| io(&path, e))?;
         self.flush();
@@ -414,12 +474,16 @@ impl Outputs {
 /// Per-phase settle time, steady offset and ESO error, plus the closest approach.
 ///
 /// A phase has settled once the worst agent's formation error stays within
-/// `criteria.settle_band` for the rest of the phase; its steady offset is the mean formation
-/// error over the phase's last 20%; the ESO error there is Σ‖d̂ − d‖ / Σ‖d‖ with d the true
-/// aerodynamic disturbance.
+/// `criteria.settle_band` (or `settle_fraction` of the transient's peak, if larger) of its
+/// steady value (its mean over the phase's last 20%) for the
+/// rest of the phase: without the ESO the steady value is a drag offset, not zero, and
+/// settling is about the transient dying out. The steady offset is the mean formation error
+/// over that tail; the ESO error there is Σ‖d̂ − d‖ / Σ‖d‖ with d the true aerodynamic
+/// disturbance. Each phase also reports its graph's λ_min(L + G) and Fiedler value.
 fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
     let scn = &world.scn;
     let band = scn.raw.criteria.settle_band.unwrap_or(0.5);
+    let frac = scn.raw.criteria.settle_fraction.unwrap_or(0.0);
     let mut out = Vec::new();
     let min_sep = h.iter().map(|r| r.min_sep).fold(f64::INFINITY, f64::min);
     out.push((
@@ -432,20 +496,34 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
             continue;
         };
         let name = format!("phase{k}_{}", ph.formation);
-        let settled_from = match rows.iter().rposition(|r| r.emax > band) {
+        let tail_start = first.t + 0.8 * (last.t - first.t);
+        let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t >= tail_start).collect();
+        let nt = tail.len().max(1) as f64;
+        let offset = tail.iter().map(|r| r.emean).sum::<f64>() / nt;
+        let steady_max = tail.iter().map(|r| r.emax).sum::<f64>() / nt;
+        // 5%-style settling: the band is also a fraction of the transient's peak excursion.
+        let peak = rows
+            .iter()
+            .map(|r| (r.emax - steady_max).abs())
+            .fold(0.0, f64::max);
+        let band = band.max(frac * peak);
+        let settled_from = match rows
+            .iter()
+            .rposition(|r| (r.emax - steady_max).abs() > band || r.emax.is_nan())
+        {
             None => Some(0),
             Some(p) if p + 1 < rows.len() => Some(p + 1),
             Some(_) => None,
         };
         let settle = settled_from.map_or(f64::NAN, |p| rows[p].t - first.t);
-        let tail_start = first.t + 0.8 * (last.t - first.t);
-        let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t >= tail_start).collect();
-        let offset = tail.iter().map(|r| r.emean).sum::<f64>() / tail.len().max(1) as f64;
         let (num, den) = tail
             .iter()
             .fold((0.0, 0.0), |a, r| (a.0 + r.eso_num, a.1 + r.eso_den));
         out.push((format!("{name}_settle_s"), settle));
         out.push((format!("{name}_steady_offset_m"), offset));
+        let spec = scn.phase_topologies[k].spectrum();
+        out.push((format!("{name}_lambda_min_lg"), spec.lambda_min_lg));
+        out.push((format!("{name}_fiedler"), spec.fiedler));
         if scn.raw.control.eso && den > 0.0 {
             out.push((format!("{name}_eso_rel_error"), num / den));
         }
