@@ -8,6 +8,8 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 
 mod bench;
+mod bench_cable;
+mod cable_run;
 mod check;
 mod faults;
 mod inject;
@@ -16,6 +18,7 @@ mod inspect;
 mod launcher;
 mod plot;
 mod plot_airship;
+mod plot_cable;
 mod procs;
 
 #[derive(Parser)]

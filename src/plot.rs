@@ -358,6 +358,9 @@ fn trajectories_3d(m: &Metrics, path: &Path) -> Result<bool> {
 
 /// Write every plot; returns how many files were written.
 pub fn run(run_dir: &Path) -> Result<usize> {
+    if crate::plot_cable::is_cable_run(run_dir) {
+        return crate::plot_cable::run(run_dir);
+    }
     register_font();
     let m = Metrics::load(&run_dir.join("metrics.csv"))?;
     let Some(t) = m.col("t") else {

@@ -2,6 +2,7 @@
 //! process that drives them over zenoh.
 
 pub mod airship;
+pub mod cable_world;
 pub mod dynamics;
 pub mod integrators;
 pub mod links;
@@ -10,6 +11,7 @@ pub mod process;
 pub mod sensing;
 pub mod sim;
 pub mod viz;
+pub mod viz_cable;
 pub mod wind;
 
 pub use sim::WorldCore;
