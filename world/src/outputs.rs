@@ -445,7 +445,8 @@ impl Outputs {
         // One row per phase: the settle time next to the graph's λ_min(L+G) and Fiedler value
         // (the dissertation's scenario-2 comparison).
         let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
-        for (k, ph) in world.scn.phases.iter().enumerate() {
+        let formation = world.airship.is_none();
+        for (k, ph) in world.scn.phases.iter().enumerate().filter(|_| formation) {
             let p = format!("phase{k}_{}", ph.formation);
             s.push_str(&format!(
                 "\n[[phases]]\nindex = {k}\nstart_s = {}\nformation = {:?}\ntopology = {:?}\n",
