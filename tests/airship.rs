@@ -72,7 +72,11 @@ fn trim_is_a_quarter_kilo_heavy() {
 }
 
 fn mission(name: &str, out: &TempDir, duration: Option<&str>, inproc: bool) -> common::Out {
-    let scn = format!("scenarios/airship/ndi-mission-{name}.toml");
+    scenario(&format!("ndi-mission-{name}"), out, duration, inproc)
+}
+
+fn scenario(name: &str, out: &TempDir, duration: Option<&str>, inproc: bool) -> common::Out {
+    let scn = format!("scenarios/airship/{name}.toml");
     let out = out.path().display().to_string();
     let mut args = vec!["run", &scn, "--no-plots", "--no-recording", "--out", &out];
     if let Some(d) = duration {
@@ -127,16 +131,60 @@ fn calm_and_wind_missions_pass() {
     }
 }
 
+/// TECS with the motor tilt locked forward (§3.2.2.3): the cruise scenario passes every
+/// criterion, distributed equals in-process byte for byte, and on the cruise legs every motor
+/// points along body x.
+#[test]
+fn tecs_cruise_flies_with_the_tilt_locked() {
+    let _g = heavy_lock();
+    let (a, b) = (TempDir::new("tecs-dist"), TempDir::new("tecs-inproc"));
+    let oa = scenario("tecs-cruise", &a, None, false);
+    let ob = scenario("tecs-cruise", &b, None, true);
+    assert_eq!(oa.code, Some(0), "{}", oa.describe());
+    assert_eq!(ob.code, Some(0), "{}", ob.describe());
+    let ma = std::fs::read_to_string(a.join("metrics.csv")).expect("distributed metrics");
+    let mb = std::fs::read_to_string(b.join("metrics.csv")).expect("inproc metrics");
+    assert!(ma == mb, "distributed and in-process metrics differ");
+    let s = read_summary(a.path());
+    let crit = s["criteria"].as_table().unwrap();
+    for k in [
+        "leg_cross_track_rms",
+        "altitude_hold",
+        "airspeed_hold",
+        "landing_distance",
+        "touchdown_speed",
+    ] {
+        assert_eq!(crit[k]["pass"].as_bool(), Some(true), "{k}");
+    }
+    let hdr: Vec<&str> = ma.lines().next().unwrap().split(',').collect();
+    let col = |n: &str| hdr.iter().position(|h| *h == n).unwrap();
+    let (mode, leg) = (col("airship1.mode"), col("airship1.leg"));
+    let tilts: Vec<usize> = ["fl", "fr", "bl", "br"]
+        .iter()
+        .map(|m| col(&format!("airship1.tilt_{m}")))
+        .collect();
+    let mut cruise = 0;
+    for line in ma.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        // Waypoint mode on legs 1-4 (leg 0 still turns the tilt down from the take-off).
+        if f[mode] == "1" && matches!(f[leg], "1" | "2" | "3" | "4") {
+            cruise += 1;
+            for &c in &tilts {
+                let t: f64 = f[c].parse().unwrap();
+                assert!(t.abs() < 1e-3, "tilt {t} on a cruise leg");
+            }
+        }
+    }
+    assert!(cruise > 10_000, "{cruise} cruise ticks");
+}
+
 /// `skein check` accepts both missions; a bad airship section is refused with the file, line
 /// and field, exit 2, before anything runs.
 #[test]
 fn airship_scenarios_check_and_bad_input_is_located() {
-    for name in ["calm", "wind"] {
+    for name in ["ndi-mission-calm", "ndi-mission-wind", "tecs-cruise"] {
         let o = run(
-            &[
-                "check",
-                &format!("scenarios/airship/ndi-mission-{name}.toml"),
-            ],
+            &["check", &format!("scenarios/airship/{name}.toml")],
             Duration::from_secs(30),
         );
         assert_eq!(o.code, Some(0), "{}", o.describe());

@@ -24,12 +24,28 @@ pub struct MissionSpec {
     /// Waypoints `[north, east, speed]` (m, m, m/s): `speed` is the airspeed on the leg
     /// leading to the waypoint. The last one is the landing spot.
     pub waypoints: Vec<[f64; 3]>,
+    /// Altitude above the start on the leg to each waypoint, m (one per waypoint); default:
+    /// `takeoff_altitude` on every leg. A change is flown as a ramp at `control.climb_max`
+    /// from the waypoint switch. The last entry is the altitude the landing approach holds
+    /// before the final descent.
+    #[serde(default)]
+    pub altitudes: Option<Vec<f64>>,
     /// Horizontal distance at which take-off (at altitude) and a waypoint count as reached, m.
     #[serde(default = "acc_radius")]
     pub acceptance_radius: f64,
     /// Horizontal distance to the landing spot below which the descent starts, m.
     #[serde(default = "descent_radius")]
     pub descent_radius: f64,
+}
+
+impl MissionSpec {
+    /// Altitude above the start on leg `k` (to waypoint `k`), m.
+    pub fn leg_altitude(&self, k: usize) -> f64 {
+        self.altitudes
+            .as_ref()
+            .and_then(|a| a.get(k.min(self.waypoints.len() - 1)).copied())
+            .unwrap_or(self.takeoff_altitude)
+    }
 }
 
 fn acc_radius() -> f64 {
@@ -73,12 +89,18 @@ pub struct AirshipControlSpec {
     pub k_l: f64,
     /// Yaw-rate limit in waypoint mode, rad/s.
     pub yaw_rate_max: f64,
-    /// Lock the motor tilt forward in waypoint mode and hold altitude with TECS (§3.2.2.3).
-    /// Experimental: not tuned yet (the shipped missions diverge with it); default false.
+    /// Lock the motor tilt forward on the cruise legs (every leg but the last, the landing
+    /// approach) and control airspeed and altitude with TECS (§3.2.2.3); default false.
     pub tecs: bool,
     /// TECS gains K_T and K_D (K_D > K_T), 1/s.
     pub k_t: f64,
     pub k_d: f64,
+    /// Fin actuator compensation bandwidth λ, rad/s (0: off). The fins are commanded
+    /// ψ + τ_fin λ (ψ_d − ψ), so the 1 s first-order servo reaches the allocated ψ_d with the
+    /// time constant 1/λ (within the ±fin_max limit). Needed with the tilt locked, where the fins
+    /// alone hold the Munk-unstable pitch.
+    #[serde(default)]
+    pub fin_bandwidth: f64,
 }
 
 impl Default for AirshipControlSpec {
@@ -103,6 +125,7 @@ impl Default for AirshipControlSpec {
             tecs: false,
             k_t: 0.5,
             k_d: 1.0,
+            fin_bandwidth: 0.0,
         }
     }
 }
@@ -124,6 +147,9 @@ pub struct AirshipCriteria {
     /// Largest heading error from into-the-wind during take-off climb and landing descent, deg
     /// (only evaluated when there is wind).
     pub max_heading_error_deg: Option<f64>,
+    /// Largest airspeed error from the leg's airspeed in waypoint mode after the transient
+    /// (legs that turn, change altitude or change airspeed), m/s.
+    pub max_airspeed_error: Option<f64>,
 }
 
 impl AirshipSpec {
@@ -146,7 +172,21 @@ impl AirshipSpec {
                 format!("waypoint {k}: speed must be > 0"),
             );
         }
+        if let Some(a) = &m.altitudes {
+            if a.len() != m.waypoints.len() {
+                return bad(
+                    "mission.altitudes",
+                    format!("need one per waypoint ({})", m.waypoints.len()),
+                );
+            }
+            if a.iter().any(|&h| h <= 0.0) {
+                return bad("mission.altitudes", "every altitude must be > 0".into());
+            }
+        }
         let c = &self.control;
+        if !(c.fin_bandwidth >= 0.0 && c.fin_bandwidth.is_finite()) {
+            return bad("control.fin_bandwidth", "must be >= 0".into());
+        }
         let positive = c
             .k_zeta
             .iter()

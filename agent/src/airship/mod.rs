@@ -35,6 +35,8 @@ pub enum Mode {
 const WIND_TAU: f64 = 2.0;
 /// Minimum descent rate in the final descent, m/s.
 const MIN_SINK: f64 = 0.25;
+/// TECS airspeed reference ramp, m/s²: from the airspeed at the lock to the leg's airspeed.
+const TECS_ACCEL: f64 = 0.5;
 /// Touch-down: the nose within this of its resting height, m.
 const TOUCHDOWN: f64 = 0.1;
 
@@ -63,6 +65,10 @@ pub struct AirshipFlight {
     start: Option<Vec3>,
     descending: bool,
     wind: Option<Vec3>,
+    /// Altitude reference above the start, m: ramps at `climb_max` to the leg's altitude.
+    alt_ref: Option<f64>,
+    /// TECS airspeed reference, m/s (None while TECS is off).
+    v_ref: Option<f64>,
     /// The flight software's model of its actuators: thrust, tilt, fin (first order).
     act: [f64; 12],
     cmd: [f64; 12],
@@ -73,10 +79,11 @@ impl AirshipFlight {
     /// `None` unless the scenario flies an airship.
     pub fn new(scn: &Scenario, index: usize) -> Option<Self> {
         let spec = scn.raw.airship.clone()?;
-        if spec.control.tecs {
+        if spec.control.tecs && spec.control.fin_bandwidth <= 0.0 {
             tracing::warn!(
-                "airship.control.tecs = true is experimental: tilt locked forward with TECS is not \
-                 tuned yet and diverges on the shipped missions"
+                "airship.control.tecs = true without fin_bandwidth: with the tilt locked the fins \
+                 alone hold the Munk-unstable pitch, and through the bare 1 s fin servo they \
+                 cannot (it diverges); set fin_bandwidth (tecs-cruise.toml uses 5 rad/s)"
             );
         }
         let model = Airship::new(AirshipParams::default(), false);
@@ -99,6 +106,8 @@ impl AirshipFlight {
             start: None,
             descending: false,
             wind: None,
+            alt_ref: None,
+            v_ref: None,
             act: [0.0; 12],
             cmd: [0.0; 12],
             signals: AirshipSignals::default(),
@@ -146,7 +155,18 @@ impl AirshipFlight {
         let (roll, pitch, yaw) = q.euler_angles();
         let c = self.spec.control.clone();
         let m = &self.spec.mission;
-        let cruise_z = start.z - m.takeoff_altitude;
+        // Altitude reference: the leg's altitude, reached by a ramp at climb_max (take-off
+        // climbs to the take-off altitude by its own guidance).
+        let leg_alt = match self.mode {
+            Mode::TakeOff => m.takeoff_altitude,
+            _ => m.leg_altitude(self.leg),
+        };
+        let prev_ref = self.alt_ref.unwrap_or(m.takeoff_altitude);
+        let step = c.climb_max * self.dt;
+        let alt_ref = prev_ref + (leg_alt - prev_ref).clamp(-step, step);
+        let alt_rate = (alt_ref - prev_ref) / self.dt;
+        self.alt_ref = Some(alt_ref);
+        let cruise_z = start.z - alt_ref;
         let n_wp = m.waypoints.len();
 
         // Guidance → commanded [u, w, r] and the pitch target.
@@ -204,18 +224,28 @@ impl AirshipFlight {
                 let zdot = (c.k_alt * (cruise_z - pos.z) - 0.5 * c.k_alt * vel.z)
                     .clamp(-c.climb_max, c.climb_max);
                 let w = zdot - wind_b.z;
-                if c.tecs {
+                // TECS with the tilt locked forward on the cruise legs; the landing approach
+                // (the last leg) slows to hover speeds, where only the free tilt controls.
+                if c.tecs && !last {
                     let vt = v_air.norm();
                     let alpha = v_air.z.atan2(v_air.x.max(0.1));
                     let beta = (v_air.y / vt.max(0.1)).clamp(-1.0, 1.0).asin();
+                    // Airspeed reference: a ramp from the airspeed at the lock (ḣ-like
+                    // feed-forward V̇_d), so the hover-to-cruise acceleration does not
+                    // saturate the thrust while the fins are still weak.
+                    let v0 = self.v_ref.unwrap_or(vt);
+                    let dv = TECS_ACCEL * self.dt;
+                    let v_ref = v0 + (speed - v0).clamp(-dv, dv);
+                    let v_rate = (v_ref - v0) / self.dt;
+                    self.v_ref = Some(v_ref);
                     let out = self.tecs.update(
                         -pos.z + start.z,
                         -vel.z,
                         vt,
-                        m.takeoff_altitude,
-                        0.0,
-                        speed,
-                        0.0,
+                        alt_ref,
+                        alt_rate,
+                        v_ref,
+                        v_rate,
                         alpha,
                         beta,
                         0.0,
@@ -264,9 +294,18 @@ impl AirshipFlight {
             }
             let sigma = fin_share(v_air.norm(), c.hover_speed, c.forward_speed);
             let mu_tau = Vec3::new(mu[2], mu[3], mu[4]);
-            let fins = self
+            let mut fins = self
                 .alloc
                 .fins(&self.model, &fins_now, &v_air, &omega, &mu_tau, sigma);
+            if c.fin_bandwidth > 0.0 {
+                // Fin servo compensation: command past the allocated deflection so the 1 s
+                // first-order servo reaches it with the time constant 1/λ.
+                let lead = self.model.p.tau_fin * c.fin_bandwidth;
+                let lim = self.model.p.fin_max;
+                for (d, now) in fins.iter_mut().zip(&fins_now) {
+                    *d = (now + lead * (*d - now)).clamp(-lim, lim);
+                }
+            }
             let nu = if tecs_fx.is_some() {
                 self.alloc.motors_locked(&mu)
             } else {

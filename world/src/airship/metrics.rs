@@ -31,6 +31,7 @@ struct Row {
     pos: Vec3,
     vel: Vec3,
     yaw: f64,
+    airspeed: f64,
     gear_contact: bool,
 }
 
@@ -118,6 +119,7 @@ impl AirshipMetrics {
             pos,
             vel,
             yaw,
+            airspeed: v.v_rel.norm(),
             gear_contact,
         });
         let _ = write!(line, ",{mode},{leg},{xt},{}", start.z - pos.z);
@@ -139,9 +141,11 @@ impl AirshipMetrics {
         let c = &self.spec.criteria;
         let transient = c.turn_transient.unwrap_or(20.0);
         let n_legs = self.spec.mission.waypoints.len();
-        let cruise_alt = self.spec.mission.takeoff_altitude;
+        let mission = &self.spec.mission;
+        let cruise_alt = mission.takeoff_altitude;
         let mut worst_rms: f64 = 0.0;
         let mut alt_err: f64 = 0.0;
+        let mut speed_err: f64 = 0.0;
         for k in 0..n_legs {
             let rows: Vec<&Row> = self
                 .rows
@@ -158,11 +162,20 @@ impl AirshipMetrics {
                 let (a0, b0) = self.leg(&start, k - 1);
                 (b0.y - a0.y).atan2(b0.x - a0.x)
             };
-            let skip = if wrap(course - before).abs() > TURN {
-                transient
+            // Leg 0 starts from the take-off hover (airspeed 0, take-off altitude).
+            let (alt_before, speed_before) = if k == 0 {
+                (cruise_alt, 0.0)
             } else {
-                0.0
+                (mission.leg_altitude(k - 1), mission.waypoints[k - 1][2])
             };
+            let (alt_k, speed_k) = (mission.leg_altitude(k), mission.waypoints[k][2]);
+            // Transients left out: a turn (all three), an altitude change (altitude and
+            // airspeed), an airspeed change (airspeed).
+            let turn = wrap(course - before).abs() > TURN;
+            let climb = (alt_k - alt_before).abs() > 0.5;
+            let accel = (speed_k - speed_before).abs() > 0.5;
+            let after = |on: bool| first.t + if on { transient } else { 0.0 };
+            let skip = if turn { transient } else { 0.0 };
             let steady: Vec<&&Row> = rows.iter().filter(|r| r.t >= first.t + skip).collect();
             if steady.is_empty() {
                 continue;
@@ -174,12 +187,18 @@ impl AirshipMetrics {
             let rms = (ss / steady.len() as f64).sqrt();
             worst_rms = worst_rms.max(rms);
             m.push((format!("leg{k}_xtrack_rms_m"), rms));
-            for r in &steady {
-                alt_err = alt_err.max(((start.z - r.pos.z) - cruise_alt).abs());
+            for r in &rows {
+                if r.t >= after(turn || climb) {
+                    alt_err = alt_err.max(((start.z - r.pos.z) - alt_k).abs());
+                }
+                if r.t >= after(turn || climb || accel) {
+                    speed_err = speed_err.max((r.airspeed - speed_k).abs());
+                }
             }
         }
         m.push(("max_leg_xtrack_rms_m".into(), worst_rms));
         m.push(("max_altitude_error_m".into(), alt_err));
+        m.push(("max_airspeed_error_mps".into(), speed_err));
         let landed = last.mode == 3;
         let land_dist = if landed {
             ((last.pos.x - start.x).powi(2) + (last.pos.y - start.y).powi(2)).sqrt()
@@ -232,6 +251,7 @@ impl AirshipMetrics {
         };
         push("leg_cross_track_rms", worst_rms, c.max_leg_xtrack_rms, true);
         push("altitude_hold", alt_err, c.max_altitude_error, true);
+        push("airspeed_hold", speed_err, c.max_airspeed_error, true);
         push("landing_distance", land_dist, c.max_landing_distance, true);
         push("touchdown_speed", td.abs(), c.max_touchdown_speed, true);
         if windy {
