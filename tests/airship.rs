@@ -212,6 +212,16 @@ fn airship_scenarios_check_and_bad_input_is_located() {
         ),
         ("law = \"ndi\"", "law = \"consensus\"", "control.law"),
         ("k_d = 1.0", "k_d = 0.1", "airship.control.k_d"),
+        (
+            "takeoff_altitude = 25.0",
+            "takeoff_altitude = 25.0\naltitudes = [25.0, 30.0]",
+            "airship.mission.altitudes",
+        ),
+        (
+            "k_d = 1.0",
+            "k_d = 1.0\nfin_bandwidth = -1.0",
+            "airship.control.fin_bandwidth",
+        ),
     ] {
         assert!(base.contains(from), "{from}");
         let p = d.write("bad.toml", &base.replacen(from, to, 1));

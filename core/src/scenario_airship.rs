@@ -222,3 +222,37 @@ impl AirshipSpec {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mission(altitudes: Option<Vec<f64>>) -> MissionSpec {
+        MissionSpec {
+            takeoff_altitude: 25.0,
+            waypoints: vec![[100.0, 0.0, 10.0], [0.0, 0.0, 4.0]],
+            altitudes,
+            acceptance_radius: acc_radius(),
+            descent_radius: descent_radius(),
+        }
+    }
+
+    #[test]
+    fn leg_altitudes_default_to_the_take_off_altitude() {
+        let m = mission(None);
+        assert_eq!(m.leg_altitude(0), 25.0);
+        assert_eq!(m.leg_altitude(5), 25.0);
+        let m = mission(Some(vec![40.0, 30.0]));
+        assert_eq!(m.leg_altitude(0), 40.0);
+        // Past the last leg (landing): the last leg's altitude.
+        assert_eq!(m.leg_altitude(2), 30.0);
+        let spec = |m| AirshipSpec {
+            mission: m,
+            control: AirshipControlSpec::default(),
+            criteria: AirshipCriteria::default(),
+        };
+        assert!(spec(mission(Some(vec![40.0, 30.0]))).check().is_ok());
+        let e = spec(mission(Some(vec![40.0]))).check().unwrap_err();
+        assert_eq!(e.0, "airship.mission.altitudes");
+    }
+}
