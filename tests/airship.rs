@@ -133,7 +133,7 @@ fn calm_and_wind_missions_pass() {
 
 /// TECS with the motor tilt locked forward (§3.2.2.3): the cruise scenario passes every
 /// criterion, distributed equals in-process byte for byte, and on the cruise legs every motor
-/// points along body x.
+/// points along body x; its wind twin passes too.
 #[test]
 fn tecs_cruise_flies_with_the_tilt_locked() {
     let _g = heavy_lock();
@@ -176,13 +176,34 @@ fn tecs_cruise_flies_with_the_tilt_locked() {
         }
     }
     assert!(cruise > 10_000, "{cruise} cruise ticks");
+    // The wind twin (4 m/s from North to South), in-process.
+    let w = TempDir::new("tecs-wind");
+    let o = scenario("tecs-cruise-wind", &w, None, true);
+    assert_eq!(o.code, Some(0), "{}", o.describe());
+    let s = read_summary(w.path());
+    let crit = s["criteria"].as_table().unwrap();
+    for k in [
+        "leg_cross_track_rms",
+        "altitude_hold",
+        "airspeed_hold",
+        "landing_distance",
+        "touchdown_speed",
+        "heading_into_wind",
+    ] {
+        assert_eq!(crit[k]["pass"].as_bool(), Some(true), "wind {k}");
+    }
 }
 
 /// `skein check` accepts both missions; a bad airship section is refused with the file, line
 /// and field, exit 2, before anything runs.
 #[test]
 fn airship_scenarios_check_and_bad_input_is_located() {
-    for name in ["ndi-mission-calm", "ndi-mission-wind", "tecs-cruise"] {
+    for name in [
+        "ndi-mission-calm",
+        "ndi-mission-wind",
+        "tecs-cruise",
+        "tecs-cruise-wind",
+    ] {
         let o = run(
             &["check", &format!("scenarios/airship/{name}.toml")],
             Duration::from_secs(30),

@@ -147,8 +147,9 @@ pub struct AirshipCriteria {
     /// Largest heading error from into-the-wind during take-off climb and landing descent, deg
     /// (only evaluated when there is wind).
     pub max_heading_error_deg: Option<f64>,
-    /// Largest airspeed error from the leg's airspeed in waypoint mode after the transient
-    /// (legs that turn, change altitude or change airspeed), m/s.
+    /// Largest airspeed error from the leg's airspeed (raised, as the flight software raises
+    /// it, to keep `min_ground_speed` in the scenario's wind) in waypoint mode after the
+    /// transient (legs that turn, change altitude or change airspeed), m/s.
     pub max_airspeed_error: Option<f64>,
 }
 

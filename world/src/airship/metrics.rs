@@ -168,7 +168,12 @@ impl AirshipMetrics {
             } else {
                 (mission.leg_altitude(k - 1), mission.waypoints[k - 1][2])
             };
-            let (alt_k, speed_k) = (mission.leg_altitude(k), mission.waypoints[k][2]);
+            // The leg's airspeed, raised as the flight software raises it so the ground
+            // speed along the leg stays at least `min_ground_speed` in the (true) wind.
+            let e = (b - a) / (b - a).norm().max(1e-9);
+            let (w_par, w_perp) = (wind.x * e.x + wind.y * e.y, wind.y * e.x - wind.x * e.y);
+            let need = (self.spec.control.min_ground_speed - w_par).hypot(w_perp);
+            let (alt_k, speed_k) = (mission.leg_altitude(k), mission.waypoints[k][2].max(need));
             // Transients left out: a turn (all three), an altitude change (altitude and
             // airspeed), an airspeed change (airspeed).
             let turn = wrap(course - before).abs() > TURN;
