@@ -1,46 +1,89 @@
 //! `skein run` for cable scenarios (`kind = "cable"`): the N-link cable against the catenary,
 //! and the open-loop slung-load systems under the Lie-group VI and RK4 side by side.
 //!
-//! These runs are world-only, in this process: the dissertation's §2.2.3 cases are open loop
-//! (each vehicle's thrust is vertical and the vehicles together carry the total weight), so
-//! each vehicle's "flight software" is an in-process open-loop agent driving a `CableWorld`
-//! through its sensed view and command, not an agent process. Outputs follow the other runs: `metrics.csv`,
-//! `summary.toml` (metrics and criteria), `events.log`, `recording.rrd` and `plots/`.
+//! Vehicles stay agents. `skein run` on a dynamic cable scenario launches, as for the
+//! multirotors, a world process (`skein world`, which integrates the whole coupled
+//! vehicles–cables–payload system and owns the clock, here in this module's [`run_dynamic`])
+//! and one agent process per vehicle (`skein agent --id uavN`, running
+//! `skein_agent::cable::CableFlight`), in lockstep over zenoh on 127.0.0.1 (the world hosts
+//! the router on a free port). Every control tick (`control_dt`, default 10 ms = 10 physics
+//! substeps at h = 1 ms) the world sends each agent a `CableStateMsg` — its own state plus what
+//! it senses of the cable (direction of its last link, payload attachment point relative to
+//! it) — and takes back a `CableCmdMsg` (thrust and moment), held over the tick's substeps.
+//!
+//! VI and RK4 side by side: the world steps both integrator copies each tick; the state
+//! message carries the agent's view in each copy and the agent answers with one command per
+//! copy (the open-loop law gives the same one to both), so the copies differ only in the
+//! integrator.
+//!
+//! Faults as for multirotors: an agent whose liveliness token vanishes is `agent_lost` (the
+//! world stops waiting for it and holds its last command), one that misses `agent_timeout`
+//! is `agent_hung`; agents exit when the world's token vanishes. `--inproc` calls the same
+//! `CableFlight` from the same loop with no zenoh, so its `metrics.csv` is bit-identical.
+//! The catenary has no vehicles and stays world-only in this process.
+//!
+//! Outputs follow the other runs: `metrics.csv`, `summary.toml` (metrics and criteria),
+//! `events.log`, `recording.rrd`, `plots/` and (distributed) `processes.toml` and `logs/`.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use nalgebra::DVector;
-use skein_core::math::{Mat3, Vec3, GRAVITY};
+use skein_agent::cable::CableFlight;
+use skein_core::math::{Vec3, GRAVITY};
+use skein_core::msg::{
+    CableCmdMsg, CableSensed, CableStateMsg, EndReason, MAX_COPIES, WIRE_VERSION,
+};
 use skein_core::scenario_cable::{CableModel, CableScenario};
-use skein_world::cable_world::CableWorld;
+use skein_world::cable_process::CableBus;
+use skein_world::cable_world::{build, from_wire, to_wire, CableWorld};
 use skein_world::dynamics::cable;
 use skein_world::dynamics::catenary::Catenary;
-use skein_world::dynamics::chain::VehicleSense;
-use skein_world::dynamics::chain::{CableSystem, EndInput};
-use skein_world::dynamics::slung::{self, CableParams, VehicleMass};
-use skein_world::dynamics::{coop_point, coop_rigid};
+use skein_world::dynamics::chain::EndInput;
+use skein_world::dynamics::slung;
 use skein_world::integrators::lie_vi::{CableIntegrator, ViSettings};
 use skein_world::viz_cable::CableViz;
 
 use crate::launcher::RunArgs;
 
-/// Run a cable scenario; returns the exit code (0 pass, 1 a criterion failed).
-pub fn run(a: &RunArgs) -> Result<u8> {
-    let mut scn = CableScenario::load(&a.scenario)?;
-    if let Some(d) = a.duration {
+fn load(path: &Path, duration: Option<f64>) -> Result<CableScenario> {
+    let mut scn = CableScenario::load(path)?;
+    if let Some(d) = duration {
         scn.raw.duration = d;
     }
     check_criteria(&scn)?;
+    Ok(scn)
+}
+
+/// Run a cable scenario; returns the exit code (0 pass, 1 a criterion failed).
+pub fn run(a: &RunArgs) -> Result<u8> {
+    let scn = load(&a.scenario, a.duration)?;
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", scn.raw.name, crate::launcher::now_stamp()))
     });
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let rrd = (!a.no_recording && scn.raw.recording.rerun).then(|| out.join("recording.rrd"));
     let t0 = Instant::now();
+    if scn.model != CableModel::Catenary && !a.inproc {
+        if a.secure || a.realtime.is_some() {
+            anyhow::bail!("cable runs support neither --secure nor --realtime yet");
+        }
+        println!(
+            "skein run {} ({:?}, distributed: world + {} agent processes, open loop): {} s at h = {} s, control_dt = {} s, with {:?} -> {}",
+            scn.raw.name,
+            scn.model,
+            scn.vehicle_ids().len(),
+            scn.raw.duration,
+            scn.raw.h,
+            scn.raw.control_dt,
+            scn.raw.integrators,
+            out.display()
+        );
+        return distributed(a, &scn, &out, t0);
+    }
     let mut res = match scn.model {
         CableModel::Catenary => {
             println!(
@@ -52,27 +95,229 @@ pub fn run(a: &RunArgs) -> Result<u8> {
         }
         _ => {
             println!(
-                "skein run {} ({:?}, world-only, open loop): {} s at h = {} s with {:?} -> {}",
+                "skein run {} ({:?}, in-process, open loop): {} s at h = {} s, control_dt = {} s, with {:?} -> {}",
                 scn.raw.name,
                 scn.model,
                 scn.raw.duration,
                 scn.raw.h,
+                scn.raw.control_dt,
                 scn.raw.integrators,
                 out.display()
             );
-            run_dynamic(&scn, &out, rrd.as_deref())?
+            let fsw = (0..scn.vehicle_ids().len())
+                .map(|i| CableFlight::new(&scn, i))
+                .collect::<Result<Vec<_>, _>>()?;
+            run_dynamic(&scn, &out, rrd.as_deref(), &mut Agents::InProc(fsw))?
         }
     };
     res.metrics
         .insert("wall_time_s".into(), t0.elapsed().as_secs_f64());
     let code = write_summary(&scn, &out, &res)?;
+    plots(a, &out);
+    print_summary(&scn, &res, code, t0.elapsed().as_secs_f64(), &out);
+    Ok(code)
+}
+
+fn plots(a: &RunArgs, out: &Path) {
     if !a.no_plots {
-        match crate::plot_cable::run(&out) {
+        match crate::plot_cable::run(out) {
             Ok(n) => println!("wrote {n} plots to {}", out.join("plots").display()),
             Err(e) => eprintln!("plots: {e:#}"),
         }
     }
-    print_summary(&scn, &res, code, t0.elapsed().as_secs_f64(), &out);
+}
+
+/// `skein run` of a dynamic cable scenario as separate processes: the world and one agent
+/// per vehicle, as children; then the plots and the summary from the world's summary.toml.
+fn distributed(a: &RunArgs, scn: &CableScenario, out: &Path, t0: Instant) -> Result<u8> {
+    use crate::launcher::{free_port, spawn_env, wait_port, write_processes, Proc};
+    let exe = std::env::current_exe().context("locating the skein binary")?;
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs)?;
+    let scen = a.scenario.display().to_string();
+    let run_id = format!(
+        "{}-{}-{}",
+        scn.raw.name,
+        crate::launcher::now_stamp(),
+        std::process::id()
+    );
+    let (world_net, peer_net, port) = match &a.zenoh_connect {
+        Some(ep) => (
+            vec!["--zenoh-connect".to_string(), ep.clone()],
+            vec!["--zenoh-connect".to_string(), ep.clone()],
+            None,
+        ),
+        None => {
+            let port = free_port()?;
+            let ep = format!("tcp/127.0.0.1:{port}");
+            (
+                vec!["--zenoh-listen".into(), ep.clone(), "--lowlatency".into()],
+                vec!["--zenoh-connect".into(), ep, "--lowlatency".into()],
+                Some(port),
+            )
+        }
+    };
+    let mut wargs: Vec<String> = vec![
+        "world".into(),
+        "--scenario".into(),
+        scen.clone(),
+        "--run-id".into(),
+        run_id.clone(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    wargs.extend(world_net);
+    if let Some(d) = a.duration {
+        wargs.extend(["--duration".into(), d.to_string()]);
+    }
+    if a.no_recording {
+        wargs.push("--no-recording".into());
+    }
+    let mut procs = vec![Proc {
+        id: "world".into(),
+        child: spawn_env(&exe, &wargs, &logs.join("world.log"), &[])?,
+    }];
+    let ptoml = out.join("processes.toml");
+    write_processes(&ptoml, &procs)?;
+    if let Some(port) = port {
+        if let Err(e) = wait_port(port, &mut procs[0].child, Duration::from_secs(30)) {
+            for p in &mut procs {
+                let _ = p.child.kill();
+                let _ = p.child.wait();
+            }
+            return Err(e);
+        }
+    }
+    for id in scn.vehicle_ids() {
+        let mut aargs: Vec<String> = vec![
+            "agent".into(),
+            "--id".into(),
+            id.clone(),
+            "--scenario".into(),
+            scen.clone(),
+            "--run-id".into(),
+            run_id.clone(),
+        ];
+        aargs.extend(peer_net.iter().cloned());
+        procs.push(Proc {
+            child: spawn_env(&exe, &aargs, &logs.join(format!("{id}.log")), &[])?,
+            id,
+        });
+    }
+    write_processes(&ptoml, &procs)?;
+    println!("processes ({}):", ptoml.display());
+    for p in &procs {
+        print!("  {}={}", p.id, p.child.id());
+    }
+    println!();
+    let status = procs[0].child.wait()?;
+    // Agents exit on the world's end message or on losing its token.
+    let t1 = Instant::now();
+    let mut bad = Vec::new();
+    for p in procs.iter_mut().skip(1) {
+        loop {
+            match p.child.try_wait()? {
+                Some(st) => {
+                    if st.code() != Some(0) {
+                        bad.push(format!("{}:{:?}", p.id, st.code()));
+                    }
+                    break;
+                }
+                None if t1.elapsed() > Duration::from_secs(5) => {
+                    let _ = p.child.kill();
+                    let _ = p.child.wait();
+                    bad.push(format!("{}:killed", p.id));
+                    eprintln!("{} did not exit after the world; killed", p.id);
+                    break;
+                }
+                None => std::thread::sleep(Duration::from_millis(10)),
+            }
+        }
+    }
+    if !bad.is_empty() {
+        eprintln!("processes that did not finish cleanly: {}", bad.join(" "));
+    }
+    let path = out.join("summary.toml");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        eprintln!(
+            "world exited with {:?} without a summary; see {}",
+            status.code(),
+            logs.join("world.log").display()
+        );
+        return Ok(1);
+    };
+    let t: toml::Table = text
+        .parse()
+        .with_context(|| format!("parsing {}", path.display()))?;
+    let mut res = RunResult::default();
+    if let Some(m) = t.get("metrics").and_then(|m| m.as_table()) {
+        for (k, v) in m {
+            if let Some(f) = v.as_float() {
+                res.metrics.insert(k.clone(), f);
+            }
+        }
+    }
+    let all = t
+        .get("criteria")
+        .and_then(|c| c.as_table())
+        .is_some_and(|c| {
+            c.values()
+                .all(|v| v.get("pass").and_then(|p| p.as_bool()) == Some(true))
+        });
+    let code = if all && matches!(status.code(), Some(0)) {
+        0
+    } else {
+        1
+    };
+    plots(a, out);
+    print_summary(scn, &res, code, t0.elapsed().as_secs_f64(), out);
+    Ok(code)
+}
+
+/// `skein world` on a dynamic cable scenario: the world process of a distributed cable run.
+pub fn world_process(a: &crate::procs::WorldCmd) -> Result<u8> {
+    let scn = load(&a.scenario, a.duration)?;
+    if scn.model == CableModel::Catenary {
+        anyhow::bail!("the catenary has no vehicles: run it with `skein run`");
+    }
+    let run_id = a.net.run_id.clone().unwrap_or_else(|| scn.raw.name.clone());
+    let out = &a.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let rrd = (!a.no_recording && scn.raw.recording.rerun).then(|| out.join("recording.rrd"));
+    let t0 = Instant::now();
+    let cfg = crate::procs::bus_config(&a.net, true)?;
+    let ids = scn.vehicle_ids();
+    let mut bus = CableBus::open(
+        &cfg,
+        &run_id,
+        &ids,
+        Duration::from_secs_f64(scn.raw.agent_timeout),
+    )?;
+    bus.wait_agents(Duration::from_secs(30))?;
+    tracing::info!(
+        agents = ids.len(),
+        startup_ms = t0.elapsed().as_millis() as u64,
+        "all agents up; running"
+    );
+    println!("all agents up; running");
+    let mut agents = Agents::Bus(Box::new(bus));
+    let ticks = (scn.raw.duration / scn.raw.h).round() as u64 / scn.substeps();
+    let res = run_dynamic(&scn, out, rrd.as_deref(), &mut agents);
+    if let Agents::Bus(b) = agents {
+        b.finish(
+            ticks,
+            if res.is_ok() {
+                EndReason::Finished
+            } else {
+                EndReason::Aborted
+            },
+        );
+    }
+    let mut res = res?;
+    res.metrics
+        .insert("wall_time_s".into(), t0.elapsed().as_secs_f64());
+    let code = write_summary(&scn, out, &res)?;
+    print_summary(&scn, &res, code, t0.elapsed().as_secs_f64(), out);
     Ok(code)
 }
 
@@ -170,6 +415,14 @@ fn metric_names(scn: &CableScenario) -> Vec<String> {
             ] {
                 v.push(k.into());
             }
+        }
+        for k in [
+            "control_ticks",
+            "commands_held",
+            "commands_rejected",
+            "run_realtime_factor",
+        ] {
+            v.push(k.into());
         }
     }
     v.push("wall_time_s".into());
@@ -394,57 +647,35 @@ fn wall_ms() -> u128 {
 
 // ---------------------------------------------------------------- dynamics (Fig. 2.22–2.26)
 
-fn build(scn: &CableScenario) -> Result<(CableSystem, DVector<f64>)> {
-    let r = &scn.raw;
-    let g = r.gravity.unwrap_or(GRAVITY);
-    let v = r.vehicles.as_ref().expect("validated");
-    let c = r.cable.as_ref().expect("validated");
-    let p = r.payload.as_ref().expect("validated");
-    let init = r.initial.as_ref().expect("validated");
-    let vm = VehicleMass {
-        mass: v.mass,
-        inertia: Mat3::from_diagonal(&arr(v.inertia)),
-    };
-    let cp = CableParams {
-        links: c.links,
-        length: c.length,
-        link_mass: c.link_mass,
-    };
-    let x0 = arr(init.payload_position);
-    let el = init.elevation_deg.to_radians();
-    Ok(match scn.model {
-        CableModel::Slung => {
-            let sys = slung::system(&vm, &cp, p.mass, g)?;
-            let s = slung::initial_state(&sys, x0, el);
-            (sys, s)
-        }
-        CableModel::CoopPoint => {
-            let sys = coop_point::system(v.count, &vm, &cp, p.mass, g)?;
-            let s = coop_point::initial_state(&sys, x0, el);
-            (sys, s)
-        }
-        CableModel::CoopRigid => {
-            let j = Mat3::from_diagonal(&arr(p.inertia.expect("validated")));
-            let sys = coop_rigid::system(v.count, &vm, &cp, p.mass, j, p.side.unwrap_or(1.0), g)?;
-            let s = coop_rigid::initial_state(&sys, x0, el);
-            (sys, s)
-        }
-        CableModel::Catenary => unreachable!(),
-    })
+/// Where each vehicle's command comes from: its agent's flight software called in this
+/// process, or its agent process over zenoh. The runner's loop is the same for both.
+pub(crate) enum Agents {
+    InProc(Vec<CableFlight>),
+    Bus(Box<CableBus>),
 }
 
-/// The vehicles' flight software for these open-loop cases: vertical thrust carrying an
-/// equal share of the total weight, whatever the vehicle senses (§2.2.3). It has the shape of
-/// an agent (sensed view in, command out), so a closed-loop controller drops in here.
-struct OpenLoopHover {
-    thrust: f64,
-}
+impl Agents {
+    fn exchange(
+        &mut self,
+        tick: u64,
+        states: &[CableStateMsg],
+        cmds: &mut [Option<CableCmdMsg>],
+        events: &mut Vec<(u128, String)>,
+    ) {
+        match self {
+            Agents::InProc(fsw) => {
+                for ((f, st), c) in fsw.iter_mut().zip(states).zip(cmds.iter_mut()) {
+                    *c = Some(f.update(st));
+                }
+            }
+            Agents::Bus(b) => b.exchange(tick, states, cmds, events),
+        }
+    }
 
-impl OpenLoopHover {
-    fn update(&mut self, _t: f64, _own: &VehicleSense) -> EndInput {
-        EndInput {
-            thrust: self.thrust,
-            ..EndInput::default()
+    fn label(&self) -> &'static str {
+        match self {
+            Agents::InProc(_) => "in-process",
+            Agents::Bus(_) => "distributed",
         }
     }
 }
@@ -453,7 +684,6 @@ struct Track {
     name: &'static str,
     integ: CableIntegrator,
     world: CableWorld,
-    agents: Vec<OpenLoopHover>,
     alive: bool,
     /// Hard failure (integrator error or blow-up): integration stopped.
     failed_at: Option<f64>,
@@ -476,7 +706,12 @@ struct Track {
     iters_sum: u64,
 }
 
-fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<RunResult> {
+fn run_dynamic(
+    scn: &CableScenario,
+    out: &Path,
+    rrd: Option<&Path>,
+    agents: &mut Agents,
+) -> Result<RunResult> {
     let r = &scn.raw;
     let (sys, s0) = build(scn)?;
     let u = slung::hover_inputs(&sys);
@@ -505,10 +740,6 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
                 name,
                 integ,
                 world: CableWorld::new(sys.clone(), s0.clone(), integ, h, set),
-                agents: u
-                    .iter()
-                    .map(|e| OpenLoopHover { thrust: e.thrust })
-                    .collect(),
                 alive: true,
                 failed_at: None,
                 diverged_at: None,
@@ -555,16 +786,68 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
     let (f_lo, f_hi) = (0.1 * r.duration, 0.9 * r.duration);
     let x0 = sys.base_x(&s0);
     let progress_every = (n_steps / 10).max(1);
+    let nv = scn.vehicle_ids().len();
+    let sub = scn.substeps();
+    let blank = CableStateMsg {
+        version: WIRE_VERSION,
+        tick: 0,
+        t: 0.0,
+        agent: 0,
+        n_copies: tracks.len() as u8,
+        copies: [CableSensed::default(); MAX_COPIES],
+    };
+    let mut states = vec![blank; nv];
+    let mut cmds: Vec<Option<CableCmdMsg>> = vec![None; nv];
+    let mut net_events: Vec<(u128, String)> = Vec::new();
+    let (mut held, mut rejected, mut ticks) = (0u64, 0u64, 0u64);
     let wall0 = Instant::now();
     for k in 1..=n_steps {
         let t = k as f64 * h;
-        for tr in tracks.iter_mut().filter(|t| t.alive) {
-            // Each vehicle's agent sees its own sensed state and returns its command.
-            let tk = tr.world.time();
-            for (c, ag) in tr.agents.iter_mut().enumerate() {
-                let cmd = ag.update(tk, &tr.world.sense(c));
-                tr.world.command(c, cmd);
+        if (k - 1) % sub == 0 {
+            // Control tick: every vehicle's agent gets its own sensed view in each copy and
+            // answers with a command per copy, held over the tick's physics substeps.
+            let tick = (k - 1) / sub;
+            let tk = (k - 1) as f64 * h;
+            for (c, st) in states.iter_mut().enumerate() {
+                st.tick = tick;
+                st.t = tk;
+                st.agent = c as u16;
+                for (j, tr) in tracks.iter().enumerate() {
+                    st.copies[j] = if tr.alive {
+                        to_wire(&tr.world.sense(c))
+                    } else {
+                        CableSensed::default()
+                    };
+                }
             }
+            agents.exchange(tick, &states, &mut cmds, &mut net_events);
+            ticks += 1;
+            for (wall, text) in net_events.drain(..) {
+                writeln!(events, "t={tk:.3} wall_ms={wall} {text}")?;
+                println!("  t = {tk:.2} s: {text}");
+            }
+            for (c, cmd) in cmds.iter().enumerate() {
+                let Some(m) = cmd else {
+                    // Lost or hung: the world holds its last command.
+                    held += 1;
+                    continue;
+                };
+                for (j, tr) in tracks.iter_mut().enumerate().filter(|(_, t)| t.alive) {
+                    let ok = j < m.n_copies as usize && tr.world.command(c, from_wire(&m.acts[j]));
+                    if !ok {
+                        rejected += 1;
+                        writeln!(
+                            events,
+                            "t={tk:.3} wall_ms={} command_rejected uav{} {} not_finite_or_missing",
+                            wall_ms(),
+                            c + 1,
+                            tr.name
+                        )?;
+                    }
+                }
+            }
+        }
+        for tr in tracks.iter_mut().filter(|t| t.alive) {
             let t0 = Instant::now();
             let step = tr.world.step().map(|it| {
                 tr.iters_max = tr.iters_max.max(it);
@@ -701,7 +984,16 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
             );
         }
     }
+    let loop_wall = wall0.elapsed().as_secs_f64();
     let mut res = RunResult::default();
+    res.metrics.insert("control_ticks".into(), ticks as f64);
+    res.metrics.insert("commands_held".into(), held as f64);
+    res.metrics
+        .insert("commands_rejected".into(), rejected as f64);
+    res.metrics.insert(
+        "run_realtime_factor".into(),
+        (n_steps as f64 * h) / loop_wall.max(1e-12),
+    );
     for tr in &tracks {
         let n = tr.name;
         let m = &mut res.metrics;
@@ -801,7 +1093,11 @@ fn run_dynamic(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<Ru
     );
     res.info.insert(
         "execution".into(),
-        "world-only in the skein process: each vehicle's open-loop agent (vertical thrust = total weight / m) runs in-process against its sensed view; no agent processes".into(),
+        format!(
+            "{}: each vehicle's agent (open loop: vertical thrust = its share of the total weight) gets its sensed view every control_dt = {} s and answers with one command per integrator copy; the world holds it over {sub} physics substeps",
+            agents.label(),
+            r.control_dt
+        ),
     );
     std::fs::write(out.join("metrics.csv"), csv)?;
     std::fs::write(out.join("events.log"), events)?;

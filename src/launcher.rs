@@ -92,7 +92,12 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (if m <= 2 { y + 1 } else { y }, m, d)
 }
 
-fn spawn_env(exe: &Path, args: &[String], log: &Path, env: &[(&str, String)]) -> Result<Child> {
+pub(crate) fn spawn_env(
+    exe: &Path,
+    args: &[String],
+    log: &Path,
+    env: &[(&str, String)],
+) -> Result<Child> {
     let f = File::create(log).with_context(|| format!("creating {}", log.display()))?;
     let f2 = f.try_clone()?;
     let mut cmd = Command::new(exe);
@@ -118,7 +123,7 @@ pub fn write_processes(path: &Path, procs: &[Proc]) -> Result<()> {
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
 }
 
-fn wait_port(port: u16, world: &mut Child, timeout: Duration) -> Result<()> {
+pub(crate) fn wait_port(port: u16, world: &mut Child, timeout: Duration) -> Result<()> {
     let t0 = Instant::now();
     while t0.elapsed() < timeout {
         if let Some(st) = world.try_wait()? {

@@ -2,6 +2,7 @@
 //! process that runs it over zenoh.
 
 pub mod airship;
+pub mod cable;
 pub mod control;
 pub mod estimation;
 pub mod flight;

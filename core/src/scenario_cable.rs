@@ -44,6 +44,15 @@ pub struct RawCableScenario {
     /// Time between metrics rows, s (default 0.01).
     #[serde(default = "default_sample")]
     pub sample_dt: f64,
+    /// Control tick, s (default 0.01): each vehicle's agent gets its sensed view and answers
+    /// once per tick; the world holds the command over the tick's `control_dt / h` physics
+    /// substeps. A whole multiple of `h`.
+    #[serde(default = "default_sample")]
+    pub control_dt: f64,
+    /// Lockstep: how long the world waits for an agent's command before holding the last one
+    /// and no longer waiting for it, s (default 2).
+    #[serde(default = "default_agent_timeout")]
+    pub agent_timeout: f64,
     /// Gravity, m/s² (default standard gravity).
     pub gravity: Option<f64>,
     #[serde(default)]
@@ -65,6 +74,9 @@ pub struct RawCableScenario {
 
 fn default_sample() -> f64 {
     0.01
+}
+fn default_agent_timeout() -> f64 {
+    2.0
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -248,6 +260,20 @@ impl CableScenario {
         Self::parse(&src, path)
     }
 
+    /// Vehicle ids (`uav1`, `uav2`, …): one agent process each; none for the catenary.
+    pub fn vehicle_ids(&self) -> Vec<String> {
+        if self.model == CableModel::Catenary {
+            return Vec::new();
+        }
+        let n = self.raw.vehicles.as_ref().map_or(0, |v| v.count);
+        (1..=n).map(|i| format!("uav{i}")).collect()
+    }
+
+    /// Physics substeps per control tick.
+    pub fn substeps(&self) -> u64 {
+        ((self.raw.control_dt / self.raw.h).round() as u64).max(1)
+    }
+
     /// A located error for `field`.
     pub fn error(&self, field: &str, message: String) -> FileError {
         FileError {
@@ -347,6 +373,18 @@ impl CableScenario {
                         format!("unknown integrator {name:?}; known: vi, rk4"),
                     ));
                 }
+            }
+            pos("control_dt", raw.control_dt)?;
+            pos("agent_timeout", raw.agent_timeout)?;
+            let sub = raw.control_dt / raw.h;
+            if sub.round() < 1.0 || (sub - sub.round()).abs() > 1e-6 * sub {
+                return Err(err(
+                    "control_dt",
+                    format!(
+                        "must be a whole multiple of h = {} s, got {} s",
+                        raw.h, raw.control_dt
+                    ),
+                ));
             }
             pos("vi.tol", raw.vi.tol)?;
             if raw.vi.max_iter == 0 {
