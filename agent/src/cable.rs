@@ -157,3 +157,33 @@ pub fn run(args: CableAgentArgs) -> Result<AgentExit, SkeinError> {
     skein_core::bus::shutdown((subs, token, state), bus, Duration::from_secs(1));
     Ok(exit)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn open_loop_answers_each_copy_with_its_weight_share() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/cable/vi-coop3.toml");
+        let scn = CableScenario::load(&path).unwrap();
+        let mut f = CableFlight::new(&scn, 2).unwrap();
+        let st = CableStateMsg {
+            version: WIRE_VERSION,
+            tick: 5,
+            t: 0.05,
+            agent: 2,
+            n_copies: 2,
+            copies: [Default::default(); MAX_COPIES],
+        };
+        let c = f.update(&st);
+        assert_eq!((c.tick, c.agent, c.n_copies), (5, 2, 2));
+        // (3 x 1.2 + 3 x 5 x 0.01 + 0.5) kg x g / 3.
+        let want = (3.0 * 1.2 + 0.15 + 0.5) * skein_core::math::GRAVITY / 3.0;
+        for a in &c.acts {
+            assert!((a.thrust - want).abs() < 1e-9, "{} vs {want}", a.thrust);
+            assert_eq!(a.moment, [0.0; 3]);
+        }
+        assert!(CableFlight::new(&scn, 3).is_err());
+    }
+}
