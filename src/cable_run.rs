@@ -280,6 +280,11 @@ pub fn world_process(a: &crate::procs::WorldCmd) -> Result<u8> {
     if scn.model == CableModel::Catenary {
         anyhow::bail!("the catenary has no vehicles: run it with `skein run`");
     }
+    if a.realtime.is_some() || a.keys.is_some() || a.secure_dict.is_some() || a.connect.is_some() {
+        anyhow::bail!(
+            "a cable world supports none of --realtime, --keys, --secure-dict, --connect yet"
+        );
+    }
     let run_id = a.net.run_id.clone().unwrap_or_else(|| scn.raw.name.clone());
     let out = &a.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
