@@ -247,11 +247,14 @@ impl FlightSoftware {
             u = Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) + d_hat - acc;
         }
         let w = self.se3.update(&u, self.yaw, &q, &omega);
-        let (rpm, thrust) = self.alloc.rotor_speeds(w.thrust, &w.moment);
+        // Upset: the body axis more than 60° from the commanded one (e.g. after a stretch of
+        // held commands while this process was stopped).
+        let b3 = q.to_rotation_matrix() * skein_core::math::e3();
+        let upset = b3.dot(&(w.r_c * skein_core::math::e3())) < 0.5;
+        let (rpm, thrust) = self.alloc.rotor_speeds(w.thrust, &w.moment, upset);
         // The ESO's known input is the specific force the allocated rotor thrust produces at
         // the measured attitude, not the commanded u: attitude lag and the tilt, thrust and
         // rotor limits are then not mistaken for disturbance (which would feed back via d̂).
-        let b3 = q.to_rotation_matrix() * skein_core::math::e3();
         self.applied =
             Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - b3 * (thrust / self.se3.mass);
         self.signals = Signals {

@@ -29,8 +29,10 @@ impl Allocator {
     }
 
     /// Rotor speeds (rpm) for thrust `f` (N) and moments `m` (N m, FRD) (eq. 3.13 inverted:
-    /// ω = √(f_i / k_F)), and the total thrust those speeds produce, N.
-    pub fn rotor_speeds(&self, f: f64, m: &Vec3) -> ([f64; 4], f64) {
+    /// ω = √(f_i / k_F)), and the total thrust those speeds produce, N. With `upset` (the
+    /// vehicle tilted far from its command) roll/pitch come first: the collective is raised
+    /// just enough to realise them, since a vehicle with idle rotors cannot right itself.
+    pub fn rotor_speeds(&self, f: f64, m: &Vec3, upset: bool) -> ([f64; 4], f64) {
         let fmax = self.k_f * self.max_rpm * self.max_rpm;
         let solve = |v: Vec4| self.lu.solve(&v).unwrap_or_else(Vec4::zeros);
         let base = solve(Vec4::new(f.clamp(0.0, 4.0 * fmax), 0.0, 0.0, 0.0));
@@ -47,6 +49,12 @@ impl Allocator {
                 }
             }
             s
+        };
+        let base = if upset {
+            let lift = (0..4).map(|i| -(base[i] + rp[i])).fold(0.0, f64::max);
+            base + Vec4::repeat(lift.min((fmax - base.max()).max(0.0)))
+        } else {
+            base
         };
         let fi = base + rp * scale(&base, &rp);
         let fi = fi + yaw * scale(&fi, &yaw);
@@ -69,7 +77,7 @@ mod tests {
     fn inverts_eq_3_12() {
         let p = MultirotorParams::F450;
         let a = Allocator::new(&p);
-        let (w, total) = a.rotor_speeds(15.0, &Vec3::new(0.1, -0.05, 0.01));
+        let (w, total) = a.rotor_speeds(15.0, &Vec3::new(0.1, -0.05, 0.01), false);
         assert!((total - 15.0).abs() < 1e-9);
         let f = Vec4::from_iterator(w.iter().map(|w| p.k_f * w * w));
         let wrench = p.allocation_matrix() * f;
@@ -82,7 +90,7 @@ mod tests {
     fn saturation_keeps_collective() {
         let p = MultirotorParams::F450;
         let a = Allocator::new(&p);
-        let (w, total) = a.rotor_speeds(4.0, &Vec3::new(3.0, 0.0, 0.5));
+        let (w, total) = a.rotor_speeds(4.0, &Vec3::new(3.0, 0.0, 0.5), false);
         let f = Vec4::from_iterator(w.iter().map(|w| p.k_f * w * w));
         let wrench = p.allocation_matrix() * f;
         assert!((total - 4.0).abs() < 1e-9, "{total}");
@@ -95,7 +103,24 @@ mod tests {
         );
         assert!(f.iter().all(|&fi| fi >= -1e-12));
         let fmax = p.k_f * p.max_rpm * p.max_rpm;
-        let (w, _) = a.rotor_speeds(4.0 * fmax - 0.1, &Vec3::new(2.0, 0.0, 0.0));
+        let (w, _) = a.rotor_speeds(4.0 * fmax - 0.1, &Vec3::new(2.0, 0.0, 0.0), false);
         assert!(w.iter().all(|&w| w <= p.max_rpm + 1e-9));
+    }
+
+    /// In an upset, a roll moment is realised in full even at zero collective: the collective
+    /// is raised just enough (the weakest rotor sits at zero), and reported.
+    #[test]
+    fn upset_keeps_attitude_authority() {
+        let p = MultirotorParams::F450;
+        let a = Allocator::new(&p);
+        let (w, total) = a.rotor_speeds(0.0, &Vec3::new(1.0, 0.0, 0.0), true);
+        let f = Vec4::from_iterator(w.iter().map(|w| p.k_f * w * w));
+        let wrench = p.allocation_matrix() * f;
+        assert!((wrench[1] - 1.0).abs() < 1e-9, "roll {}", wrench[1]);
+        assert!(total > 0.0 && (wrench[0] - total).abs() < 1e-9);
+        assert!(f.min().abs() < 1e-9, "{f}");
+        // Not in an upset, the same request keeps the zero collective and gets no moment.
+        let (_, total) = a.rotor_speeds(0.0, &Vec3::new(1.0, 0.0, 0.0), false);
+        assert_eq!(total, 0.0);
     }
 }
