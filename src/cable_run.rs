@@ -31,7 +31,6 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use nalgebra::DVector;
 use skein_agent::cable::CableFlight;
 use skein_core::math::{Vec3, GRAVITY};
 use skein_core::msg::{
@@ -42,7 +41,6 @@ use skein_world::cable_process::CableBus;
 use skein_world::cable_world::{build, from_wire, to_wire, CableWorld};
 use skein_world::dynamics::cable;
 use skein_world::dynamics::catenary::Catenary;
-use skein_world::dynamics::chain::EndInput;
 use skein_world::dynamics::slung;
 use skein_world::integrators::lie_vi::{CableIntegrator, ViSettings};
 use skein_world::viz_cable::CableViz;
@@ -552,21 +550,8 @@ fn run_catenary(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<R
             // The shape is an equilibrium of the dynamic model (eq. 2.4 with the far end
             // forced by the support): report the residual acceleration.
             let sys = cable::nlink(a, n, case.length, case.mass, g)?;
-            let mut s = sys.straight_state(a, &[Vec3::z()]);
-            for (gi, q) in sh.q.iter().enumerate() {
-                let o = skein_world::dynamics::chain::BASE_SLOTS + 6 * gi;
-                s[o] = q.x;
-                s[o + 1] = q.y;
-                s[o + 2] = q.z;
-            }
-            let mut ws = sys.workspace();
-            let mut ds = DVector::zeros(sys.state_len());
-            let u = [EndInput {
-                force: sh.end_force,
-                ..EndInput::default()
-            }];
-            sys.deriv(&s, &u, &mut ws, &mut ds)?;
-            eq_res = eq_res.max(ds.amax());
+            let s = sh.state(&sys, a);
+            eq_res = eq_res.max(sh.equilibrium_residual(&sys, &s, &mut sys.workspace())?);
             let l = case.length / n as f64;
             let mut shape: f64 = 0.0;
             for (j, p) in sh.joints.iter().enumerate() {

@@ -16,11 +16,9 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use skein_core::bus::{Bus, BusConfig, Pub};
+use skein_core::bus::{Bus, BusConfig, Pub, WorldSignal};
 use skein_core::keys::Keys;
-use skein_core::msg::{
-    decode, CableAct, CableCmdMsg, CableStateMsg, EndMsg, MAX_COPIES, WIRE_VERSION,
-};
+use skein_core::msg::{decode, CableAct, CableCmdMsg, CableStateMsg, MAX_COPIES, WIRE_VERSION};
 use skein_core::scenario_cable::CableScenario;
 use skein_core::SkeinError;
 
@@ -126,19 +124,15 @@ pub fn run(args: CableAgentArgs) -> Result<AgentExit, SkeinError> {
             }
         })?);
     }
-    {
-        let tx = tx.clone();
-        subs.push(bus.subscribe(keys.end(), move |_, bytes| {
-            if decode::<EndMsg>(bytes).is_ok() {
-                let _ = tx.send(AgentExit::Finished);
-            }
-        })?);
-    }
     let (seen_tx, seen_rx) = mpsc::channel::<()>();
-    subs.push(bus.watch(keys.alive_all("world"), move |_, alive| {
-        if alive {
+    subs.extend(bus.follow_world(&keys, move |s| match s {
+        WorldSignal::Up => {
             let _ = seen_tx.send(());
-        } else {
+        }
+        WorldSignal::Ended => {
+            let _ = tx.send(AgentExit::Finished);
+        }
+        WorldSignal::Lost => {
             let _ = tx.send(AgentExit::WorldLost);
         }
     })?);

@@ -265,13 +265,7 @@ impl FlightSoftware {
             leader_extrapolated: extrapolated,
             d_hat,
         };
-        let share = ShareMsg {
-            version: WIRE_VERSION,
-            tick: st.tick,
-            agent: self.index as u16,
-            pos: s.pos,
-            vel: s.vel,
-        };
+        let share = ShareMsg::new(st.tick, self.index as u16, s.pos, s.vel);
         let cmd = CmdMsg {
             version: WIRE_VERSION,
             tick: st.tick,

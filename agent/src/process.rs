@@ -13,11 +13,9 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use skein_core::bus::{Bus, BusConfig, Pub};
+use skein_core::bus::{Bus, BusConfig, Pub, WorldSignal};
 use skein_core::keys::Keys;
-use skein_core::msg::{
-    decode, EndMsg, EventMsg, LeaderMsg, LinkEvent, ShareMsg, StateMsg, WIRE_VERSION,
-};
+use skein_core::msg::{decode, EventMsg, LeaderMsg, LinkEvent, ShareMsg, StateMsg, WIRE_VERSION};
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 
@@ -360,21 +358,17 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
             }
         })?);
     }
-    {
-        let tx = tx.clone();
-        subs.push(bus.subscribe(keys.end(), move |_, bytes| {
-            if decode::<EndMsg>(bytes).is_ok() {
-                let _ = tx.send(Wake::Exit(AgentExit::Finished));
-            }
-        })?);
-    }
     let (seen_tx, seen_rx) = mpsc::channel::<()>();
     {
         let tx = tx.clone();
-        subs.push(bus.watch(keys.alive_all("world"), move |_, alive| {
-            if alive {
+        subs.extend(bus.follow_world(&keys, move |s| match s {
+            WorldSignal::Up => {
                 let _ = seen_tx.send(());
-            } else {
+            }
+            WorldSignal::Ended => {
+                let _ = tx.send(Wake::Exit(AgentExit::Finished));
+            }
+            WorldSignal::Lost => {
                 let _ = tx.send(Wake::Exit(AgentExit::WorldLost));
             }
         })?);

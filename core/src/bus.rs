@@ -9,7 +9,8 @@ use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
 use crate::error::SkeinError;
-use crate::msg::{encode, MAX_MSG};
+use crate::keys::Keys;
+use crate::msg::{decode, encode, EndMsg, MAX_MSG};
 
 /// How a process joins the zenoh network.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -128,6 +129,14 @@ pub struct Pub {
     buf: Box<[u8]>,
 }
 
+/// What [`Bus::follow_world`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorldSignal {
+    Up,
+    Ended,
+    Lost,
+}
+
 /// Keeps a subscription alive; dropping it undeclares.
 pub struct Sub {
     _inner: zenoh::pubsub::Subscriber<()>,
@@ -194,6 +203,30 @@ impl Bus {
     }
 
     /// Watch liveliness tokens matching `key_expr` (history included): `f(key, alive)`.
+    /// Follow the world process of a run, as an agent or the leader does: `f(Up)` when its
+    /// liveliness token is seen, `f(Ended)` on its end message, `f(Lost)` when the token goes.
+    pub fn follow_world<F>(&self, keys: &Keys, f: F) -> Result<Vec<Sub>, SkeinError>
+    where
+        F: Fn(WorldSignal) + Send + Sync + 'static,
+    {
+        let f = std::sync::Arc::new(f);
+        let g = f.clone();
+        Ok(vec![
+            self.subscribe(keys.end(), move |_, bytes| {
+                if decode::<EndMsg>(bytes).is_ok() {
+                    g(WorldSignal::Ended);
+                }
+            })?,
+            self.watch(keys.alive_all("world"), move |_, alive| {
+                f(if alive {
+                    WorldSignal::Up
+                } else {
+                    WorldSignal::Lost
+                })
+            })?,
+        ])
+    }
+
     pub fn watch<F>(&self, key_expr: String, f: F) -> Result<Sub, SkeinError>
     where
         F: Fn(&str, bool) + Send + Sync + 'static,

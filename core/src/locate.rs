@@ -1,4 +1,5 @@
-//! Locate a dotted TOML field path (`a.b[2].c`) to a 1-based line, for error messages.
+//! Locate a dotted TOML field path (`a.b[2].c`) to a 1-based line, for error messages; read
+//! a source file and find its first non-finite number, for every file schema.
 
 use toml_edit::{ImDocument, Item, Value};
 
@@ -85,6 +86,36 @@ pub fn offset_to_line(src: &str, offset: usize) -> usize {
         .filter(|&b| b == b'\n')
         .count()
         + 1
+}
+
+/// The text of a file to parse, or a [`FileError`] naming it.
+pub fn read_source(path: &std::path::Path) -> Result<String, crate::FileError> {
+    std::fs::read_to_string(path).map_err(|e| crate::FileError {
+        file: path.to_path_buf(),
+        line: None,
+        field: "-".into(),
+        message: format!("cannot read file: {e}"),
+    })
+}
+
+/// Dotted path of the first NaN or infinite float in a TOML value.
+pub fn first_non_finite(v: &toml::Value, path: String) -> Option<String> {
+    match v {
+        toml::Value::Float(f) if !f.is_finite() => Some(path),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            let p = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            first_non_finite(v, p)
+        }),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, v)| first_non_finite(v, format!("{path}[{i}]"))),
+        _ => None,
+    }
 }
 
 #[cfg(test)]

@@ -169,6 +169,19 @@ pub struct ShareMsg {
     pub vel: [f64; 3],
 }
 
+impl ShareMsg {
+    /// This protocol version's share of `agent` at `tick`.
+    pub fn new(tick: u64, agent: u16, pos: [f64; 3], vel: [f64; 3]) -> Self {
+        Self {
+            version: WIRE_VERSION,
+            tick,
+            agent,
+            pos,
+            vel,
+        }
+    }
+}
+
 /// Leader → world and pinned agents: virtual leader (x0, v0, f0) at `tick`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LeaderMsg {

@@ -251,12 +251,7 @@ pub struct CableScenario {
 
 impl CableScenario {
     pub fn load(path: &Path) -> Result<Self, FileError> {
-        let src = std::fs::read_to_string(path).map_err(|e| FileError {
-            file: path.to_path_buf(),
-            line: None,
-            field: "-".into(),
-            message: format!("cannot read file: {e}"),
-        })?;
+        let src = crate::locate::read_source(path)?;
         Self::parse(&src, path)
     }
 
@@ -292,7 +287,7 @@ impl CableScenario {
             message,
         };
         let value: toml::Value = toml::from_str(src).map_err(|e| toml_error(path, src, &e))?;
-        if let Some(field) = first_non_finite(&value, String::new()) {
+        if let Some(field) = crate::locate::first_non_finite(&value, String::new()) {
             return Err(err(&field, "NaN or infinite number".into()));
         }
         let raw: RawCableScenario = toml::from_str(src).map_err(|e| toml_error(path, src, &e))?;
@@ -451,26 +446,6 @@ impl CableScenario {
             path: path.to_path_buf(),
             src: src.to_string(),
         })
-    }
-}
-
-/// Dotted path of the first NaN or infinite float in a TOML value.
-fn first_non_finite(v: &toml::Value, path: String) -> Option<String> {
-    match v {
-        toml::Value::Float(f) if !f.is_finite() => Some(path),
-        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
-            let p = if path.is_empty() {
-                k.clone()
-            } else {
-                format!("{path}.{k}")
-            };
-            first_non_finite(v, p)
-        }),
-        toml::Value::Array(a) => a
-            .iter()
-            .enumerate()
-            .find_map(|(i, v)| first_non_finite(v, format!("{path}[{i}]"))),
-        _ => None,
     }
 }
 

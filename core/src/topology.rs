@@ -66,12 +66,7 @@ pub struct Spectrum {
 impl Topology {
     /// Read and validate a topology file.
     pub fn load(path: &Path) -> Result<Self, FileError> {
-        let src = std::fs::read_to_string(path).map_err(|e| FileError {
-            file: path.to_path_buf(),
-            line: None,
-            field: "-".into(),
-            message: format!("cannot read file: {e}"),
-        })?;
+        let src = crate::locate::read_source(path)?;
         Self::parse(&src, path)
     }
 

@@ -5,9 +5,9 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use skein_core::bus::{Bus, BusConfig};
+use skein_core::bus::{Bus, BusConfig, WorldSignal};
 use skein_core::keys::Keys;
-use skein_core::msg::{decode, ClockMsg, EndMsg};
+use skein_core::msg::{decode, ClockMsg};
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 
@@ -46,19 +46,15 @@ pub fn run(args: LeaderArgs) -> Result<LeaderExit, SkeinError> {
             }
         })?);
     }
-    {
-        let tx = tx.clone();
-        subs.push(bus.subscribe(keys.end(), move |_, bytes| {
-            if decode::<EndMsg>(bytes).is_ok() {
-                let _ = tx.send(LeaderExit::Finished);
-            }
-        })?);
-    }
     let (seen_tx, seen_rx) = mpsc::channel::<()>();
-    subs.push(bus.watch(keys.alive_all("world"), move |_, alive| {
-        if alive {
+    subs.extend(bus.follow_world(&keys, move |s| match s {
+        WorldSignal::Up => {
             let _ = seen_tx.send(());
-        } else {
+        }
+        WorldSignal::Ended => {
+            let _ = tx.send(LeaderExit::Finished);
+        }
+        WorldSignal::Lost => {
             let _ = tx.send(LeaderExit::WorldLost);
         }
     })?);

@@ -278,7 +278,7 @@ impl Outputs {
         }
         // The airship's metrics see every tick; its columns go on the row when one is due.
         if let Some(a) = &mut self.airship {
-            a.record(world, &mut self.line);
+            a.record(world, due.then_some(&mut self.line));
         }
         if due {
             let _ = writeln!(self.metrics, "{}", self.line);

@@ -71,61 +71,25 @@ fn ids_paths(ids: &[String]) -> Vec<[rerun::EntityPath; 4]> {
         .collect()
 }
 
-/// Default layout: the 3-D scene large, the time series stacked beside it, events below.
-fn blueprint() -> rerun::blueprint::Blueprint {
+/// Default layout: the 3-D scene large with events below, `series` (title, entity origin)
+/// stacked beside it.
+fn blueprint(scene: &str, series: &[(&str, &str)]) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::{
         Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
     };
     Blueprint::new(
         Horizontal::new([
             Vertical::new([
-                Spatial3DView::new("swarm (NED)")
-                    .with_origin("/world")
-                    .into(),
+                Spatial3DView::new(scene).with_origin("/world").into(),
                 TextLogView::new("events").with_origin("/events").into(),
             ])
             .with_row_shares([4.0f32, 1.0])
             .into(),
-            Vertical::new([
-                TimeSeriesView::new("formation error [m]")
-                    .with_origin("/plots/formation_error")
-                    .into(),
-                TimeSeriesView::new("altitude [m]")
-                    .with_origin("/plots/altitude")
-                    .into(),
-                TimeSeriesView::new("mean rotor speed [rpm]")
-                    .with_origin("/plots/rotor_rpm")
-                    .into(),
-            ])
-            .into(),
-        ])
-        .with_column_shares([3.0f32, 2.0]),
-    )
-}
-
-/// Airship layout: the 3-D scene with hull, thrust and fins; altitude and fin angles beside it.
-fn airship_blueprint() -> rerun::blueprint::Blueprint {
-    use rerun::blueprint::{
-        Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
-    };
-    Blueprint::new(
-        Horizontal::new([
-            Vertical::new([
-                Spatial3DView::new("airship (NED)")
-                    .with_origin("/world")
-                    .into(),
-                TextLogView::new("events").with_origin("/events").into(),
-            ])
-            .with_row_shares([4.0f32, 1.0])
-            .into(),
-            Vertical::new([
-                TimeSeriesView::new("altitude [m]")
-                    .with_origin("/plots/altitude")
-                    .into(),
-                TimeSeriesView::new("fin deflection [deg]")
-                    .with_origin("/plots/fins")
-                    .into(),
-            ])
+            Vertical::new(
+                series
+                    .iter()
+                    .map(|(title, origin)| TimeSeriesView::new(*title).with_origin(*origin).into()),
+            )
             .into(),
         ])
         .with_column_shares([3.0f32, 2.0]),
@@ -139,9 +103,22 @@ impl Viz {
             .send_properties(true)
             .recording_name(world.scn.raw.name.clone())
             .with_default_blueprint(if world.airship.is_some() {
-                airship_blueprint()
+                blueprint(
+                    "airship (NED)",
+                    &[
+                        ("altitude [m]", "/plots/altitude"),
+                        ("fin deflection [deg]", "/plots/fins"),
+                    ],
+                )
             } else {
-                blueprint()
+                blueprint(
+                    "swarm (NED)",
+                    &[
+                        ("formation error [m]", "/plots/formation_error"),
+                        ("altitude [m]", "/plots/altitude"),
+                        ("mean rotor speed [rpm]", "/plots/rotor_rpm"),
+                    ],
+                )
             });
         // A gRPC sink with nobody listening fills its queue and then blocks logging, which
         // would stall the lockstep: check the viewer is there first, else record to file only.

@@ -337,13 +337,7 @@ impl AirshipFlight {
             *a += (o.clamp(-lim, lim) - *a) * g;
         }
         self.cmd = out;
-        let share = ShareMsg {
-            version: WIRE_VERSION,
-            tick: st.tick,
-            agent: self.index as u16,
-            pos: s.pos,
-            vel: s.vel,
-        };
+        let share = ShareMsg::new(st.tick, self.index as u16, s.pos, s.vel);
         let cmd = CmdMsg {
             version: WIRE_VERSION,
             tick: st.tick,

@@ -96,7 +96,7 @@ impl AirshipMetrics {
     }
 
     /// Record agent 0's airship at the current tick; appends its columns to `line`.
-    pub fn record(&mut self, world: &WorldCore, line: &mut String) {
+    pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
         let Some(f) = &world.airship else { return };
         let x = &f.states[0];
         let v = Airship::view(x);
@@ -122,6 +122,7 @@ impl AirshipMetrics {
             airspeed: v.v_rel.norm(),
             gear_contact,
         });
+        let Some(line) = line else { return };
         let _ = write!(line, ",{mode},{leg},{xt},{}", start.z - pos.z);
         for c in v.v_rel.iter().chain(v.omega.iter()) {
             let _ = write!(line, ",{c}");

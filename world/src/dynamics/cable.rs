@@ -49,6 +49,37 @@ pub struct StaticShape {
     pub link_tension: Vec<f64>,
 }
 
+impl StaticShape {
+    /// The N-link model's state (`sys` from [`nlink`] starting at `a`) at rest in this shape.
+    pub fn state(&self, sys: &CableSystem, a: Vec3) -> DVector<f64> {
+        let mut s = sys.straight_state(a, &[Vec3::z()]);
+        for (g, q) in self.q.iter().enumerate() {
+            let o = super::chain::BASE_SLOTS + 6 * g;
+            s[o] = q.x;
+            s[o + 1] = q.y;
+            s[o + 2] = q.z;
+        }
+        s
+    }
+
+    /// Largest acceleration of the dynamic model (eq. 2.4) at rest in state `s` of this shape,
+    /// with the far end forced by the support: zero for a true equilibrium.
+    pub fn equilibrium_residual(
+        &self,
+        sys: &CableSystem,
+        s: &DVector<f64>,
+        ws: &mut Workspace,
+    ) -> Result<f64, ChainError> {
+        let mut ds = DVector::zeros(sys.state_len());
+        let u = [EndInput {
+            force: self.end_force,
+            ..EndInput::default()
+        }];
+        sys.deriv(s, &u, ws, &mut ds)?;
+        Ok(ds.amax())
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum StaticError {
     #[error("static shape solve did not converge (residual {0:.3e} m)")]

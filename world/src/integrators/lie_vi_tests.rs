@@ -397,25 +397,10 @@ fn static_shape_is_an_equilibrium_and_tends_to_the_catenary() {
         // The dynamic model at rest in this shape, with the end force of the far support,
         // has zero acceleration (eq. 2.4), and the fixed-end multiplier λ (eq. 2.5) equals it.
         let sys = cable::nlink(a, n, len, mass, GRAVITY).unwrap();
-        let mut s = sys.straight_state(a, &[Vec3::z()]);
-        for (g, q) in sh.q.iter().enumerate() {
-            let o = crate::dynamics::chain::BASE_SLOTS + 6 * g;
-            s[o] = q.x;
-            s[o + 1] = q.y;
-            s[o + 2] = q.z;
-        }
+        let s = sh.state(&sys, a);
         let mut ws = sys.workspace();
-        let mut ds = DVector::zeros(sys.state_len());
-        let u = [EndInput {
-            force: sh.end_force,
-            ..EndInput::default()
-        }];
-        sys.deriv(&s, &u, &mut ws, &mut ds).unwrap();
-        assert!(
-            ds.amax() < 1e-9,
-            "n={n}: not at rest, max accel {:.3e}",
-            ds.amax()
-        );
+        let res = sh.equilibrium_residual(&sys, &s, &mut ws).unwrap();
+        assert!(res < 1e-9, "n={n}: not at rest, max accel {res:.3e}");
         let lam = cable::fixed_end_accel(&sys, &s, b, (1.0, 10.0), &mut ws).unwrap();
         assert!(
             (lam - sh.end_force).norm() < 1e-8 * sh.end_force.norm(),
