@@ -30,8 +30,10 @@ impl Allocator {
 
     /// Rotor speeds (rpm) for thrust `f` (N) and moments `m` (N m, FRD) (eq. 3.13 inverted:
     /// ω = √(f_i / k_F)), and the total thrust those speeds produce, N. With `upset` (the
-    /// vehicle tilted far from its command) roll/pitch come first: the collective is raised
-    /// just enough to realise them, since a vehicle with idle rotors cannot right itself.
+    /// vehicle tilted far from its command) each rotor is clipped on its own, so the moment
+    /// side keeps turning even at zero collective: a vehicle with idle rotors cannot right
+    /// itself. (Raising all four rotors instead drove an inverted vehicle along the ground at
+    /// full throttle.)
     pub fn rotor_speeds(&self, f: f64, m: &Vec3, upset: bool) -> ([f64; 4], f64) {
         let fmax = self.k_f * self.max_rpm * self.max_rpm;
         let solve = |v: Vec4| self.lu.solve(&v).unwrap_or_else(Vec4::zeros);
@@ -50,14 +52,14 @@ impl Allocator {
             }
             s
         };
-        let base = if upset {
-            let lift = (0..4).map(|i| -(base[i] + rp[i])).fold(0.0, f64::max);
-            base + Vec4::repeat(lift.min((fmax - base.max()).max(0.0)))
+        let fi = if upset {
+            // Every rotor clipped on its own: whatever the moment needs, and no more
+            // collective than the rotors on the moment's side give.
+            base + rp + yaw
         } else {
-            base
+            let fi = base + rp * scale(&base, &rp);
+            fi + yaw * scale(&fi, &yaw)
         };
-        let fi = base + rp * scale(&base, &rp);
-        let fi = fi + yaw * scale(&fi, &yaw);
         let mut w = [0.0; 4];
         let mut total = 0.0;
         for i in 0..4 {
@@ -107,8 +109,8 @@ mod tests {
         assert!(w.iter().all(|&w| w <= p.max_rpm + 1e-9));
     }
 
-    /// In an upset, a roll moment is realised in full even at zero collective: the collective
-    /// is raised just enough (the weakest rotor sits at zero), and reported.
+    /// In an upset, a roll moment gets the rotors on its side turning even at zero
+    /// collective (each rotor clipped on its own), and the total reported is what they give.
     #[test]
     fn upset_keeps_attitude_authority() {
         let p = MultirotorParams::F450;
@@ -116,9 +118,9 @@ mod tests {
         let (w, total) = a.rotor_speeds(0.0, &Vec3::new(1.0, 0.0, 0.0), true);
         let f = Vec4::from_iterator(w.iter().map(|w| p.k_f * w * w));
         let wrench = p.allocation_matrix() * f;
-        assert!((wrench[1] - 1.0).abs() < 1e-9, "roll {}", wrench[1]);
+        assert!(wrench[1] > 0.3, "roll {}", wrench[1]);
         assert!(total > 0.0 && (wrench[0] - total).abs() < 1e-9);
-        assert!(f.min().abs() < 1e-9, "{f}");
+        assert!(f.iter().filter(|&&fi| fi > 0.0).count() <= 2, "{f}");
         // Not in an upset, the same request keeps the zero collective and gets no moment.
         let (_, total) = a.rotor_speeds(0.0, &Vec3::new(1.0, 0.0, 0.0), false);
         assert_eq!(total, 0.0);
