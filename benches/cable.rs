@@ -1,7 +1,7 @@
 //! Cable physics micro-benchmarks (divan): one 1 ms step of the Lie-group VI and of RK4 for
 //! the Table 4.1 system (4 vehicles, 5-link cables, rigid plate) and for the single vehicle
 //! with 1, 10, 20 and 40 links (h = 1 ms; 0.1 ms for 20 and 0.05 ms for 40 links). Each benchmark keeps stepping its own state, which stays on a
-//! bounded open-loop trajectory. Run with `cargo bench --bench cable`; `skein bench --cable`
+//! bounded open-loop trajectory. Run with `cargo bench --features bench --bench cable`; `skein bench --cable`
 //! prints the same cases as a table with the VI/RK4 ratios and the real-time factor.
 
 use divan::Bencher;

@@ -4,7 +4,7 @@
 //!
 //! All three start from the hover equilibrium at 10 m (rotors at hover speed, level, no
 //! wind), so the state stays physical however many iterations divan runs, and no ground
-//! contact is involved. Run with `cargo bench --bench physics`.
+//! contact is involved. Run with `cargo bench --features bench --bench physics`.
 
 use std::path::Path;
 

@@ -432,7 +432,7 @@ fn render(rows: &[Row], ticks: u64) -> String {
 fn inproc_us(scenario: &Path, ticks: u64) -> Result<f64> {
     let scn = crate::procs::load(scenario, None)?;
     debug_assert_eq!(scn.ticks, ticks);
-    let mut sim = InProc::new(&scn, scn.raw.seed);
+    let mut sim = InProc::new(&scn, scn.raw.seed)?;
     let t0 = Instant::now();
     for _ in 0..ticks {
         sim.tick(|_| {});

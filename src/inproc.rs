@@ -27,21 +27,23 @@ pub struct InProc {
 }
 
 impl InProc {
-    pub fn new(scn: &Scenario, seed: u64) -> Self {
+    pub fn new(scn: &Scenario, seed: u64) -> Result<Self> {
         let n = scn.n_agents();
         let mut world = WorldCore::new(scn.clone(), seed);
         for i in 0..n {
             world.set_status(i, AgentStatus::Alive);
         }
-        Self {
+        Ok(Self {
             world,
             leader: LeaderCore::new(scn),
             agents: (0..n).map(|i| FlightSoftware::new(scn, i)).collect(),
-            airships: (0..n).map(|i| AirshipFlight::new(scn, i)).collect(),
+            airships: (0..n)
+                .map(|i| AirshipFlight::new(scn, i))
+                .collect::<Result<_, _>>()?,
             states: Vec::with_capacity(n),
             shares: Vec::with_capacity(n),
             cmds: Vec::with_capacity(n),
-        }
+        })
     }
 
     /// One lockstep tick without outputs; `record` is called between commands and physics.
@@ -76,7 +78,7 @@ impl InProc {
 
 /// Run a scenario in-process, writing the same run folder as the distributed run.
 pub fn run(scn: &Scenario, seed: u64, out: &Path, viz: &VizConfig) -> Result<bool> {
-    let mut sim = InProc::new(scn, seed);
+    let mut sim = InProc::new(scn, seed)?;
     let v = if viz.enabled {
         Some(Viz::new(viz, &sim.world)?)
     } else {

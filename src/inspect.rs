@@ -21,7 +21,7 @@ pub fn run(what: &str) -> Result<u8> {
     }
     let p = AirshipParams::default();
     let c = HullCoefficients::from_geometry(&p);
-    let m = Airship::new(p, true);
+    let m = Airship::new(p, true)?;
     println!("airship (dissertation §2.1.4, Tables 2.1-2.4; body origin at the nose, FRD)");
     println!(
         "  L {} m, a1 {} m, a2 {} m, b {} m",

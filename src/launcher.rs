@@ -516,9 +516,17 @@ fn distributed(
     match status.code() {
         Some(0) | Some(1) => Ok(true),
         other => {
+            let log = logs.join("world.log");
+            let last_error = std::fs::read_to_string(&log).ok().and_then(|t| {
+                t.lines()
+                    .rev()
+                    .find(|l| l.starts_with("error:"))
+                    .map(str::to_owned)
+            });
             eprintln!(
-                "world exited with {other:?}; see {}",
-                logs.join("world.log").display()
+                "world exited with {other:?}{}; see {}",
+                last_error.map_or(String::new(), |e| format!(" ({e})")),
+                log.display()
             );
             Ok(false)
         }

@@ -93,6 +93,9 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    // The world's own failure (an output it could not write, a bus error) must not look like
+    // a failed criterion (exit 1) to the launcher that waits for it.
+    let world_error = u8::from(matches!(cli.cmd, Cmd::World(_))) * 2 + 1;
     let r = match cli.cmd {
         Cmd::Run(a) => launcher::run(a),
         Cmd::Check { file, json } => check::run(&file, json),
@@ -119,7 +122,7 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             eprintln!("error: {e:#}");
-            ExitCode::from(1)
+            ExitCode::from(world_error)
         }
     }
 }

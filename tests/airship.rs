@@ -11,7 +11,7 @@ use skein_world::airship::geometry::RHO_AIR;
 use skein_world::airship::{Airship, AirshipParams, HullCoefficients};
 
 fn reference() -> toml::Table {
-    let p = common::root().join("../shared/reference/airship.toml");
+    let p = common::root().join("tests/data/airship.toml");
     let src = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     toml::from_str(&src).expect("reference parses")
 }
@@ -53,14 +53,14 @@ fn coefficients_match_the_reference_within_tolerance() {
 fn trim_is_a_quarter_kilo_heavy() {
     let p = AirshipParams::default();
     assert!((p.mass - RHO_AIR * p.volume - 0.25).abs() < 1e-12);
-    let model = Airship::new(p, false);
+    let model = Airship::new(p, false).unwrap();
     let x = model.rest_state([0.0, 0.0, -30.0], 0.0);
     let v = Airship::view(&x);
     let g = model.gravity_wrench(&v.q);
     assert!((g[2] - 0.25 * skein_core::math::GRAVITY).abs() < 1e-9);
     // Zero acceleration demanded at rest: µ = −h.
     let h = skein_agent::airship::ndi::drift(&model, &v.q, &v.v_rel, &v.omega, &[0.0; 4]);
-    let alloc = skein_agent::airship::allocation::Allocator::new(&model);
+    let alloc = skein_agent::airship::allocation::Allocator::new(&model).unwrap();
     let nu = alloc.motors(&(-h));
     let up: f64 = (4..8).map(|k| nu[k]).sum();
     let fwd: f64 = (0..4).map(|k| nu[k]).sum();

@@ -87,7 +87,8 @@ fn vi_single_short_run_keeps_invariants() {
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 500, "one row per 10 ms");
     assert!(csv.lines().next().unwrap().starts_with("t,vi_energy_rel,"));
-    assert!(dir.join("recording.rrd").exists());
+    let (_, chunks, _) = common::rrd_stats(&dir.join("recording.rrd"));
+    assert!(chunks > 0, "recording.rrd: num_chunks = {chunks}");
 }
 
 #[test]

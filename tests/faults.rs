@@ -384,7 +384,8 @@ fn world_killed() {
 
     let rrd = r.out.join("recording.rrd");
     assert!(rrd.exists(), "recording.rrd exists");
-    if let Some((_, chunks, _)) = rrd_stats(&rrd) {
+    {
+        let (_, chunks, _) = rrd_stats(&rrd);
         println!("recording.rrd: num_chunks = {chunks}");
         assert!(chunks > 0, "num_chunks = {chunks}");
     }

@@ -211,7 +211,8 @@ fn hover8_distributed_with_recording() {
         .map(|m| m.len())
         .expect("recording.rrd exists");
     assert!(size > 100_000, "recording.rrd is only {size} bytes");
-    if let Some((text, chunks, paths)) = common::rrd_stats(&rrd) {
+    {
+        let (text, chunks, paths) = common::rrd_stats(&rrd);
         assert!(chunks > 0, "num_chunks = {chunks}");
         assert!(paths >= 10, "num_entity_paths = {paths}");
         for id in ["uav1", "uav8"] {
@@ -433,4 +434,38 @@ fn realtime_mode_paces_to_the_wall_clock() {
     assert!(rt > 1.0, "paced run far slower than asked: {rt}");
     assert_eq!(m["ticks"].as_float().unwrap(), 300.0);
     assert_eq!(m["agents_alive"].as_float().unwrap(), 8.0);
+}
+
+/// A `metrics.csv` that cannot be written (here: a link to /dev/full, a disk that is full)
+/// must not end a run with exit 0, in-process or distributed, and the error names the file.
+#[test]
+fn a_metrics_write_error_fails_the_run() {
+    let _g = heavy_lock();
+    for mode in [Some("--inproc"), None] {
+        let dir = TempDir::new("full-disk");
+        std::fs::create_dir_all(dir.path()).unwrap();
+        std::os::unix::fs::symlink("/dev/full", dir.join("metrics.csv")).unwrap();
+        let o = dir.path().display().to_string();
+        let mut args = vec![
+            "run",
+            SCN,
+            "--duration",
+            "2",
+            "--no-plots",
+            "--no-recording",
+        ];
+        args.extend(["--out", &o]);
+        args.extend(mode);
+        let out = run(&args, Duration::from_secs(60));
+        assert!(
+            !matches!(out.code, Some(0)),
+            "{mode:?}: a run with an unwritable metrics.csv exited 0: {}",
+            out.describe()
+        );
+        assert!(
+            out.stderr.contains("metrics.csv") || out.stdout.contains("metrics.csv"),
+            "{mode:?}: the error names metrics.csv: {}",
+            out.describe()
+        );
+    }
 }

@@ -17,7 +17,7 @@ use skein_core::topology::{Spectrum, Topology};
 
 const REFERENCE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../shared/reference/laplacian-spectra.toml"
+    "/tests/data/laplacian-spectra.toml"
 );
 const SHIPPED: [&str; 5] = ["line", "circle", "triangle", "square", "full"];
 

@@ -36,9 +36,9 @@ impl CableFlight {
     pub fn new(scn: &CableScenario, index: usize) -> Result<Self, SkeinError> {
         // The mission model of what the team carries: the same coupled system the world
         // integrates, asked only for its total mass and gravity.
-        let (sys, _) = skein_world::cable_world::build(scn)
+        let (sys, _) = skein_models::dynamics::team::build(scn)
             .map_err(|e| SkeinError::Other(format!("cable model: {e}")))?;
-        let hover = skein_world::dynamics::slung::hover_inputs(&sys);
+        let hover = skein_models::dynamics::slung::hover_inputs(&sys);
         let e = hover.get(index).ok_or_else(|| {
             SkeinError::Other(format!(
                 "vehicle {index} out of range ({} vehicles)",

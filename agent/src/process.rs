@@ -266,7 +266,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
     let state = Arc::new(Mutex::new(Loop {
         fsw,
-        airship: crate::airship::AirshipFlight::new(scn, index),
+        airship: crate::airship::AirshipFlight::new(scn, index)?,
         pending: None,
         shares: vec![[None; RING]; n],
         leader: [None; RING],

@@ -2,6 +2,7 @@
 //! SO(3)/S² maths, and the one module that touches zenoh (`bus`).
 
 pub mod auth;
+#[cfg(feature = "bus")]
 pub mod bus;
 pub mod error;
 pub mod formation;

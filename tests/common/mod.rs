@@ -612,15 +612,55 @@ pub fn start_hover8(
     BgRun::start(c, &out)
 }
 
-/// `rerun rrd stats` on a recording, when the real rerun CLI is on PATH: asserts it succeeds
-/// and returns its text with `num_chunks` and `num_entity_paths` (digits only, since the CLI
-/// groups thousands as `2 229`).
+/// The real rerun CLI: `rerun` on PATH, or rerun-sdk 0.36.3 installed by pip (binary only,
+/// `--no-deps`) into the target dir once and reused. A test that checks a recording never
+/// passes without checking it: if neither works it fails, saying how to install it.
 #[allow(dead_code)]
-pub fn rrd_stats(rrd: &Path) -> Option<(String, u64, u64)> {
-    let Some(rerun) = find_on_path("rerun") else {
-        eprintln!("note: `rerun` not on PATH; skipping `rerun rrd stats`");
-        return None;
-    };
+pub fn rerun_cli() -> PathBuf {
+    static CLI: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    CLI.get_or_init(|| {
+        if let Some(p) = find_on_path("rerun") {
+            return Ok(p);
+        }
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rerun-sdk-0.36.3");
+        let bin = dir.join("rerun_sdk/rerun_cli/rerun");
+        if !bin.is_file() {
+            // Install beside, then rename: a half-finished install is never taken for one.
+            let tmp = dir.with_extension(format!("part{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&tmp);
+            let out = std::process::Command::new("python3")
+                .args(["-m", "pip", "install", "-q", "--no-deps", "--target"])
+                .arg(&tmp)
+                .arg("rerun-sdk==0.36.3")
+                .output()
+                .map_err(|e| format!("python3 -m pip: {e}"))?;
+            if !out.status.success() {
+                return Err(String::from_utf8_lossy(&out.stderr).into_owned());
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::rename(&tmp, &dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        }
+        // Never let the CLI phone home: no packet leaves loopback.
+        let _ = std::process::Command::new(&bin)
+            .args(["analytics", "disable"])
+            .output();
+        Ok(bin)
+    })
+    .clone()
+    .unwrap_or_else(|e| {
+        panic!(
+            "the recording checks need the rerun CLI: `pip install rerun-sdk==0.36.3` \
+             (automatic install into the target dir failed: {e})"
+        )
+    })
+}
+
+/// `rerun rrd stats` on a recording with the real rerun CLI: asserts it succeeds and returns
+/// its text with `num_chunks` and `num_entity_paths` (digits only, since the CLI groups
+/// thousands as `2 229`).
+#[allow(dead_code)]
+pub fn rrd_stats(rrd: &Path) -> (String, u64, u64) {
+    let rerun = rerun_cli();
     let out = std::process::Command::new(rerun)
         .args(["rrd", "stats"])
         .arg(rrd)
@@ -648,7 +688,7 @@ pub fn rrd_stats(rrd: &Path) -> Option<(String, u64, u64)> {
             .unwrap_or_else(|| panic!("{key} in:\n{text}"))
     };
     let (c, p) = (stat("num_chunks"), stat("num_entity_paths"));
-    Some((text, c, p))
+    (text, c, p)
 }
 
 /// `id`'s formation error never exceeds `limit` metres over the whole run (it was not hijacked).

@@ -4,8 +4,6 @@
 pub mod airship;
 pub mod cable_process;
 pub mod cable_world;
-pub mod dynamics;
-pub mod integrators;
 pub mod links;
 pub mod outputs;
 pub mod process;
@@ -13,6 +11,8 @@ pub mod sensing;
 pub mod sim;
 pub mod viz;
 pub mod viz_cable;
-pub mod wind;
+
+// The models the world integrates, under the paths the world has always used.
+pub use skein_models::{dynamics, integrators, terrain, wind};
 
 pub use sim::WorldCore;

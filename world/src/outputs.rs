@@ -32,6 +32,8 @@ pub fn wall_ms() -> u128 {
 pub struct EventLog {
     w: BufWriter<File>,
     path: PathBuf,
+    /// The first write or flush error: the run must not end as if the log were whole.
+    error: Option<String>,
 }
 
 impl EventLog {
@@ -40,18 +42,29 @@ impl EventLog {
         Ok(Self {
             w: BufWriter::new(f),
             path: path.to_path_buf(),
+            error: None,
         })
     }
     pub fn write(&mut self, t: f64, text: &str) {
         self.write_at(t, wall_ms(), text);
     }
     pub fn write_at(&mut self, t: f64, wall: u128, text: &str) {
-        if let Err(e) = writeln!(self.w, "t={t:.3} wall_ms={wall} {text}") {
-            tracing::warn!("{}: {e}", self.path.display());
-        }
+        let r = writeln!(self.w, "t={t:.3} wall_ms={wall} {text}");
+        self.check(r);
     }
     pub fn flush(&mut self) {
-        let _ = self.w.flush();
+        let r = self.w.flush();
+        self.check(r);
+    }
+    fn check(&mut self, r: std::io::Result<()>) {
+        if let (Err(e), None) = (r, &self.error) {
+            tracing::error!("{}: {e}", self.path.display());
+            self.error = Some(format!("{}: {e}", self.path.display()));
+        }
+    }
+    /// The first write error, if any.
+    pub fn error(&self) -> Option<&str> {
+        self.error.as_deref()
     }
 }
 
@@ -81,6 +94,9 @@ struct TickRow {
 pub struct Outputs {
     dir: PathBuf,
     metrics: BufWriter<File>,
+    /// The first `metrics.csv` write error: `finish` then fails, so a truncated CSV never
+    /// ends a run with exit 0.
+    metrics_error: Option<String>,
     pub events: EventLog,
     pub viz: Option<Viz>,
     last_flush: Instant,
@@ -147,6 +163,7 @@ impl Outputs {
         Ok(Self {
             dir: dir.to_path_buf(),
             metrics,
+            metrics_error: None,
             events,
             viz,
             last_flush: Instant::now(),
@@ -281,7 +298,8 @@ impl Outputs {
             a.record(world, due.then_some(&mut self.line));
         }
         if due {
-            let _ = writeln!(self.metrics, "{}", self.line);
+            let r = writeln!(self.metrics, "{}", self.line);
+            self.metrics_failed(r);
         }
         self.live = live;
         if let Some(v) = &mut self.viz {
@@ -297,8 +315,24 @@ impl Outputs {
         0.8 * world.scn.raw.duration
     }
 
+    fn metrics_failed(&mut self, r: std::io::Result<()>) {
+        if let (Err(e), None) = (r, &self.metrics_error) {
+            let m = format!("{}: {e}", self.dir.join("metrics.csv").display());
+            tracing::error!("{m}");
+            self.metrics_error = Some(m);
+        }
+    }
+
+    /// The first error writing `metrics.csv` or `events.log`.
+    pub fn write_error(&self) -> Option<String> {
+        self.metrics_error
+            .clone()
+            .or_else(|| self.events.error().map(str::to_owned))
+    }
+
     pub fn flush(&mut self) {
-        let _ = self.metrics.flush();
+        let r = self.metrics.flush();
+        self.metrics_failed(r);
         self.events.flush();
         if let Some(v) = &self.viz {
             v.flush();
@@ -469,6 +503,9 @@ impl Outputs {
         let path = self.dir.join("summary.toml");
         std::fs::write(&path, s).map_err(|e| io(&path, e))?;
         self.flush();
+        if let Some(e) = self.write_error() {
+            return Err(SkeinError::Other(format!("outputs incomplete: {e}")));
+        }
         Ok(pass)
     }
 }

@@ -130,7 +130,8 @@ impl WorldCore {
         let wind = Vec3::new(w[0], w[1], w[2]);
         let airship =
             (scn.raw.vehicle.kind == skein_core::scenario::VehicleKind::Airship).then(|| {
-                let model = crate::airship::Airship::new(Default::default(), scn.raw.world.ground);
+                let model = crate::airship::Airship::new(Default::default(), scn.raw.world.ground)
+                    .expect("the dissertation's airship parameters build a model");
                 let states: Vec<AsState> = scn
                     .initial_positions()
                     .iter()

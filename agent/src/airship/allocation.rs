@@ -12,9 +12,9 @@
 
 use nalgebra::{SMatrix, SVector};
 use skein_core::math::Vec3;
-use skein_world::airship::model::Vec6;
-use skein_world::airship::motors::thrust_dir;
-use skein_world::airship::Airship;
+use skein_models::airship::model::Vec6;
+use skein_models::airship::motors::thrust_dir;
+use skein_models::airship::Airship;
 
 use super::ndi::Vec5;
 
@@ -24,6 +24,11 @@ pub type B5x8 = SMatrix<f64, 5, 8>;
 const SMALL_THRUST: f64 = 0.3;
 /// Deflection step for the numerical fin effectiveness, rad.
 const FIN_STEP: f64 = 0.01;
+
+/// The allocation matrix named has no inverse for this motor layout.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("airship allocation is singular: {0}")]
+pub struct SingularAllocation(pub &'static str);
 
 #[derive(Debug, Clone)]
 pub struct Allocator {
@@ -38,7 +43,9 @@ pub struct Allocator {
 }
 
 impl Allocator {
-    pub fn new(m: &Airship) -> Self {
+    /// Errors when the motors cannot produce every ζ axis (B B̄ᵀ singular): a motor layout
+    /// that leaves an axis uncontrolled must not silently allocate zero.
+    pub fn new(m: &Airship) -> Result<Self, SingularAllocation> {
         let mut b = B5x8::zeros();
         for i in 0..4 {
             let r = m.p.r_motor[i];
@@ -49,7 +56,10 @@ impl Allocator {
             }
         }
         let bbt = b * b.transpose();
-        let pinv = b.transpose() * bbt.try_inverse().unwrap_or_else(SMatrix::zeros);
+        let pinv = b.transpose()
+            * bbt
+                .try_inverse()
+                .ok_or(SingularAllocation("hover (B B̄ᵀ, 5 × 5)"))?;
         let mut bl = SMatrix::<f64, 2, 4>::zeros();
         for j in 0..4 {
             bl[(0, j)] = b[(0, j)];
@@ -58,15 +68,15 @@ impl Allocator {
         let pinv_locked = bl.transpose()
             * (bl * bl.transpose())
                 .try_inverse()
-                .unwrap_or_else(SMatrix::zeros);
-        Self {
+                .ok_or(SingularAllocation("tilt locked (u and r rows, 2 × 2)"))?;
+        Ok(Self {
             b_hv: b,
             pinv,
             pinv_locked,
             thrust_max: m.p.thrust_max,
             tilt_max: m.p.tilt_max,
             fin_max: m.p.fin_max,
-        }
+        })
     }
 
     /// η̄_hv = b̄⁺ µ (eq. 3.26): [ν_H ×4, ν_V ×4], N. ν_V is positive up here (−z body).
@@ -169,18 +179,18 @@ pub fn fin_share(airspeed: f64, hover: f64, forward: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skein_world::airship::AirshipParams;
+    use skein_models::airship::AirshipParams;
 
     #[test]
     fn pseudo_inverse_reproduces_demand() {
-        let m = Airship::new(AirshipParams::default(), false);
-        let a = Allocator::new(&m);
+        let m = Airship::new(AirshipParams::default(), false).unwrap();
+        let a = Allocator::new(&m).unwrap();
         let mu = Vec5::new(0.1, -0.05, 0.02, -0.01, 0.03);
         let nu = a.motors(&mu);
         assert!((a.b_hv * nu - mu).norm() < 1e-9);
         // Pure climb: every motor tilts up (θ = 90°).
         let nu = a.motors(&Vec5::new(0.0, -0.05, 0.0, 0.0, 0.0));
-        let (f, th) = a.motor_commands(&nu, &[1.5; 4], &[1.5708; 4], false);
+        let (f, th) = a.motor_commands(&nu, &[1.5; 4], &[std::f64::consts::FRAC_PI_2; 4], false);
         for i in 0..4 {
             assert!(
                 (th[i] - std::f64::consts::FRAC_PI_2).abs() < 0.05 && f[i] > 0.0,
@@ -193,8 +203,8 @@ mod tests {
     /// acceleration (to first order), with no moment-free component.
     #[test]
     fn fins_deliver_the_moment_demand_at_cruise() {
-        let m = Airship::new(AirshipParams::default(), false);
-        let a = Allocator::new(&m);
+        let m = Airship::new(AirshipParams::default(), false).unwrap();
+        let a = Allocator::new(&m).unwrap();
         let (v, w) = (Vec3::new(10.0, 0.0, 0.0), Vec3::zeros());
         let demand = Vec3::new(0.0, 0.004, -0.003);
         let psi = a.fins(&m, &[0.0; 4], &v, &w, &demand, 1.0);

@@ -15,7 +15,8 @@ use skein_core::math::{Quat, UnitQuat, Vec3};
 use skein_core::msg::{Actuation, AirshipAct, CmdMsg, Report, ShareMsg, StateMsg, WIRE_VERSION};
 use skein_core::scenario::Scenario;
 use skein_core::scenario_airship::AirshipSpec;
-use skein_world::airship::{Airship, AirshipParams};
+use skein_core::SkeinError;
+use skein_models::airship::{Airship, AirshipParams};
 
 use allocation::{fin_share, Allocator};
 use guidance::{HoverCmd, HoverLimits};
@@ -76,9 +77,12 @@ pub struct AirshipFlight {
 }
 
 impl AirshipFlight {
-    /// `None` unless the scenario flies an airship.
-    pub fn new(scn: &Scenario, index: usize) -> Option<Self> {
-        let spec = scn.raw.airship.clone()?;
+    /// `None` unless the scenario flies an airship; an error when its own model cannot be
+    /// built or allocated.
+    pub fn new(scn: &Scenario, index: usize) -> Result<Option<Self>, SkeinError> {
+        let Some(spec) = scn.raw.airship.clone() else {
+            return Ok(None);
+        };
         if spec.control.tecs && spec.control.fin_bandwidth <= 0.0 {
             tracing::warn!(
                 "airship.control.tecs = true without fin_bandwidth: with the tilt locked the fins \
@@ -86,12 +90,14 @@ impl AirshipFlight {
                  cannot (it diverges); set fin_bandwidth (tecs-cruise.toml uses 5 rad/s)"
             );
         }
-        let model = Airship::new(AirshipParams::default(), false);
+        let model = Airship::new(AirshipParams::default(), false)
+            .map_err(|e| SkeinError::Other(format!("airship flight model: {e}")))?;
+        let alloc = Allocator::new(&model).map_err(|e| SkeinError::Other(e.to_string()))?;
         let c = &spec.control;
-        Some(Self {
+        Ok(Some(Self {
             index,
             ndi: Ndi::new(c.k_zeta, c.omega_zeta),
-            alloc: Allocator::new(&model),
+            alloc,
             tecs: tecs::Tecs {
                 mass: model.p.mass,
                 k_t: c.k_t,
@@ -111,7 +117,7 @@ impl AirshipFlight {
             act: [0.0; 12],
             cmd: [0.0; 12],
             signals: AirshipSignals::default(),
-        })
+        }))
     }
 
     fn limits(&self) -> HoverLimits {

@@ -9,8 +9,8 @@
 
 use nalgebra::SVector;
 use skein_core::math::{UnitQuat, Vec3};
-use skein_world::airship::model::Vec6;
-use skein_world::airship::Airship;
+use skein_models::airship::model::Vec6;
+use skein_models::airship::Airship;
 
 pub type Vec5 = SVector<f64, 5>;
 

@@ -57,7 +57,7 @@ fn cl_data(a: f64, cl_max: f64) -> f64 {
 }
 
 impl Fins {
-    pub fn new(p: &AirshipParams) -> Self {
+    pub fn new(p: &AirshipParams) -> Result<Self, super::AirshipError> {
         // Least-squares fit of c0..c5 on [−90°, 90°] (normal equations, fixed size).
         let mut ata = SMatrix::<f64, 6, 6>::zeros();
         let mut atb = SVector::<f64, 6>::zeros();
@@ -68,7 +68,10 @@ impl Fins {
             ata += row * row.transpose();
             atb += row * cl_data(a, p.fin_cl_max);
         }
-        let c = ata.lu().solve(&atb).unwrap_or_else(SVector::zeros);
+        let c = ata
+            .lu()
+            .solve(&atb)
+            .ok_or(super::AirshipError::SingularFinFit(p.fin_cl_max))?;
         let phi_rot = FIN_PHI_DEG.map(|d| {
             *nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), d.to_radians()).matrix()
         });
@@ -91,7 +94,7 @@ impl Fins {
         let cl_b = f.cl_of(CD_BREAK);
         let cd_b = f.cd0 + f.k * cl_b * cl_b;
         f.cd_slope = (CD_90 - cd_b) / (std::f64::consts::FRAC_PI_2 - CD_BREAK);
-        f
+        Ok(f)
     }
 
     /// CL(α), eq. 2.57 (α wrapped into [−90°, 90°]).
@@ -174,7 +177,7 @@ mod tests {
 
     #[test]
     fn polynomial_fits_the_lift_curve() {
-        let f = Fins::new(&AirshipParams::default());
+        let f = Fins::new(&AirshipParams::default()).unwrap();
         assert!(f.cl_of(0.0).abs() < 1e-6);
         // Rising through the linear range, peak near CL_max, back toward 0 at 90°.
         assert!(
@@ -192,7 +195,7 @@ mod tests {
 
     #[test]
     fn neutral_fins_are_symmetric_and_deflection_yaws() {
-        let f = Fins::new(&AirshipParams::default());
+        let f = Fins::new(&AirshipParams::default()).unwrap();
         let v = Vec3::new(10.0, 0.0, 0.0);
         let (force, m) = f.wrench(&[0.0; 4], &v, &Vec3::zeros());
         assert!(force.x < 0.0 && force.y.abs() < 1e-9 && force.z.abs() < 1e-9);

@@ -78,6 +78,8 @@ pub struct Airship {
     pub ground: bool,
     gear_k: f64,
     gear_c: f64,
+    /// The ground under the gear (flat at z = 0 unless set).
+    pub terrain: crate::terrain::Terrain,
 }
 
 fn w6(f: Vec3, t: Vec3) -> Vec6 {
@@ -85,7 +87,7 @@ fn w6(f: Vec3, t: Vec3) -> Vec6 {
 }
 
 impl Airship {
-    pub fn new(p: AirshipParams, ground: bool) -> Self {
+    pub fn new(p: AirshipParams, ground: bool) -> Result<Self, super::AirshipError> {
         let coeff = HullCoefficients::from_geometry(&p);
         let mut m = Mat6::zeros();
         let mc = p.mass * hat(&p.r_cg);
@@ -109,27 +111,35 @@ impl Airship {
         let mut h = Mat6::identity();
         h.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hat(&p.r_cov)));
         m += h.transpose() * ma_cov * h;
-        let m_inv = m.try_inverse().expect("mass matrix is positive definite");
+        let m_inv = m.try_inverse().ok_or(super::AirshipError::SingularMass)?;
         let third = p.mass / 3.0;
-        Self {
+        Ok(Self {
             hull: HullAero::new(&p, &coeff),
-            fins: Fins::new(&p),
+            fins: Fins::new(&p)?,
             coeff,
             m,
             m_inv,
             ground,
             gear_k: third * GEAR_OMEGA * GEAR_OMEGA,
             gear_c: 2.0 * GEAR_ZETA * third * GEAR_OMEGA,
+            terrain: Default::default(),
             p,
-        }
+        })
+    }
+
+    /// The same airship over other ground.
+    pub fn with_terrain(mut self, terrain: crate::terrain::Terrain) -> Self {
+        self.terrain = terrain;
+        self
     }
 
     /// At rest on the gear with the CG over `pos` (NED; z ignored when on the ground), heading
     /// `yaw` (rad). The state holds the nose, ρ_cg ahead of the CG.
     pub fn rest_state(&self, pos: [f64; 3], yaw: f64) -> AsState {
         let mut x = AsState::zeros();
-        let z = if self.ground && pos[2] >= 0.0 {
-            -self.p.gear[0].z + 0.25 * GRAVITY / (3.0 * self.gear_k)
+        let gz = self.terrain.ground_z(pos[0], pos[1]);
+        let z = if self.ground && pos[2] >= gz {
+            gz - self.p.gear[0].z + 0.25 * GRAVITY / (3.0 * self.gear_k)
         } else {
             pos[2]
         };
@@ -190,7 +200,7 @@ impl Airship {
         let vel = Self::inertial_velocity(v, wind);
         for g in &self.p.gear {
             let p = v.pos + v.q * g;
-            let pen = p.z;
+            let pen = p.z - self.terrain.ground_z(p.x, p.y);
             if pen <= 0.0 {
                 continue;
             }
@@ -266,7 +276,7 @@ mod tests {
 
     #[test]
     fn mass_matrix_is_spd() {
-        let a = Airship::new(AirshipParams::default(), true);
+        let a = Airship::new(AirshipParams::default(), true).unwrap();
         assert!((a.m - a.m.transpose()).amax() < 1e-9);
         assert!(a.m.symmetric_eigenvalues().min() > 0.0);
     }
@@ -275,7 +285,7 @@ mod tests {
     /// 0.25 g / (m + k2 ρV) at first, and stays level (CG under the COV).
     #[test]
     fn heavy_by_a_quarter_kilo_sinks_level() {
-        let a = Airship::new(AirshipParams::default(), false);
+        let a = Airship::new(AirshipParams::default(), false).unwrap();
         let mut x = a.rest_state([0.0, 0.0, -50.0], 0.0);
         let d = a.deriv(
             0.0,
@@ -289,19 +299,36 @@ mod tests {
         // Net 0.25 g down, acting at the CG's station.
         assert!((g[2] - 0.25 * GRAVITY).abs() < 1e-9);
         assert!((g[4] + a.p.r_cg.x * 0.25 * GRAVITY).abs() < 1e-9);
-        let expect = (a.m_inv * g)[2];
-        assert!((d[9] - expect).abs() < 1e-9 && d[9] > 0.0);
+        // Closed form, independent of the model's mass matrix: the net 0.25 g accelerates the
+        // body plus the air it carries along z (Lamb's k2 ρV).
+        let m_eff = a.p.mass + a.coeff.k2 * super::super::geometry::RHO_AIR * a.p.volume;
+        let a_closed = 0.25 * GRAVITY / m_eff;
+        let rel = (d[9] - a_closed).abs() / a_closed;
+        assert!(
+            rel < 1e-3,
+            "initial sink {} vs closed form {a_closed} (rel {rel})",
+            d[9]
+        );
+        let z0 = x[2];
+        let u = AsInput {
+            cmd: [0.0; 12],
+            wind: Vec3::zeros(),
+        };
+        let h = 0.01;
         for k in 0..1000 {
-            x = rk4_step(
-                &a,
-                k as f64 * 0.01,
-                &x,
-                &AsInput {
-                    cmd: [0.0; 12],
-                    wind: Vec3::zeros(),
-                },
-                0.01,
+            x = rk4_step(&a, k as f64 * h, &x, &u, h);
+            let t = (k + 1) as f64 * h;
+            let sink = x[2] - z0;
+            let free = 0.5 * a_closed * t * t;
+            // Drag only slows the sink: never more than the drag-free ½ a t², and in the first
+            // second (at most 0.06 m/s) within 1% of it.
+            assert!(
+                sink > 0.0 && sink <= free * (1.0 + 1e-6),
+                "t={t}: {sink} vs {free}"
             );
+            if t <= 1.0 {
+                assert!(sink >= 0.99 * free, "t={t}: {sink} vs {free}");
+            }
         }
         let v = Airship::view(&x);
         assert!(v.pos.z > -50.0);
@@ -312,7 +339,7 @@ mod tests {
     /// On the ground with no thrust it rests; 4 × 0.7 N up lifts it off.
     #[test]
     fn rests_on_gear_and_lifts_off() {
-        let a = Airship::new(AirshipParams::default(), true);
+        let a = Airship::new(AirshipParams::default(), true).unwrap();
         let mut x = a.rest_state([0.0, 0.0, 0.0], 0.0);
         let z0 = x[2];
         let up = std::f64::consts::FRAC_PI_2;

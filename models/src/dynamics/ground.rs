@@ -1,4 +1,5 @@
-//! Ground plane at z = 0 (NED, so penetration is z > 0): a stiff spring–damper normal force,
+//! Ground contact below a body (NED, so penetration is z − ground_z > 0; the ground's z comes
+//! from the [`Terrain`](crate::terrain::Terrain)): a stiff spring–damper normal force,
 //! viscous friction and rotational damping, scaled with the body mass so contact behaves
 //! the same for every vehicle. Natural frequency 60 rad/s, critically damped.
 
@@ -8,10 +9,10 @@ use skein_core::math::Vec3;
 pub const OMEGA_N: f64 = 60.0;
 
 /// Contact force (world frame, N) and body damping torque factor for a body of `mass` at
-/// `pos` moving at `vel`. Returns `(force, in_contact)`.
+/// `pos` moving at `vel`, over ground at NED z `ground_z`. Returns `(force, in_contact)`.
 #[inline]
-pub fn contact(mass: f64, pos: &Vec3, vel: &Vec3) -> (Vec3, bool) {
-    let pen = pos.z;
+pub fn contact(mass: f64, pos: &Vec3, vel: &Vec3, ground_z: f64) -> (Vec3, bool) {
+    let pen = pos.z - ground_z;
     if pen <= 0.0 {
         return (Vec3::zeros(), false);
     }

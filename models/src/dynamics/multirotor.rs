@@ -1,5 +1,6 @@
 //! Multi-rotor rigid body with first-order rotors, rotor and body drag (dissertation
-//! §4.2.4.2 with Table 4.6; allocation eq. 3.12–3.13).
+//! §4.2.4.2 with Table 4.6; allocation eq. 3.12–3.13). The rotors are the separate
+//! [`Propulsion`] wrench source; this module is the body they push.
 //!
 //! World frame NED, body frame FRD, `R` body→world. Equations:
 //!   ẋ = v
@@ -19,6 +20,7 @@ use skein_core::math::{e3, Mat3, Quat, UnitQuat, Vec3, Vec4, GRAVITY};
 use skein_core::params::MultirotorParams;
 
 use super::ground;
+use super::propulsion::Propulsion;
 use crate::integrators::OdeModel;
 
 /// State dimension: position 3, velocity 3, quaternion 4, body rate 3, rotor speeds 4.
@@ -36,29 +38,18 @@ pub struct MrInput {
     pub wind: Vec3,
 }
 
-/// Rotor positions (FRD, m) and yaw-moment signs, matching eq. 3.12.
-pub fn rotor_geometry(l: f64) -> ([Vec3; 4], [f64; 4]) {
-    (
-        [
-            Vec3::new(-l, 0.0, 0.0),
-            Vec3::new(0.0, -l, 0.0),
-            Vec3::new(l, 0.0, 0.0),
-            Vec3::new(0.0, l, 0.0),
-        ],
-        [1.0, -1.0, 1.0, -1.0],
-    )
-}
-
 /// The model with its cached inertia inverse.
 #[derive(Debug, Clone)]
 pub struct Multirotor {
     pub p: MultirotorParams,
     pub j: Mat3,
     pub j_inv: Mat3,
-    rotors: [Vec3; 4],
-    spin: [f64; 4],
-    /// Ground plane enabled.
+    /// The four rotors: the wrench source on this body.
+    pub prop: Propulsion,
+    /// Ground contact enabled.
     pub ground: bool,
+    /// The ground under the vehicle (flat at z = 0 unless set).
+    pub terrain: crate::terrain::Terrain,
 }
 
 /// Named views into the flat state.
@@ -76,22 +67,28 @@ impl Multirotor {
         let j_inv = j
             .try_inverse()
             .expect("inertia validated positive definite");
-        let (rotors, spin) = rotor_geometry(p.arm_length);
         Self {
+            prop: Propulsion::new(&p),
             p,
             j,
             j_inv,
-            rotors,
-            spin,
             ground,
+            terrain: Default::default(),
         }
     }
 
-    /// A state at rest at `pos` with heading `yaw`, resting on the ground when at z = 0.
+    /// The same vehicle over other ground.
+    pub fn with_terrain(mut self, terrain: crate::terrain::Terrain) -> Self {
+        self.terrain = terrain;
+        self
+    }
+
+    /// A state at rest at `pos` with heading `yaw`, resting on the ground when at or below it.
     pub fn rest_state(&self, pos: [f64; 3], yaw: f64) -> MrState {
         let mut x = MrState::zeros();
-        let z = if self.ground && pos[2] >= 0.0 {
-            ground::rest_penetration()
+        let gz = self.terrain.ground_z(pos[0], pos[1]);
+        let z = if self.ground && pos[2] >= gz {
+            gz + ground::rest_penetration()
         } else {
             pos[2]
         };
@@ -114,28 +111,10 @@ impl Multirotor {
         }
     }
 
-    /// Per-rotor thrusts, N, for rotor speeds `rpm` and air-relative body velocity `v_rel`:
-    /// f_i = k_F ω² − k_z v_z ω + k_h v_h² (§4.2.4.2, after Ref. [101]).
-    ///
-    /// The identified drag terms are kept inside the model's range: they never reverse, nor
-    /// more than double, the rotor's static thrust k_F ω². Unbounded, k_h v_h² makes a stopped
-    /// rotor "lift" (2.9 N per rotor at 11.6 m/s, 80% of the F450's weight shared by four),
-    /// and past ~30 m/s it grows faster than anything can oppose it.
+    /// Per-rotor thrusts, N (see [`Propulsion::rotor_thrusts`]).
     #[inline]
     pub fn rotor_thrusts(&self, rpm: &Vec4, v_rel: &Vec3) -> Vec4 {
-        let v_z = -v_rel.z;
-        let v_h2 = v_rel.x * v_rel.x + v_rel.y * v_rel.y;
-        rpm.map(|w| {
-            let f0 = self.p.k_f * w * w;
-            (f0 - self.p.k_z * v_z * w + self.p.k_h * v_h2).clamp(0.0, 2.0 * f0)
-        })
-    }
-
-    /// Body drag force (FRD, N): −k_d ω_s P v_rel.
-    #[inline]
-    pub fn body_drag(&self, rpm: &Vec4, v_rel: &Vec3) -> Vec3 {
-        let ws = rpm.sum();
-        -self.p.k_d * ws * Vec3::new(v_rel.x, v_rel.y, 0.0)
+        self.prop.rotor_thrusts(rpm, v_rel)
     }
 
     /// Total external force on the body (world frame, N) excluding gravity and ground, and
@@ -145,15 +124,7 @@ impl Multirotor {
         let v = Self::view(x);
         let r = v.q.to_rotation_matrix();
         let v_rel = r.inverse_transform_vector(&(v.vel - wind));
-        let f = self.rotor_thrusts(&v.rpm, &v_rel);
-        let drag = self.body_drag(&v.rpm, &v_rel);
-        let mut torque = Vec3::zeros();
-        for i in 0..4 {
-            let fi = Vec3::new(0.0, 0.0, -f[i]);
-            torque += self.rotors[i].cross(&fi) + e3() * (self.spin[i] * self.p.k_m * f[i]);
-        }
-        torque += (-self.p.drag_offset_h * e3()).cross(&drag);
-        let force_body = Vec3::new(0.0, 0.0, -f.sum()) + drag;
+        let (force_body, torque) = self.prop.wrench(&v.rpm, &v_rel);
         (r * force_body, torque)
     }
 }
@@ -166,10 +137,7 @@ impl Multirotor {
         let v = Self::view(x);
         let r = v.q.to_rotation_matrix();
         let v_rel = r.inverse_transform_vector(&(v.vel - wind));
-        let f = self.rotor_thrusts(&v.rpm, &v_rel);
-        let ideal: f64 = v.rpm.iter().map(|w| self.p.k_f * w * w).sum();
-        let body = self.body_drag(&v.rpm, &v_rel) + Vec3::new(0.0, 0.0, -(f.sum() - ideal));
-        (r * body) / self.p.mass
+        (r * self.prop.drag_force(&v.rpm, &v_rel)) / self.p.mass
     }
 }
 
@@ -181,7 +149,8 @@ impl OdeModel<MR_DIM> for Multirotor {
         let (f_aero, mut torque) = self.aero_wrench(x, &u.wind);
         let mut force = f_aero + self.p.mass * GRAVITY * e3();
         if self.ground {
-            let (fg, contact) = ground::contact(self.p.mass, &v.pos, &v.vel);
+            let gz = self.terrain.ground_z(v.pos.x, v.pos.y);
+            let (fg, contact) = ground::contact(self.p.mass, &v.pos, &v.vel, gz);
             if contact {
                 force += fg;
                 torque -= 0.5 * self.p.mass * v.omega;
@@ -197,7 +166,7 @@ impl OdeModel<MR_DIM> for Multirotor {
             .copy_from(&Vec4::new(qd.w, qd.i, qd.j, qd.k));
         d.fixed_rows_mut::<3>(10).copy_from(&omega_dot);
         for i in 0..4 {
-            d[13 + i] = (u.rpm_cmd[i] - x[13 + i]) / self.p.motor_tau;
+            d[13 + i] = self.prop.rotor_rate(u.rpm_cmd[i], x[13 + i]);
         }
         d
     }

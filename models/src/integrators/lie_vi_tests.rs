@@ -176,7 +176,7 @@ fn pendulum(n: usize) -> (CableSystem, DVector<f64>) {
     let d = Vec3::new(0.6f64.sin(), 0.0, 0.6f64.cos());
     let mut s = sys.straight_state(Vec3::zeros(), &[d]);
     // Bend the chain a little so the links move relative to each other.
-    for g in 1..n.min(1) {
+    for g in 1..n {
         let q = Vec3::new(
             (0.6 + 0.3 * g as f64).sin(),
             0.1,
@@ -268,7 +268,7 @@ fn vi_energy_bounded_while_rk4_drifts() {
     let e0 = sys.diagnostics(&s0, &u).energy;
     let scale = 0.1 * GRAVITY;
     let h = 0.02;
-    let t = 400.0;
+    let t = 1000.0;
     let mut out = Vec::new();
     for integ in [CableIntegrator::Vi, CableIntegrator::Rk4] {
         let (mut first, mut last, mut end) = (0.0f64, 0.0f64, 0.0);
@@ -285,7 +285,9 @@ fn vi_energy_bounded_while_rk4_drifts() {
         out.push((first, last, end));
     }
     let (vi, rk) = (out[0], out[1]);
-    // Measured (h = 20 ms, 400 s): VI 2.3e-4 in the first and the last tenth; RK4 5e-5 → 4e-4.
+    // Measured on the bent chain (h = 20 ms, 1000 s): VI 2.47e-4 in the first and 2.50e-4 in
+    // the last tenth; RK4 8.8e-5 → 4.8e-4, ending at −3.4e-4. At 400 s RK4's loss (−1.9e-4)
+    // had not yet passed VI's bounded oscillation, hence the longer run.
     assert!(vi.1 < 1.5 * vi.0, "VI energy error grew: {vi:?}");
     assert!(rk.1 > 5.0 * rk.0, "RK4 energy did not drift: {rk:?}");
     assert!(rk.2 < 0.0 && rk.2.abs() > vi.1, "RK4 {rk:?} vs VI {vi:?}");

@@ -1,0 +1,18 @@
+//! Skein models: the continuous equations of every body Skein simulates and the integrators
+//! that step them. No zenoh and no rerun: the world builds its truth from these, and a
+//! model-based controller builds its own instance from its own parameter set, so the two can
+//! differ (model mismatch).
+//!
+//! - `dynamics/`: multi-rotor rigid body (`multirotor.rs`), its rotors as a separate wrench
+//!   source (`propulsion.rs`), ground contact, N-link cables with point or rigid payloads
+//!   (`chain.rs`, `cable.rs`, `slung.rs`, `coop_point.rs`, `coop_rigid.rs`), the catenary,
+//!   and cable teams built from a scenario (`team.rs`);
+//! - `airship/`: the §2.1.4 airship (geometry, hull aerodynamics, fins, motors, 6-DOF model);
+//! - `integrators/`: RK4 and the Lie-group variational integrator (Algorithm 1);
+//! - `wind.rs`, `terrain.rs`: the environment.
+
+pub mod airship;
+pub mod dynamics;
+pub mod integrators;
+pub mod terrain;
+pub mod wind;
