@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use divan::{black_box, Bencher};
-use skein_agent::FlightSoftware;
+use skein_agent::MultirotorFlight;
 use skein_core::msg::{Actuation, CmdMsg, ShareMsg, WIRE_VERSION};
 use skein_core::scenario::Scenario;
 use skein_leader::LeaderCore;
@@ -99,7 +99,8 @@ fn flight_software_update(bencher: Bencher) {
     let lm = leader.sample(0);
     w.begin_tick(Some(lm));
     let states: Vec<_> = (0..w.n()).map(|i| w.sense(i)).collect();
-    let mut fsws: Vec<FlightSoftware> = (0..w.n()).map(|i| FlightSoftware::new(&scn, i)).collect();
+    let mut fsws: Vec<MultirotorFlight> =
+        (0..w.n()).map(|i| MultirotorFlight::new(&scn, i)).collect();
     // Shares of tick 0 from every agent, as the agents would publish them.
     let shares: Vec<ShareMsg> = fsws
         .iter_mut()

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::Result;
-use skein_agent::control::consensus::hstar_eigenvalues;
+use skein_agent::guidance::consensus::hstar_eigenvalues;
 use skein_core::scenario::Scenario;
 use skein_core::topology::Topology;
 

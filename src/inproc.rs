@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use anyhow::Result;
-use skein_agent::airship::AirshipFlight;
-use skein_agent::FlightSoftware;
+use skein_agent::guidance::consensus::Neighbourhood;
+use skein_agent::Flight;
 use skein_core::msg::{CmdMsg, ShareMsg, StateMsg};
 use skein_core::scenario::Scenario;
 use skein_leader::LeaderCore;
@@ -18,9 +18,9 @@ use skein_world::WorldCore;
 pub struct InProc {
     pub world: WorldCore,
     leader: LeaderCore,
-    agents: Vec<FlightSoftware>,
-    /// Airship flight software per agent (airship scenarios; runs instead of `agents`).
-    airships: Vec<Option<AirshipFlight>>,
+    /// Each agent's flight software, whatever its kind, and who it hears.
+    agents: Vec<Box<dyn Flight>>,
+    nbhds: Vec<Neighbourhood>,
     states: Vec<StateMsg>,
     shares: Vec<ShareMsg>,
     cmds: Vec<CmdMsg>,
@@ -36,10 +36,10 @@ impl InProc {
         Ok(Self {
             world,
             leader: LeaderCore::new(scn),
-            agents: (0..n).map(|i| FlightSoftware::new(scn, i)).collect(),
-            airships: (0..n)
-                .map(|i| AirshipFlight::new(scn, i))
+            agents: (0..n)
+                .map(|i| skein_agent::flight::build(scn, i))
                 .collect::<Result<_, _>>()?,
+            nbhds: (0..n).map(|i| Neighbourhood::new(scn, i)).collect(),
             states: Vec::with_capacity(n),
             shares: Vec::with_capacity(n),
             cmds: Vec::with_capacity(n),
@@ -58,14 +58,11 @@ impl InProc {
         self.cmds.clear();
         for (i, a) in self.agents.iter_mut().enumerate() {
             let st = &self.states[i];
-            let leader = a.pinned(st.phase as usize).then_some(&lm);
+            let leader = self.nbhds[i].pinned(st.phase as usize).then_some(&lm);
             // The same links the world relays shares through (loss and delay included).
             self.shares.clear();
             w.deliver(i, &mut self.shares);
-            let (cmd, _) = match &mut self.airships[i] {
-                Some(s) => s.update(st),
-                None => a.update(st, &self.shares, leader),
-            };
+            let (cmd, _) = a.update(st, &self.shares, leader);
             self.cmds.push(cmd);
         }
         for (i, c) in self.cmds.iter().enumerate() {

@@ -59,8 +59,8 @@ fn trim_is_a_quarter_kilo_heavy() {
     let g = model.gravity_wrench(&v.q);
     assert!((g[2] - 0.25 * skein_core::math::GRAVITY).abs() < 1e-9);
     // Zero acceleration demanded at rest: µ = −h.
-    let h = skein_agent::airship::ndi::drift(&model, &v.q, &v.v_rel, &v.omega, &[0.0; 4]);
-    let alloc = skein_agent::airship::allocation::Allocator::new(&model).unwrap();
+    let h = skein_agent::flight::airship::ndi::drift(&model, &v.q, &v.v_rel, &v.omega, &[0.0; 4]);
+    let alloc = skein_agent::flight::airship::allocation::Allocator::new(&model).unwrap();
     let nu = alloc.motors(&(-h));
     let up: f64 = (4..8).map(|k| nu[k]).sum();
     let fwd: f64 = (0..4).map(|k| nu[k]).sum();
@@ -243,6 +243,16 @@ fn airship_scenarios_check_and_bad_input_is_located() {
             "k_d = 1.0\nfin_bandwidth = -1.0",
             "airship.control.fin_bandwidth",
         ),
+        (
+            "[airship.control]",
+            "[airship.flight_model]\nmass = -43.0\n\n[airship.control]",
+            "airship.flight_model.mass",
+        ),
+        (
+            "[airship.control]",
+            "[airship.model]\nvolume = 0.0\n\n[airship.control]",
+            "airship.model.volume",
+        ),
     ] {
         assert!(base.contains(from), "{from}");
         let p = d.write("bad.toml", &base.replacen(from, to, 1));
@@ -257,4 +267,90 @@ fn airship_scenarios_check_and_bad_input_is_located() {
             o.stderr
         );
     }
+}
+
+/// The flight software builds its model from its own parameter set, not the world's object:
+/// believing the hull 1% larger than it is (0.35 m³, 4.2 N of buoyancy it does not have), the
+/// NDI's trim is wrong and the take-off flies differently, while the world, the same in both
+/// runs, moves the airship its own way. Giving the world the same change too (a known
+/// vehicle) flies the same as the matched default, within the hover trim it then finds.
+#[test]
+fn flight_model_mismatch_changes_the_flight_not_the_world() {
+    let _g = heavy_lock();
+    let src =
+        std::fs::read_to_string(common::root().join("scenarios/airship/ndi-mission-calm.toml"))
+            .unwrap();
+    let topo = common::root().join("topologies/single.toml");
+    let base = src.replace(
+        "file = \"../../topologies/single.toml\"",
+        &format!("file = {:?}", topo.display().to_string()),
+    );
+    let d = TempDir::new("as-mismatch");
+    let fly = |tag: &str, extra: &str| -> (String, toml::Table) {
+        let scn = base.replacen(
+            "[airship.control]",
+            &format!("{extra}\n[airship.control]"),
+            1,
+        );
+        let p = d.write(&format!("{tag}.toml"), &scn);
+        let out = d.join(tag);
+        let o = run(
+            &[
+                "run",
+                &p.display().to_string(),
+                "--inproc",
+                "--duration",
+                "60",
+                "--no-plots",
+                "--no-recording",
+                "--out",
+                &out.display().to_string(),
+            ],
+            Duration::from_secs(120),
+        );
+        assert!(
+            matches!(o.code, Some(0) | Some(1)),
+            "{tag}: {}",
+            o.describe()
+        );
+        let csv = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
+        (csv, read_summary(&out))
+    };
+    let alt_at_end = |csv: &str| -> f64 {
+        let hdr: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let col = hdr.iter().position(|h| *h == "airship1.alt").unwrap();
+        csv.lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .nth(col)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (matched, _) = fly("matched", "");
+    let (wrong, _) = fly("wrong", "[airship.flight_model]\nvolume = 35.35\n");
+    let (known, _) = fly(
+        "known",
+        "[airship.model]\nvolume = 35.35\n[airship.flight_model]\nvolume = 35.35\n",
+    );
+    assert_ne!(
+        matched, wrong,
+        "a mismatched flight model must change the flight"
+    );
+    assert_ne!(matched, known, "a different world must change the flight");
+    let (a_m, a_w, a_k) = (alt_at_end(&matched), alt_at_end(&wrong), alt_at_end(&known));
+    println!("altitude at 60 s: matched {a_m:.3} m, mismatched {a_w:.3} m, known {a_k:.3} m");
+    // Every run still reaches the 25 m take-off altitude (the NDI's error feedback absorbs a
+    // 4 N trim error), but the mismatched one holds it worse than the two that know their
+    // vehicle. Measured: matched 25.004 m, known 25.001 m, mismatched 24.736 m (it believes
+    // itself lighter than it is and settles 0.26 m low, the proportional-only altitude loop's
+    // steady error for that trim error).
+    for a in [a_m, a_w, a_k] {
+        assert!((a - 25.0).abs() < 2.0, "altitude {a}");
+    }
+    assert!(
+        (a_w - 25.0).abs() > (a_m - 25.0).abs() && (a_w - 25.0).abs() > (a_k - 25.0).abs(),
+        "mismatch {a_w} vs matched {a_m} / known {a_k}"
+    );
 }

@@ -19,7 +19,8 @@ use skein_core::msg::{decode, EventMsg, LeaderMsg, LinkEvent, ShareMsg, StateMsg
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 
-use crate::flight::FlightSoftware;
+use crate::flight::Flight;
+use crate::guidance::consensus::Neighbourhood;
 use crate::telemetry::{Telemetry, TelemetryConfig};
 
 /// Ring depth for buffered shares and leader messages, in ticks.
@@ -41,7 +42,7 @@ pub struct SubSchedule {
 }
 
 impl SubSchedule {
-    pub fn new(scn: &Scenario, fsw: &FlightSoftware) -> Self {
+    pub fn new(scn: &Scenario, nbhd: &Neighbourhood) -> Self {
         let dt = scn.raw.time.control_dt;
         Self {
             starts: scn
@@ -50,7 +51,7 @@ impl SubSchedule {
                 .map(|p| (p.at / dt).round() as u64)
                 .collect(),
             sets: (0..scn.phases.len())
-                .map(|k| fsw.in_neighbours(k).iter().map(|&(j, _)| j).collect())
+                .map(|k| nbhd.in_neighbours(k).iter().map(|&(j, _)| j).collect())
                 .collect(),
         }
     }
@@ -116,9 +117,10 @@ pub struct AgentArgs {
 }
 
 struct Loop {
-    fsw: FlightSoftware,
-    /// The airship's flight software, when the scenario flies one (then it runs instead).
-    airship: Option<crate::airship::AirshipFlight>,
+    /// The vehicle's flight software, whatever its kind.
+    flight: Box<dyn Flight>,
+    /// Who this agent hears, and when it is pinned.
+    nbhd: Neighbourhood,
     pending: Option<StateMsg>,
     /// shares[j][tick % RING]
     shares: Vec<[Option<ShareMsg>; RING]>,
@@ -152,15 +154,12 @@ enum Wake {
 impl Loop {
     /// A state frame arrived with everything the tick needs (`shares = "world"`).
     fn step_relayed(&mut self, st: StateMsg) {
-        let leader = if self.fsw.pinned(st.phase as usize) {
+        let leader = if self.nbhd.pinned(st.phase as usize) {
             st.leader
         } else {
             None
         };
-        let (cmd, _) = match &mut self.airship {
-            Some(a) => a.update(&st),
-            None => self.fsw.update(&st, &self.relayed, leader.as_ref()),
-        };
+        let (cmd, _) = self.flight.update(&st, &self.relayed, leader.as_ref());
         self.publish(&st, &cmd, None);
     }
 
@@ -184,8 +183,8 @@ impl Loop {
             tracing::warn!("cmd publish failed: {e}");
         }
         self.ticks += 1;
-        if let Some(t) = &self.telemetry {
-            t.log(st.tick, st.t, &self.fsw.signals);
+        if let (Some(t), Some(s)) = (&self.telemetry, self.flight.signals()) {
+            t.log(st.tick, st.t, s);
         }
     }
 
@@ -206,7 +205,7 @@ impl Loop {
             }
         }
         self.scratch.clear();
-        for &(j, _) in self.fsw.in_neighbours(phase) {
+        for &(j, _) in self.nbhd.in_neighbours(phase) {
             let want = k.checked_sub(1);
             let slot =
                 want.and_then(|w| self.shares[j][(w as usize) % RING].filter(|m| m.tick == w));
@@ -222,7 +221,7 @@ impl Loop {
                 None => {}
             }
         }
-        let leader = if self.fsw.pinned(phase) {
+        let leader = if self.nbhd.pinned(phase) {
             match self.leader[(k as usize) % RING].filter(|l| l.tick == k) {
                 Some(l) => Some(l),
                 None if st.leader_ok && !self.realtime => return,
@@ -232,10 +231,7 @@ impl Loop {
             None
         };
         self.pending = None;
-        let (cmd, share) = match &mut self.airship {
-            Some(a) => a.update(&st),
-            None => self.fsw.update(&st, &self.scratch, leader.as_ref()),
-        };
+        let (cmd, share) = self.flight.update(&st, &self.scratch, leader.as_ref());
         self.publish(&st, &cmd, Some(&share));
     }
 }
@@ -258,15 +254,15 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     })?;
     let keys = Keys::new(&args.run_id);
     let bus = Bus::open(&args.bus)?;
-    let fsw = FlightSoftware::new(scn, index);
-    let nbrs = fsw.all_in_neighbours();
-    let plan = SubSchedule::new(scn, &fsw);
-    let pinned = fsw.ever_pinned();
+    let nbhd = Neighbourhood::new(scn, index);
+    let nbrs = nbhd.all_in_neighbours();
+    let plan = SubSchedule::new(scn, &nbhd);
+    let pinned = nbhd.ever_pinned();
     let n = scn.n_agents();
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
     let state = Arc::new(Mutex::new(Loop {
-        fsw,
-        airship: crate::airship::AirshipFlight::new(scn, index)?,
+        flight: crate::flight::build(scn, index)?,
+        nbhd,
         pending: None,
         shares: vec![[None; RING]; n],
         leader: [None; RING],

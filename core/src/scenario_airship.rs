@@ -13,6 +13,57 @@ pub struct AirshipSpec {
     pub control: AirshipControlSpec,
     #[serde(default)]
     pub criteria: AirshipCriteria,
+    /// The world's airship: the dissertation's (Tables 2.1–2.4) with these changes.
+    #[serde(default)]
+    pub model: AirshipModelSpec,
+    /// The flight software's own model of its airship (NDI inversion, allocation, TECS);
+    /// default: the world's. Set it to fly with a model mismatch.
+    #[serde(default)]
+    pub flight_model: Option<AirshipModelSpec>,
+}
+
+/// Changes to the dissertation's airship parameters (each absent field keeps its value).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AirshipModelSpec {
+    /// Total mass m_T, kg (43.125: ρV + 0.25 kg heavy).
+    pub mass: Option<f64>,
+    /// Hull volume for buoyancy, m³ (35); the reference area S_H = V^(2/3) follows it.
+    pub volume: Option<f64>,
+    /// Factor on the Table 2.2 inertia about the nose.
+    pub inertia_scale: Option<f64>,
+    /// Motor thrust limit, N per motor (25).
+    pub thrust_max: Option<f64>,
+    /// Motor (thrust and tilt) and fin time constants, s (0.2 and 1.0).
+    pub tau_motor: Option<f64>,
+    pub tau_fin: Option<f64>,
+    /// Hull zero-lift drag coefficient CDh0 (0.025, Table 2.4).
+    pub cdh0: Option<f64>,
+}
+
+impl AirshipModelSpec {
+    /// Every given value must be finite and positive: `Err((field, message))`.
+    fn check(&self, section: &str) -> Result<(), (String, String)> {
+        for (k, v) in [
+            ("mass", self.mass),
+            ("volume", self.volume),
+            ("inertia_scale", self.inertia_scale),
+            ("thrust_max", self.thrust_max),
+            ("tau_motor", self.tau_motor),
+            ("tau_fin", self.tau_fin),
+            ("cdh0", self.cdh0),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err((
+                        format!("airship.{section}.{k}"),
+                        format!("must be > 0, got {v}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Take off at the start, fly the waypoints with L1 tracking, land at the start.
@@ -156,6 +207,10 @@ pub struct AirshipCriteria {
 impl AirshipSpec {
     /// Validation: `Err((field, message))` with the dotted field under `airship.`.
     pub fn check(&self) -> Result<(), (String, String)> {
+        self.model.check("model")?;
+        if let Some(f) = &self.flight_model {
+            f.check("flight_model")?;
+        }
         let m = &self.mission;
         let bad = |f: &str, msg: String| Err((format!("airship.{f}"), msg));
         if m.takeoff_altitude <= 0.0 {
@@ -251,6 +306,8 @@ mod tests {
             mission: m,
             control: AirshipControlSpec::default(),
             criteria: AirshipCriteria::default(),
+            model: AirshipModelSpec::default(),
+            flight_model: None,
         };
         assert!(spec(mission(Some(vec![40.0, 30.0]))).check().is_ok());
         let e = spec(mission(Some(vec![40.0]))).check().unwrap_err();

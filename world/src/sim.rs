@@ -130,8 +130,16 @@ impl WorldCore {
         let wind = Vec3::new(w[0], w[1], w[2]);
         let airship =
             (scn.raw.vehicle.kind == skein_core::scenario::VehicleKind::Airship).then(|| {
-                let model = crate::airship::Airship::new(Default::default(), scn.raw.world.ground)
-                    .expect("the dissertation's airship parameters build a model");
+                // The world's truth: the scenario's `[airship.model]` (validated to build).
+                let spec = scn
+                    .raw
+                    .airship
+                    .as_ref()
+                    .map(|a| a.model)
+                    .unwrap_or_default();
+                let params = crate::airship::AirshipParams::from_spec(&spec);
+                let model = crate::airship::Airship::new(params, scn.raw.world.ground)
+                    .expect("airship parameters validated when the scenario was loaded");
                 let states: Vec<AsState> = scn
                     .initial_positions()
                     .iter()

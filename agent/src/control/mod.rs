@@ -1,5 +1,4 @@
-//! Guidance and control laws: plain structs and functions, inputs in, commands out.
+//! Control laws: plain structs and functions, inputs in, commands out.
 
 pub mod allocation;
-pub mod consensus;
 pub mod se3;

@@ -131,6 +131,37 @@ impl Default for AirshipParams {
     }
 }
 
+impl AirshipParams {
+    /// The dissertation's airship with a scenario's changes. The hull shape stays; a new
+    /// volume moves the buoyancy and the reference area S_H = V^(2/3) with it.
+    pub fn from_spec(spec: &skein_core::scenario_airship::AirshipModelSpec) -> Self {
+        let mut p = Self::default();
+        if let Some(m) = spec.mass {
+            p.mass = m;
+        }
+        if let Some(v) = spec.volume {
+            p.volume = v;
+            p.s_h = v.powf(2.0 / 3.0);
+        }
+        if let Some(k) = spec.inertia_scale {
+            p.inertia *= k;
+        }
+        if let Some(t) = spec.thrust_max {
+            p.thrust_max = t;
+        }
+        if let Some(t) = spec.tau_motor {
+            p.tau_motor = t;
+        }
+        if let Some(t) = spec.tau_fin {
+            p.tau_fin = t;
+        }
+        if let Some(c) = spec.cdh0 {
+            p.cdh0 = c;
+        }
+        p
+    }
+}
+
 /// Derived non-dimensional coefficients (Table 2.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HullCoefficients {

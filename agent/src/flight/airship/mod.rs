@@ -90,7 +90,10 @@ impl AirshipFlight {
                  cannot (it diverges); set fin_bandwidth (tecs-cruise.toml uses 5 rad/s)"
             );
         }
-        let model = Airship::new(AirshipParams::default(), false)
+        // The flight software's own model, from its own parameter set: `[airship.flight_model]`,
+        // or the world's `[airship.model]` when it knows its vehicle. Never the world's object.
+        let params = AirshipParams::from_spec(spec.flight_model.as_ref().unwrap_or(&spec.model));
+        let model = Airship::new(params, false)
             .map_err(|e| SkeinError::Other(format!("airship flight model: {e}")))?;
         let alloc = Allocator::new(&model).map_err(|e| SkeinError::Other(e.to_string()))?;
         let c = &spec.control;

@@ -1,0 +1,78 @@
+//! Flight software behind one trait. Whatever the vehicle, the host hands its flight software
+//! the same inputs each tick — its sensed state, the shares of its in-neighbours heard this
+//! tick and, when pinned, the leader — and gets back its command (actuation, report) and the
+//! share it publishes to its out-neighbours. The agent process and the in-process runner both
+//! go through [`Flight::update`], so a lockstep run is bit-identical either way.
+//!
+//! - `multirotor.rs`: guidance (consensus) → SE(3) attitude control → rotor allocation;
+//! - `airship/`: take-off/landing guidance and L1 → NDI → allocation, with TECS.
+
+pub mod airship;
+pub mod multirotor;
+
+use skein_core::msg::{CmdMsg, LeaderMsg, ShareMsg, StateMsg};
+use skein_core::scenario::{Scenario, VehicleKind};
+use skein_core::SkeinError;
+
+pub use airship::AirshipFlight;
+pub use multirotor::{MultirotorFlight, Signals};
+
+/// One vehicle's flight software.
+pub trait Flight: Send {
+    /// One control tick: `shares` holds the share(k−1) of in-neighbours that contributed (any
+    /// order); `leader` is leader(k) when this agent is pinned and heard it.
+    fn update(
+        &mut self,
+        st: &StateMsg,
+        shares: &[ShareMsg],
+        leader: Option<&LeaderMsg>,
+    ) -> (CmdMsg, ShareMsg);
+
+    /// The multi-rotor signals the agent logs to the recording, when this flight has them.
+    fn signals(&self) -> Option<&Signals> {
+        None
+    }
+}
+
+impl Flight for MultirotorFlight {
+    fn update(
+        &mut self,
+        st: &StateMsg,
+        shares: &[ShareMsg],
+        leader: Option<&LeaderMsg>,
+    ) -> (CmdMsg, ShareMsg) {
+        MultirotorFlight::update(self, st, shares, leader)
+    }
+    fn signals(&self) -> Option<&Signals> {
+        Some(&self.signals)
+    }
+}
+
+impl Flight for AirshipFlight {
+    /// The airship flies its own mission: it publishes its share, so it can be a node that
+    /// others follow, and hears its in-neighbours and the leader without steering by them.
+    fn update(
+        &mut self,
+        st: &StateMsg,
+        _shares: &[ShareMsg],
+        _leader: Option<&LeaderMsg>,
+    ) -> (CmdMsg, ShareMsg) {
+        AirshipFlight::update(self, st)
+    }
+}
+
+/// The flight software agent `index` runs, chosen by its vehicle kind: consensus-guided
+/// SE(3) control for a multi-rotor, the NDI autopilot for the airship.
+pub fn build(scn: &Scenario, index: usize) -> Result<Box<dyn Flight>, SkeinError> {
+    Ok(match scn.raw.vehicle.kind {
+        VehicleKind::Airship => match AirshipFlight::new(scn, index)? {
+            Some(a) => Box::new(a),
+            None => {
+                return Err(SkeinError::Other(
+                    "vehicle.kind = \"airship\" needs an [airship] section".into(),
+                ))
+            }
+        },
+        _ => Box::new(MultirotorFlight::new(scn, index)),
+    })
+}

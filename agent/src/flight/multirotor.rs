@@ -1,0 +1,195 @@
+//! Multi-rotor flight software: guidance (consensus today) → geometric attitude control on
+//! SE(3) (§3.1.2) → prioritised rotor allocation (eq. 3.12–3.13). The SE(3) and allocation
+//! stages are the reusable part; the guidance stage says what acceleration to fly.
+//! [`MultirotorFlight`] is pure given its inputs: the agent process and the in-process runner
+//! call the same `update`.
+
+use skein_core::math::{Quat, UnitQuat, Vec3};
+use skein_core::msg::{Actuation, CmdMsg, LeaderMsg, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::scenario::Scenario;
+
+use crate::control::allocation::Allocator;
+use crate::control::se3::{Se3Controller, Se3Gains};
+use crate::guidance::consensus::ConsensusGuidance;
+
+/// Internal signals of one update, for logging.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Signals {
+    pub e_x: Vec3,
+    pub e_v: Vec3,
+    /// Commanded acceleration k_x e_x + k_v e_v (saturated), m/s².
+    pub acc_cmd: Vec3,
+    pub thrust: f64,
+    /// Leader estimate was dead-reckoned this tick.
+    pub leader_extrapolated: bool,
+    /// ESO total-disturbance estimate d̂ (zero without the ESO), m/s².
+    pub d_hat: Vec3,
+}
+
+/// SE(3) attitude control plus allocation, flown under consensus guidance.
+pub struct MultirotorFlight {
+    pub index: usize,
+    pub guidance: ConsensusGuidance,
+    se3: Se3Controller,
+    alloc: Allocator,
+    yaw: f64,
+    /// Known acceleration applied over the last tick, g e3 − u (the ESO's input), m/s².
+    applied: Vec3,
+    pub signals: Signals,
+}
+
+impl MultirotorFlight {
+    pub fn new(scn: &Scenario, index: usize) -> Self {
+        let c = &scn.raw.control;
+        let p = &scn.vehicle;
+        let j = skein_core::math::Mat3::from_fn(|r, k| p.inertia[r][k]);
+        Self {
+            index,
+            guidance: ConsensusGuidance::new(scn, index),
+            se3: Se3Controller {
+                mass: p.mass,
+                j,
+                gains: Se3Gains {
+                    tilt_max: c.tilt_max_deg.to_radians(),
+                    u_z_min: c.thrust_min_g * skein_core::math::GRAVITY,
+                    k_r: c.k_r,
+                    k_omega: c.k_omega,
+                    k_r_yaw: c.k_r_yaw,
+                    k_omega_yaw: c.k_omega_yaw,
+                },
+            },
+            alloc: Allocator::new(p),
+            yaw: c.yaw_deg.to_radians(),
+            applied: Vec3::zeros(),
+            signals: Signals::default(),
+        }
+    }
+
+    /// In-neighbours for `phase`.
+    pub fn in_neighbours(&self, phase: usize) -> &[(usize, f64)] {
+        self.guidance.nbhd.in_neighbours(phase)
+    }
+
+    pub fn pinned(&self, phase: usize) -> bool {
+        self.guidance.nbhd.pinned(phase)
+    }
+
+    /// One control tick. `shares` holds the share(k−1) of in-neighbours that contributed
+    /// (any order); `leader` is leader(k) when heard.
+    pub fn update(
+        &mut self,
+        st: &StateMsg,
+        shares: &[ShareMsg],
+        leader: Option<&LeaderMsg>,
+    ) -> (CmdMsg, ShareMsg) {
+        let s = &st.sensed;
+        let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
+        let omega = Vec3::from(s.omega);
+        let g = self.guidance.update(st, shares, leader, &self.applied);
+        let (u, acc, ex, ev, d_hat) = (g.u, g.acc, g.e_x, g.e_v, g.d_hat);
+        let w = self.se3.update(&u, self.yaw, &q, &omega);
+        // Upset: the body axis more than 60° from the commanded one (e.g. after a stretch of
+        // held commands while this process was stopped).
+        let b3 = q.to_rotation_matrix() * skein_core::math::e3();
+        let upset = b3.dot(&(w.r_c * skein_core::math::e3())) < 0.5;
+        let (rpm, thrust) = self.alloc.rotor_speeds(w.thrust, &w.moment, upset);
+        // The ESO's known input is the specific force the allocated rotor thrust produces at
+        // the measured attitude, not the commanded u: attitude lag and the tilt, thrust and
+        // rotor limits are then not mistaken for disturbance (which would feed back via d̂).
+        self.applied =
+            Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - b3 * (thrust / self.se3.mass);
+        self.signals = Signals {
+            e_x: ex,
+            e_v: ev,
+            acc_cmd: acc,
+            thrust: w.thrust,
+            leader_extrapolated: g.leader_extrapolated,
+            d_hat,
+        };
+        let share = ShareMsg::new(st.tick, self.index as u16, s.pos, s.vel);
+        let cmd = CmdMsg {
+            version: WIRE_VERSION,
+            tick: st.tick,
+            agent: self.index as u16,
+            act: Actuation::Rotors(rpm),
+            share,
+            report: skein_core::msg::Report {
+                acc_cmd: acc.into(),
+                d_hat: d_hat.into(),
+                e_x: ex.into(),
+                e_v: ev.into(),
+            },
+            tag: 0,
+        };
+        (cmd, share)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skein_core::msg::RigidSensed;
+
+    fn scenario(extra_control: &str) -> Scenario {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+        let path = std::path::Path::new(root).join("scenarios/demo/hover8.toml");
+        let src = std::fs::read_to_string(&path).unwrap().replace(
+            "law = \"consensus\"",
+            &format!("law = \"consensus\"\n{extra_control}"),
+        );
+        Scenario::parse(&src, &path).unwrap()
+    }
+
+    fn state(pos: [f64; 3]) -> StateMsg {
+        StateMsg {
+            version: WIRE_VERSION,
+            tick: 1,
+            t: 0.01,
+            phase: 0,
+            leader_ok: false,
+            contributed: Default::default(),
+            sensed: RigidSensed {
+                pos,
+                vel: [0.0; 3],
+                quat: [1.0, 0.0, 0.0, 0.0],
+                omega: [0.0; 3],
+                air_vel: [0.0; 3],
+            },
+            leader: None,
+            n_shares: 0,
+            nearby: Default::default(),
+        }
+    }
+
+    /// A vehicle the proximity sensor sees inside the avoidance radius pushes the agent straight
+    /// away from it; outside it, or with avoidance off, the command is the plain consensus one.
+    #[test]
+    fn avoidance_pushes_apart_only_when_close() {
+        let acc = |extra: &str, gap: f64| {
+            let scn = scenario(extra);
+            let mut f = MultirotorFlight::new(&scn, 1);
+            // uav2 sits at its slot (0, 2, -10); uav3 is `gap` metres East of it, also at rest.
+            let nb = ShareMsg {
+                version: WIRE_VERSION,
+                tick: 0,
+                agent: 2,
+                pos: [0.0, 2.0 + gap, -10.0],
+                vel: [0.0; 3],
+            };
+            let mut st = state([0.0, 2.0, -10.0]);
+            st.nearby.n = 1;
+            st.nearby.rel[0] = [0.0, gap, 0.0];
+            f.update(&st, &[nb], None);
+            f.signals.acc_cmd
+        };
+        let base = acc("", 0.5);
+        let near = acc("avoid_radius = 1.5\nk_avoid = 4.0", 0.5);
+        let far = acc("avoid_radius = 1.5\nk_avoid = 4.0", 2.0);
+        // The consensus part toward the vehicle (+y) is removed, then the barrier pushes
+        // 4 (1.5/0.5 − 1) = 8 m/s² toward −y; the other axes are untouched.
+        let expect = Vec3::new(base.x, base.y.min(0.0) - 8.0, base.z);
+        assert!((near - expect).norm() < 1e-9, "{near} vs {expect}");
+        let base_far = acc("", 2.0);
+        assert!((far - base_far).norm() < 1e-12);
+    }
+}
