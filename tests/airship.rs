@@ -277,37 +277,17 @@ fn airship_scenarios_check_and_bad_input_is_located() {
 #[test]
 fn flight_model_mismatch_changes_the_flight_not_the_world() {
     let _g = heavy_lock();
-    let src =
-        std::fs::read_to_string(common::root().join("scenarios/airship/ndi-mission-calm.toml"))
-            .unwrap();
-    let topo = common::root().join("topologies/single.toml");
-    let base = src.replace(
-        "file = \"../../topologies/single.toml\"",
-        &format!("file = {:?}", topo.display().to_string()),
-    );
     let d = TempDir::new("as-mismatch");
     let fly = |tag: &str, extra: &str| -> (String, toml::Table) {
-        let scn = base.replacen(
-            "[airship.control]",
-            &format!("{extra}\n[airship.control]"),
-            1,
+        let edit = format!("{extra}\n[airship.control]");
+        let p = common::scenario_variant(
+            &d,
+            "scenarios/airship/ndi-mission-calm.toml",
+            &format!("{tag}.toml"),
+            &[("[airship.control]", &edit)],
         );
-        let p = d.write(&format!("{tag}.toml"), &scn);
         let out = d.join(tag);
-        let o = run(
-            &[
-                "run",
-                &p.display().to_string(),
-                "--inproc",
-                "--duration",
-                "60",
-                "--no-plots",
-                "--no-recording",
-                "--out",
-                &out.display().to_string(),
-            ],
-            Duration::from_secs(120),
-        );
+        let o = common::run_inproc(&p, &out, Some("60"));
         assert!(
             matches!(o.code, Some(0) | Some(1)),
             "{tag}: {}",

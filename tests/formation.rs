@@ -181,3 +181,29 @@ fn switching_topologies_with_direct_shares_match_inproc() {
     assert_eq!(common::metric(&s, "ticks"), 1600.0);
     assert_eq!(common::metric(&s, "late_commands"), 0.0);
 }
+
+/// A criterion whose metric produced no data fails instead of passing with 0: hover8 has no
+/// ESO (so no ESO error is ever measured) and one phase (so no transition can settle).
+#[test]
+fn a_criterion_without_data_fails() {
+    let _g = heavy_lock();
+    let d = TempDir::new("no-data");
+    let p = common::scenario_variant(
+        &d,
+        "scenarios/demo/hover8.toml",
+        "nodata.toml",
+        &[(
+            "commands_rejected = 0\n",
+            "commands_rejected = 0\nmax_eso_error = 0.1\nsettle_time_constants = 4.0\n",
+        )],
+    );
+    let out = TempDir::new("no-data-run");
+    let o = common::run_inproc(&p, out.path(), Some("5"));
+    assert_eq!(o.code, Some(1), "{}", o.describe());
+    let s = read_summary(out.path());
+    let c = s["criteria"].as_table().unwrap();
+    for k in ["eso_tracks_disturbance", "transition_settles"] {
+        assert_eq!(c[k]["pass"].as_bool(), Some(false), "{k}: {}", c[k]);
+        assert!(c[k]["value"].as_float().unwrap().is_nan(), "{k}: {}", c[k]);
+    }
+}

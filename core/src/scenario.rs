@@ -506,7 +506,10 @@ pub struct CriteriaSpec {
     /// Settling band as a fraction of the transient's peak excursion (0.05 = 5% settling);
     /// the band is the larger of this and `settle_band`.
     pub settle_fraction: Option<f64>,
-    /// Every phase after the first must settle within this, s.
+    /// Every phase after the first must settle within this many time constants 1/σ of its
+    /// graph's slowest H* mode (eq. 4.10): 4 is the 2% settling time of that mode.
+    pub settle_time_constants: Option<f64>,
+    /// An absolute cap on every phase's settle time, s (with or without the above).
     pub max_settle_time: Option<f64>,
     /// Largest steady formation offset allowed in any phase after the first, m.
     pub max_steady_offset: Option<f64>,
@@ -760,6 +763,17 @@ impl Scenario {
                 "criteria.settle_fraction",
                 format!("must be in [0, 1), got {fr}"),
             ));
+        }
+        for (f, v) in [
+            (
+                "criteria.settle_time_constants",
+                raw.criteria.settle_time_constants,
+            ),
+            ("criteria.max_settle_time", raw.criteria.max_settle_time),
+        ] {
+            if let Some(v) = v.filter(|v| *v <= 0.0) {
+                return Err(err(f, format!("must be > 0, got {v}")));
+            }
         }
         for (f, v) in [
             ("noise.position", raw.noise.position),

@@ -376,6 +376,41 @@ fn key_on_line(src: &str, line: usize) -> Option<String> {
     (!key.is_empty()).then(|| key.to_string())
 }
 
+/// Eigenvalues of H* (eq. 4.10) for L + G, as `(re, im)` pairs.
+///
+/// H* = [[0, I], [−k_x M, −k_v M]] with M = L + G is block-triangularised by M's eigenvectors,
+/// so each eigenvalue μ of M gives the two roots of s² + k_v μ s + k_x μ = 0 (complex μ for
+/// directed graphs). This is exact and avoids an iterative 2N×2N eigen-solve, which stalls on
+/// the highly repeated spectra of graphs such as K8.
+pub fn hstar_eigenvalues(lg: &DMatrix<f64>, k_x: f64, k_v: f64) -> Vec<(f64, f64)> {
+    use nalgebra::Complex;
+    let (re, im) = eigenvalues(lg);
+    let mut ev = Vec::with_capacity(2 * re.len());
+    for (r, i) in re.iter().zip(&im) {
+        let mu = Complex::new(*r, *i);
+        let b = mu * k_v;
+        let c = mu * k_x;
+        let disc = (b * b - c * 4.0).sqrt();
+        for s in [(-b - disc) * 0.5, (-b + disc) * 0.5] {
+            ev.push((s.re, s.im));
+        }
+    }
+    ev.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    ev
+}
+
+impl Topology {
+    /// The slowest decay rate of H* (eq. 4.10) on this graph with gains k_x, k_v: the
+    /// smallest −Re(s) over its eigenvalues, 1/s. The formation's error decays no faster than
+    /// e^(−σ t), so c/σ is the time its slowest mode needs to shrink by e^c.
+    pub fn slowest_decay(&self, k_x: f64, k_v: f64) -> f64 {
+        hstar_eigenvalues(&self.laplacian_pinned(), k_x, k_v)
+            .iter()
+            .map(|&(re, _)| -re)
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

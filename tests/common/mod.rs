@@ -703,3 +703,54 @@ pub fn assert_stays_in_formation(out: &Path, id: &str, limit: f64) {
     println!("{id} formation error max {max:.3} m");
     assert!(max < limit, "{id} formation error reached {max} m");
 }
+
+/// A shipped scenario with edits, written into `dir` as `name`: its topology path (relative to
+/// the shipped file) is made absolute, then each `(from, to)` replaces the first `from`, which
+/// must be there.
+#[allow(dead_code)]
+pub fn scenario_variant(
+    dir: &TempDir,
+    shipped: &str,
+    name: &str,
+    edits: &[(&str, &str)],
+) -> PathBuf {
+    let path = root().join(shipped);
+    let mut src = std::fs::read_to_string(&path).expect("read shipped scenario");
+    let line = src
+        .lines()
+        .find(|l| l.starts_with("file = \"../../topologies/"))
+        .expect("a [topology] file line")
+        .to_string();
+    let rel = line.trim_start_matches("file = \"").trim_end_matches('"');
+    let topo = path.parent().unwrap().join(rel);
+    src = src.replacen(
+        &line,
+        &format!("file = {:?}", topo.display().to_string()),
+        1,
+    );
+    for (from, to) in edits {
+        assert!(src.contains(from), "{shipped}: no {from:?} to edit");
+        src = src.replacen(from, to, 1);
+    }
+    dir.write(name, &src)
+}
+
+/// `skein run <scenario> --inproc` for `duration` s (whole scenario when `None`) into `out`,
+/// without plots or recording.
+#[allow(dead_code)]
+pub fn run_inproc(scn: &Path, out: &Path, duration: Option<&str>) -> Out {
+    let (s, o) = (scn.display().to_string(), out.display().to_string());
+    let mut a = vec![
+        "run",
+        &s,
+        "--inproc",
+        "--no-plots",
+        "--no-recording",
+        "--out",
+        &o,
+    ];
+    if let Some(d) = duration {
+        a.extend(["--duration", d]);
+    }
+    run(&a, Duration::from_secs(300))
+}

@@ -403,22 +403,22 @@ impl Outputs {
         };
         let cr = &world.scn.raw.criteria;
         // (name, value, limit, pass)
-        let mut crit: Vec<(&str, f64, f64, bool)> = Vec::new();
+        let mut crit: Vec<(String, f64, f64, bool)> = Vec::new();
         if let Some(l) = cr.final_formation_error {
             let v = get("final_formation_error");
-            crit.push(("final_formation_error", v, l, v <= l));
+            crit.push(("final_formation_error".into(), v, l, v <= l));
         }
         if let Some(l) = cr.min_final_altitude {
             let v = get("min_final_altitude");
-            crit.push(("all_airborne", v, l, v >= l && live.len() == n));
+            crit.push(("all_airborne".into(), v, l, v >= l && live.len() == n));
         }
         if let Some(l) = cr.commands_rejected {
             let v = get("commands_rejected");
-            crit.push(("commands_rejected", v, l, v <= l));
+            crit.push(("commands_rejected".into(), v, l, v <= l));
         }
         if let Some(l) = cr.messages_dropped {
             let v = get("messages_dropped");
-            crit.push(("messages_dropped", v, l, v <= l));
+            crit.push(("messages_dropped".into(), v, l, v <= l));
         }
         let over_phases = |suffix: &str| -> f64 {
             // Worst value over the phases after the first (the take-off phase is excluded);
@@ -428,27 +428,43 @@ impl Outputs {
                 .filter(|(k, _)| k.ends_with(suffix) && !k.starts_with("phase0_"))
                 .map(|(_, v)| *v)
                 .collect();
-            if vals.iter().any(|v| v.is_nan()) {
+            // No data is no pass: a criterion whose metric was never measured fails.
+            if vals.is_empty() || vals.iter().any(|v| v.is_nan()) {
                 f64::NAN
             } else {
                 vals.iter().copied().fold(0.0, f64::max)
             }
         };
-        if let Some(l) = cr.max_settle_time {
-            let v = over_phases("_settle_s");
-            crit.push(("every_transition_settles", v, l, v <= l));
+        // Every transition settles within its own graph's limit (one criterion per phase
+        // after the take-off).
+        let mut settle_crit: Vec<(String, f64, f64)> = Vec::new();
+        if cr.settle_time_constants.is_some() || cr.max_settle_time.is_some() {
+            let n_ph = world.scn.phases.len();
+            for (k, ph) in world.scn.phases.iter().enumerate().skip(1) {
+                let p = format!("phase{k}_{}", ph.formation);
+                settle_crit.push((
+                    format!("{p}_settles"),
+                    get(&format!("{p}_settle_s")),
+                    get(&format!("{p}_settle_limit_s")),
+                ));
+            }
+            if n_ph < 2 {
+                settle_crit.push(("transition_settles".into(), f64::NAN, f64::NAN));
+            }
         }
+        // NaN (never settled, or no limit) fails.
+        crit.extend(settle_crit.into_iter().map(|(k, v, l)| (k, v, l, v <= l)));
         if let Some(l) = cr.max_steady_offset {
             let v = over_phases("_steady_offset_m");
-            crit.push(("steady_offset", v, l, v <= l));
+            crit.push(("steady_offset".into(), v, l, v <= l));
         }
         if let Some(l) = cr.max_eso_error {
             let v = over_phases("_eso_rel_error");
-            crit.push(("eso_tracks_disturbance", v, l, v <= l));
+            crit.push(("eso_tracks_disturbance".into(), v, l, v <= l));
         }
         if let Some(l) = cr.min_separation {
             let v = get("min_separation_m");
-            crit.push(("no_collision", v, l, v >= l));
+            crit.push(("no_collision".into(), v, l, v >= l));
         }
         if let Some(a) = &self.airship {
             // The formation metrics mean nothing for a lone airship.
@@ -457,7 +473,7 @@ impl Outputs {
             });
             let (m, c) = a.finish(&world.wind_at(0));
             metrics.extend(m);
-            crit.extend(c);
+            crit.extend(c.into_iter().map(|(k, v, l, p)| (k.to_string(), v, l, p)));
         }
         let pass = crit.iter().all(|c| c.3);
         let mut s = String::new();
@@ -491,8 +507,11 @@ impl Outputs {
             for q in [
                 "lambda_min_lg",
                 "fiedler",
+                "slowest_decay",
                 "settle_s",
+                "settle_limit_s",
                 "steady_offset_m",
+                "steady_offset_mean_m",
                 "eso_rel_error",
             ] {
                 if let Some(v) = get(&format!("{p}_{q}")) {
@@ -538,7 +557,9 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
         let tail_start = first.t + 0.8 * (last.t - first.t);
         let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t >= tail_start).collect();
         let nt = tail.len().max(1) as f64;
-        let offset = tail.iter().map(|r| r.emean).sum::<f64>() / nt;
+        let offset_mean = tail.iter().map(|r| r.emean).sum::<f64>() / nt;
+        // Formation metrics judge the worst agent: the steady offset is the tail mean of the
+        // largest error, not of the mean one.
         let steady_max = tail.iter().map(|r| r.emax).sum::<f64>() / nt;
         // 5%-style settling: the band is also a fraction of the transient's peak excursion.
         let peak = rows
@@ -559,7 +580,23 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
             .iter()
             .fold((0.0, 0.0), |a, r| (a.0 + r.eso_num, a.1 + r.eso_den));
         out.push((format!("{name}_settle_s"), settle));
-        out.push((format!("{name}_steady_offset_m"), offset));
+        out.push((format!("{name}_steady_offset_m"), steady_max));
+        out.push((format!("{name}_steady_offset_mean_m"), offset_mean));
+        // The settle-time limit: `settle_time_constants` time constants of the graph's slowest
+        // H* mode (eq. 4.10), capped by `max_settle_time`, and always inside the 80% of the
+        // phase before its steady tail (a limit at or past the tail cannot fail).
+        let c = &scn.raw.control;
+        let sigma = scn.phase_topologies[k].slowest_decay(c.k_x, c.k_v);
+        let len = last.t - first.t;
+        let limit = scn
+            .raw
+            .criteria
+            .settle_time_constants
+            .map_or(f64::INFINITY, |n| n / sigma)
+            .min(scn.raw.criteria.max_settle_time.unwrap_or(f64::INFINITY))
+            .min(0.8 * len);
+        out.push((format!("{name}_slowest_decay"), sigma));
+        out.push((format!("{name}_settle_limit_s"), limit));
         let spec = scn.phase_topologies[k].spectrum();
         out.push((format!("{name}_lambda_min_lg"), spec.lambda_min_lg));
         out.push((format!("{name}_fiedler"), spec.fiedler));

@@ -8,7 +8,6 @@
 //! Hurwitz, i.e. every eigenvalue μ of L + G gives roots of s² + k_v μ s + k_x μ in the open
 //! left half-plane (see [`hstar_eigenvalues`]).
 
-use nalgebra::DMatrix;
 use skein_core::math::{Vec3, GRAVITY};
 use skein_core::msg::{LeaderMsg, ShareMsg, StateMsg};
 use skein_core::scenario::Scenario;
@@ -75,28 +74,7 @@ pub fn control(ex: &Vec3, ev: &Vec3, d_hat: &Vec3, g: &ConsensusGains) -> (Vec3,
     (u, acc)
 }
 
-/// Eigenvalues of H* (eq. 4.10) for L + G, as `(re, im)` pairs.
-///
-/// H* = [[0, I], [−k_x M, −k_v M]] with M = L + G is block-triangularised by M's eigenvectors,
-/// so each eigenvalue μ of M gives the two roots of s² + k_v μ s + k_x μ = 0 (complex μ for
-/// directed graphs). This is exact and avoids an iterative 2N×2N eigen-solve, which stalls on
-/// the highly repeated spectra of graphs such as K8.
-pub fn hstar_eigenvalues(lg: &DMatrix<f64>, k_x: f64, k_v: f64) -> Vec<(f64, f64)> {
-    use nalgebra::Complex;
-    let (re, im) = skein_core::topology::eigenvalues(lg);
-    let mut ev = Vec::with_capacity(2 * re.len());
-    for (r, i) in re.iter().zip(&im) {
-        let mu = Complex::new(*r, *i);
-        let b = mu * k_v;
-        let c = mu * k_x;
-        let disc = (b * b - c * 4.0).sqrt();
-        for s in [(-b - disc) * 0.5, (-b + disc) * 0.5] {
-            ev.push((s.re, s.im));
-        }
-    }
-    ev.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    ev
-}
+pub use skein_core::topology::hstar_eigenvalues;
 
 /// Per phase, who this agent hears and whether it is pinned: the graph file's view from one
 /// node. The agent host uses it for its subscriptions whatever flight software it runs.
@@ -342,6 +320,7 @@ impl ConsensusGuidance {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DMatrix;
 
     #[test]
     fn zero_error_in_formation() {
