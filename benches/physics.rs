@@ -80,6 +80,7 @@ fn world_control_tick_8_agents(bencher: Bencher) {
                     vel: [0.0; 3],
                 },
                 report: Default::default(),
+                request: skein_core::msg::Request::None,
                 tag: 0,
             };
             let _ = black_box(w.accept(i, &cmd));

@@ -90,7 +90,11 @@ pub fn run(path: &Path, json: bool) -> Result<u8> {
         return Ok(0);
     }
     let scn = Scenario::load(path)?;
-    if scn.raw.airship.is_some() {
+    if scn
+        .kinds
+        .iter()
+        .all(|k| *k == skein_core::scenario::VehicleKind::Airship)
+    {
         // No consensus gains to check: the airship flies its own mission.
         if json {
             println!(

@@ -96,6 +96,7 @@ pub fn run(a: InjectArgs) -> Result<u8> {
                         vel: [0.0; 3],
                     },
                     report: Default::default(),
+                    request: skein_core::msg::Request::None,
                     tag: 0,
                 };
                 let bytes: Vec<u8> = match kind {

@@ -232,7 +232,8 @@ impl Loop {
         };
         self.pending = None;
         let (cmd, share) = self.flight.update(&st, &self.scratch, leader.as_ref());
-        self.publish(&st, &cmd, Some(&share));
+        // Docked on a host, it shares nothing (the world says so: it is not in `contributed`).
+        self.publish(&st, &cmd, (!st.docked).then_some(&share));
     }
 }
 

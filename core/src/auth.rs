@@ -50,6 +50,10 @@ impl AgentKey {
         for v in cmd.act.values() {
             h.write_u64(v.to_bits());
         }
+        if let crate::msg::Request::Release(g) = cmd.request {
+            h.write_u8(1);
+            h.write_u16(g);
+        }
         h.finish()
     }
 
@@ -123,6 +127,7 @@ mod tests {
                 vel: [0.0; 3],
             },
             report: Default::default(),
+            request: crate::msg::Request::None,
             tag: 0,
         };
         c.tag = k.tag(&c);

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Wire protocol version; bump on any layout change.
-pub const WIRE_VERSION: u8 = 3;
+pub const WIRE_VERSION: u8 = 4;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
 pub const MAX_MSG: usize = 16 * 1024;
@@ -79,6 +79,8 @@ pub struct StateMsg {
     pub n_shares: u16,
     /// Vehicles the on-board proximity sensor sees (any vehicle, heard on the graph or not).
     pub nearby: Nearby,
+    /// Dock status: this vehicle rides docked on a host, its actuation ignored until released.
+    pub docked: bool,
 }
 
 /// Most vehicles a proximity sensor reports.
@@ -141,8 +143,19 @@ pub struct CmdMsg {
     pub share: ShareMsg,
     /// What the flight software reports for the recording (not used by the physics).
     pub report: Report,
+    /// What the flight software asks of the world beyond its actuation.
+    pub request: Request,
     /// Sender tag (see `auth`); 0 when the run has no keys.
     pub tag: u64,
+}
+
+/// A flight software's request to the world, carried out at the next tick boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Request {
+    #[default]
+    None,
+    /// Release the guest with this agent index from its dock on the requester.
+    Release(u16),
 }
 
 /// Flight-software internals an agent reports with each command, for metrics and plots.
@@ -406,6 +419,7 @@ mod tests {
             leader: None,
             n_shares: 0,
             nearby: Nearby::default(),
+            docked: false,
         };
         let mut buf = [0u8; MAX_MSG];
         let n = encode(&m, &mut buf).unwrap().len();

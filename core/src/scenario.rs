@@ -49,8 +49,33 @@ pub struct RawScenario {
     /// Scheduled faults, carried out by the launcher on the real processes.
     #[serde(default)]
     pub faults: Vec<FaultSpec>,
-    /// Airship mission, gains and criteria (`vehicle.kind = "airship"` only).
+    /// Airship mission, gains and criteria (when a node is an airship).
     pub airship: Option<crate::scenario_airship::AirshipSpec>,
+    /// Per-node vehicles that differ from `[vehicle]`: `[nodes.<id>] kind = "airship"`. One
+    /// world holds any mix of kinds.
+    #[serde(default)]
+    pub nodes: BTreeMap<String, NodeSpec>,
+    /// Vehicles that start docked on a host (a weld with an active flag; released by the
+    /// host's flight software at a tick boundary).
+    #[serde(default)]
+    pub docks: Vec<DockSpec>,
+}
+
+/// `[[docks]]`: `guest` rides on `host`, its CG at `at` in the host's body frame (m, FRD,
+/// from the host's body origin: the airship's nose).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DockSpec {
+    pub guest: String,
+    pub host: String,
+    pub at: [f64; 3],
+}
+
+/// One topology node's vehicle, where it differs from `[vehicle]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSpec {
+    pub kind: VehicleKind,
 }
 
 /// One scheduled fault: exactly one of `kill`, `restart`, `stop` (with `for`).
@@ -517,6 +542,13 @@ pub struct CriteriaSpec {
     pub max_eso_error: Option<f64>,
     /// Closest approach between two vehicles must stay above this, m (no collision).
     pub min_separation: Option<f64>,
+    /// Every released vehicle recovers to a hover (speed < 0.5 m/s, climb rate < 0.2 m/s, for
+    /// 2 s) within this many seconds of its release.
+    pub max_recovery_time: Option<f64>,
+    /// Largest altitude a released vehicle loses below its release altitude, m.
+    pub max_drop_altitude_loss: Option<f64>,
+    /// Largest change of the host's roll or pitch within 10 s of a release, deg.
+    pub max_host_attitude_excursion_deg: Option<f64>,
 }
 
 /// A validated scenario with its topologies loaded.
@@ -535,6 +567,10 @@ pub struct Scenario {
     pub ticks: u64,
     /// Physics steps per control tick.
     pub substeps: u32,
+    /// Per agent: its vehicle kind (`[nodes.<id>]`, else `[vehicle]`).
+    pub kinds: Vec<VehicleKind>,
+    /// Docks as (guest, host, attachment point in the host's body frame).
+    pub docks: Vec<(usize, usize, [f64; 3])>,
     /// Per phase: the formation slot each agent occupies.
     pub slots: Vec<Vec<usize>>,
     /// Per phase: the shape's slot offsets Δ (NED).
@@ -610,11 +646,9 @@ impl Scenario {
                 ));
             }
             a.check().map_err(|(f, m)| err(&f, m))?;
-        } else if raw.airship.is_some() {
-            return Err(err(
-                "airship",
-                "[airship] needs vehicle.kind = \"airship\"".into(),
-            ));
+        } else if let Some(a) = &raw.airship {
+            // A mixed world: the airship node is named under [nodes] (checked below).
+            a.check().map_err(|(f, m)| err(&f, m))?;
         }
         let params = if airship {
             "f450"
@@ -949,7 +983,94 @@ impl Scenario {
                 t
             })
             .collect();
+        // Per-node kinds: every [nodes] entry names a node, and one [airship] section flies
+        // exactly one airship.
+        for id in raw.nodes.keys() {
+            if !topology.nodes.contains(id) {
+                return Err(err(
+                    &format!("nodes.{id}"),
+                    format!("no node {id:?} in {}", topology.file.display()),
+                ));
+            }
+        }
+        let kinds: Vec<VehicleKind> = topology
+            .nodes
+            .iter()
+            .map(|id| raw.nodes.get(id).map_or(raw.vehicle.kind, |n| n.kind))
+            .collect();
+        let ships: Vec<&String> = topology
+            .nodes
+            .iter()
+            .zip(&kinds)
+            .filter(|(_, k)| **k == VehicleKind::Airship)
+            .map(|(id, _)| id)
+            .collect();
+        if ships.len() > 1 {
+            return Err(err(
+                "nodes",
+                format!("one [airship] section flies one airship, but {ships:?} are airships"),
+            ));
+        }
+        match (ships.first(), raw.airship.is_some()) {
+            (Some(id), false) => {
+                return Err(err(
+                    &format!("nodes.{id}.kind"),
+                    "an airship node needs an [airship] section".into(),
+                ))
+            }
+            (None, true) => {
+                return Err(err(
+                    "airship",
+                    "[airship] needs an airship: vehicle.kind or [nodes.<id>] kind = \"airship\""
+                        .into(),
+                ))
+            }
+            _ => {}
+        }
+        // Docks: an F450 guest on the airship host, each guest once.
+        let mut docks = Vec::with_capacity(raw.docks.len());
+        for (k, d) in raw.docks.iter().enumerate() {
+            let f = |x: &str| format!("docks[{k}].{x}");
+            let idx = |id: &str, field: &str| {
+                topology
+                    .nodes
+                    .iter()
+                    .position(|n| n == id)
+                    .ok_or_else(|| err(&f(field), format!("no node {id:?} in the topology")))
+            };
+            let (g, h) = (idx(&d.guest, "guest")?, idx(&d.host, "host")?);
+            if kinds[h] != VehicleKind::Airship {
+                return Err(err(&f("host"), "a dock's host must be the airship".into()));
+            }
+            if kinds[g] != VehicleKind::Multirotor {
+                return Err(err(
+                    &f("guest"),
+                    "a dock's guest must be a multi-rotor".into(),
+                ));
+            }
+            if docks.iter().any(|&(gg, _, _)| gg == g) {
+                return Err(err(&f("guest"), format!("{} is docked twice", d.guest)));
+            }
+            docks.push((g, h, d.at));
+        }
+        if let Some(a) = &raw.airship {
+            for (k, r) in a.mission.release.iter().enumerate() {
+                let ok = topology
+                    .nodes
+                    .iter()
+                    .position(|n| *n == r.guest)
+                    .is_some_and(|g| docks.iter().any(|&(gg, _, _)| gg == g));
+                if !ok {
+                    return Err(err(
+                        &format!("airship.mission.release[{k}].guest"),
+                        format!("{:?} is not docked on the airship", r.guest),
+                    ));
+                }
+            }
+        }
         Ok(Scenario {
+            docks,
+            kinds,
             slots,
             slot_offsets,
             file: path.to_path_buf(),

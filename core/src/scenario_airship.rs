@@ -81,12 +81,27 @@ pub struct MissionSpec {
     /// before the final descent.
     #[serde(default)]
     pub altitudes: Option<Vec<f64>>,
+    /// Hold station after the take-off: the CG stays over the start at `takeoff_altitude` for
+    /// the rest of the run, and there are no waypoints (an airship others fly around).
+    #[serde(default)]
+    pub hold: bool,
+    /// Docked vehicles to release, each at its time: the flight software asks the world.
+    #[serde(default)]
+    pub release: Vec<ReleaseSpec>,
     /// Horizontal distance at which take-off (at altitude) and a waypoint count as reached, m.
     #[serde(default = "acc_radius")]
     pub acceptance_radius: f64,
     /// Horizontal distance to the landing spot below which the descent starts, m.
     #[serde(default = "descent_radius")]
     pub descent_radius: f64,
+}
+
+/// `{ guest = "uav1", at = 20.0 }`: release `guest` at `at` s.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReleaseSpec {
+    pub guest: String,
+    pub at: f64,
 }
 
 impl MissionSpec {
@@ -202,6 +217,11 @@ pub struct AirshipCriteria {
     /// it, to keep `min_ground_speed` in the scenario's wind) in waypoint mode after the
     /// transient (legs that turn, change altitude or change airspeed), m/s.
     pub max_airspeed_error: Option<f64>,
+    /// `mission.hold`: largest distance of the CG from the hold point from `station_settle`
+    /// s after it first came within 1 m of it, m.
+    pub max_station_error: Option<f64>,
+    /// Seconds after first reaching the hold point left out of the station error (20).
+    pub station_settle: Option<f64>,
 }
 
 impl AirshipSpec {
@@ -216,7 +236,13 @@ impl AirshipSpec {
         if m.takeoff_altitude <= 0.0 {
             return bad("mission.takeoff_altitude", "must be > 0".into());
         }
-        if m.waypoints.len() < 2 {
+        if m.hold && !m.waypoints.is_empty() {
+            return bad(
+                "mission.waypoints",
+                "hold = true holds station: no waypoints".into(),
+            );
+        }
+        if !m.hold && m.waypoints.len() < 2 {
             return bad(
                 "mission.waypoints",
                 "need at least two waypoints (the last is the landing spot)".into(),
@@ -288,6 +314,8 @@ mod tests {
             takeoff_altitude: 25.0,
             waypoints: vec![[100.0, 0.0, 10.0], [0.0, 0.0, 4.0]],
             altitudes,
+            hold: false,
+            release: Vec::new(),
             acceptance_radius: acc_radius(),
             descent_radius: descent_radius(),
         }

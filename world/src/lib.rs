@@ -5,6 +5,7 @@ pub mod airship;
 pub mod cable_process;
 pub mod cable_world;
 pub mod links;
+pub mod metrics;
 pub mod outputs;
 pub mod process;
 pub mod sensing;

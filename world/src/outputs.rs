@@ -109,6 +109,8 @@ pub struct Outputs {
     started: Instant,
     /// Airship mission metrics (airship scenarios).
     airship: Option<crate::airship::metrics::AirshipMetrics>,
+    /// Docking metrics (scenarios with docks).
+    docking: Option<crate::metrics::docking::DockMetrics>,
 }
 
 impl Outputs {
@@ -147,15 +149,10 @@ impl Outputs {
                 header.push_str(&format!(",{id}.{c}"));
             }
         }
-        let airship = world
-            .scn
-            .raw
-            .airship
-            .clone()
-            .filter(|_| world.airship.is_some());
-        if airship.is_some() {
+        let airship = world.scn.raw.airship.clone().zip(world.airship_index());
+        if let Some((_, i)) = &airship {
             header.push_str(&crate::airship::metrics::AirshipMetrics::header(
-                &world.scn.topology.nodes[0],
+                &world.scn.topology.nodes[*i],
             ));
         }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
@@ -175,8 +172,11 @@ impl Outputs {
             line: String::with_capacity(4096),
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
-            airship: airship
-                .map(|a| crate::airship::metrics::AirshipMetrics::new(a, world.scn.ticks as usize)),
+            docking: (!world.docks.is_empty())
+                .then(|| crate::metrics::docking::DockMetrics::new(world)),
+            airship: airship.map(|(a, _)| {
+                crate::airship::metrics::AirshipMetrics::new(a, world.scn.ticks as usize)
+            }),
         })
     }
 
@@ -207,7 +207,17 @@ impl Outputs {
         }
         let mut live = std::mem::take(&mut self.live);
         live.clear();
-        live.extend((0..n).filter(|&i| world.status[i] != AgentStatus::Lost));
+        // Formation metrics judge the live multi-rotors; in a mixed world the airship has its
+        // own mission metrics (a lone airship keeps the old behaviour).
+        let swarm = world.multirotors().next().is_some();
+        live.extend((0..n).filter(|&i| {
+            world.status[i] != AgentStatus::Lost
+                && !(swarm && world.is_airship(i))
+                && !world.is_docked(i)
+        }));
+        if let Some(d) = &mut self.docking {
+            d.record(world);
+        }
         let emax = live.iter().map(|&i| errs[i]).fold(0.0, f64::max);
         let emean = live.iter().map(|&i| errs[i]).sum::<f64>() / live.len().max(1) as f64;
         let t = world.t();
@@ -351,15 +361,24 @@ impl Outputs {
         let live: Vec<usize> = (0..n)
             .filter(|&i| world.status[i] != AgentStatus::Lost)
             .collect();
+        let swarm = world.multirotors().next().is_some();
         let mut final_err: f64 = 0.0;
         let mut final_err_mean = 0.0;
         let mut alt_min = f64::INFINITY;
+        let judged: Vec<usize> = live
+            .iter()
+            .copied()
+            .filter(|&i| !(world.is_docked(i) || (swarm && world.is_airship(i))))
+            .collect();
         for &i in &live {
+            let v = Multirotor::view(&world.bodies[i]);
+            alt_min = alt_min.min(-v.pos.z);
+        }
+        for &i in &judged {
             let v = Multirotor::view(&world.bodies[i]);
             let e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
             final_err = final_err.max(e);
-            final_err_mean += e / live.len() as f64;
-            alt_min = alt_min.min(-v.pos.z);
+            final_err_mean += e / judged.len() as f64;
         }
         let c = world.counters;
         let wall = self.started.elapsed().as_secs_f64();
@@ -462,16 +481,49 @@ impl Outputs {
             let v = over_phases("_eso_rel_error");
             crit.push(("eso_tracks_disturbance".into(), v, l, v <= l));
         }
+        if let Some(d) = &self.docking {
+            metrics.extend(d.finish(world));
+        }
+        let get = |k: &str| {
+            metrics
+                .iter()
+                .find(|(m, _)| m == k)
+                .map_or(f64::NAN, |(_, v)| *v)
+        };
+        for (name, limit, metric) in [
+            (
+                "every_release_recovers",
+                cr.max_recovery_time,
+                "recovery_time_max_s",
+            ),
+            (
+                "drop_altitude_loss",
+                cr.max_drop_altitude_loss,
+                "drop_altitude_loss_max_m",
+            ),
+            (
+                "host_attitude_at_release",
+                cr.max_host_attitude_excursion_deg,
+                "host_attitude_excursion_max_deg",
+            ),
+        ] {
+            if let Some(l) = limit {
+                let v = get(metric);
+                crit.push((name.into(), v, l, v <= l));
+            }
+        }
         if let Some(l) = cr.min_separation {
             let v = get("min_separation_m");
             crit.push(("no_collision".into(), v, l, v >= l));
         }
-        if let Some(a) = &self.airship {
+        if let (Some(a), Some(i)) = (&self.airship, world.airship_index()) {
             // The formation metrics mean nothing for a lone airship.
-            metrics.retain(|(k, _)| {
-                !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
-            });
-            let (m, c) = a.finish(&world.wind_at(0));
+            if world.multirotors().next().is_none() {
+                metrics.retain(|(k, _)| {
+                    !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
+                });
+            }
+            let (m, c) = a.finish(&world.wind_at(i));
             metrics.extend(m);
             crit.extend(c.into_iter().map(|(k, v, l, p)| (k.to_string(), v, l, p)));
         }
@@ -495,7 +547,7 @@ impl Outputs {
         // One row per phase: the settle time next to the graph's λ_min(L+G) and Fiedler value
         // (the dissertation's scenario-2 comparison).
         let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
-        let formation = world.airship.is_none();
+        let formation = world.multirotors().next().is_some();
         for (k, ph) in world.scn.phases.iter().enumerate().filter(|_| formation) {
             let p = format!("phase{k}_{}", ph.formation);
             s.push_str(&format!(

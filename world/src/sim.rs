@@ -86,14 +86,35 @@ pub struct WorldCore {
     pub events: Vec<Event>,
     /// Offsets Δ_0i per phase, NED.
     offsets: Vec<Vec<Vec3>>,
-    /// Airship bodies when `vehicle.kind = "airship"` (then `bodies` mirrors their rigid state
+    /// Docks: a guest welded to the airship host while `active`.
+    pub docks: Vec<Dock>,
+    /// Releases requested this tick, carried out at its end (a tick boundary).
+    pending_release: Vec<usize>,
+    /// The airship's model and state when a node is an airship (then `bodies` mirrors its rigid state
     /// for the shared outputs and viewer).
     pub airship: Option<AirshipFleet>,
 }
 
+/// A weld with an active flag (MuJoCo's `eq_active`): `guest` rides on `host` with its CG at
+/// `r` in the host's body frame, with the host's attitude, while `active`.
+#[derive(Debug, Clone, Copy)]
+pub struct Dock {
+    pub guest: usize,
+    pub host: usize,
+    pub r: Vec3,
+    pub active: bool,
+}
+
+/// Frontal area a docked F450 adds to its host's gondola drag, m²: 0.45 m across the rotors
+/// by about 0.2 m of frame, motors and props (chosen).
+pub const GUEST_DRAG_AREA: f64 = 0.09;
+
 /// The airship model and, per agent, its state and command in force.
 pub struct AirshipFleet {
+    /// The world's airship as it flies now: `base` plus its active docked guests.
     pub model: crate::airship::Airship,
+    /// The world's airship alone (the scenario's `[airship.model]`).
+    pub base: crate::airship::AirshipParams,
     pub states: Vec<AsState>,
     pub cmds: Vec<[f64; 12]>,
     /// Guidance mode and leg each agent reported with its command.
@@ -116,7 +137,7 @@ impl WorldCore {
     pub fn new(scn: Scenario, seed: u64) -> Self {
         let model = Multirotor::new(scn.vehicle, scn.raw.world.ground);
         let yaw = scn.raw.initial.yaw_deg.to_radians();
-        let bodies = scn
+        let bodies: Vec<MrState> = scn
             .initial_positions()
             .iter()
             .map(|p| model.rest_state(*p, yaw))
@@ -128,35 +149,52 @@ impl WorldCore {
         let w = scn.raw.wind.velocity;
         let offsets = (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect();
         let wind = Vec3::new(w[0], w[1], w[2]);
-        let airship =
-            (scn.raw.vehicle.kind == skein_core::scenario::VehicleKind::Airship).then(|| {
-                // The world's truth: the scenario's `[airship.model]` (validated to build).
-                let spec = scn
-                    .raw
-                    .airship
-                    .as_ref()
-                    .map(|a| a.model)
-                    .unwrap_or_default();
-                let params = crate::airship::AirshipParams::from_spec(&spec);
-                let model = crate::airship::Airship::new(params, scn.raw.world.ground)
-                    .expect("airship parameters validated when the scenario was loaded");
-                let states: Vec<AsState> = scn
-                    .initial_positions()
-                    .iter()
-                    .map(|p| model.rest_state(*p, yaw))
-                    .collect();
-                AirshipFleet {
-                    model,
-                    states,
-                    cmds: vec![[0.0; 12]; n],
-                    modes: vec![(0, 0); n],
-                }
-            });
+        let is_airship = |i: usize| scn.kinds[i] == skein_core::scenario::VehicleKind::Airship;
+        let airship = (0..n).any(is_airship).then(|| {
+            // The world's truth: the scenario's `[airship.model]` (validated to build).
+            let spec = scn
+                .raw
+                .airship
+                .as_ref()
+                .map(|a| a.model)
+                .unwrap_or_default();
+            let params = crate::airship::AirshipParams::from_spec(&spec);
+            let model = crate::airship::Airship::new(params, scn.raw.world.ground)
+                .expect("airship parameters validated when the scenario was loaded");
+            // Indexed by agent; only the airship agents' entries are integrated.
+            let states: Vec<AsState> = scn
+                .initial_positions()
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    if is_airship(i) {
+                        model.rest_state(*p, yaw)
+                    } else {
+                        AsState::zeros()
+                    }
+                })
+                .collect();
+            AirshipFleet {
+                model,
+                base: params,
+                states,
+                cmds: vec![[0.0; 12]; n],
+                modes: vec![(0, 0); n],
+            }
+        });
         let bodies = match &airship {
-            Some(a) => a.states.iter().map(|x| mirror(x, &wind)).collect(),
+            Some(a) => (0..n)
+                .map(|i| {
+                    if is_airship(i) {
+                        mirror(&a.states[i], &wind)
+                    } else {
+                        bodies[i]
+                    }
+                })
+                .collect(),
             None => bodies,
         };
-        Self {
+        let mut w = Self {
             airship,
             model,
             wind: Box::new(Steady(Vec3::new(w[0], w[1], w[2]))),
@@ -175,12 +213,40 @@ impl WorldCore {
             frozen: vec![false; n],
             events: Vec::new(),
             offsets,
+            docks: scn
+                .docks
+                .iter()
+                .map(|&(guest, host, r)| Dock {
+                    guest,
+                    host,
+                    r: Vec3::from(r),
+                    active: true,
+                })
+                .collect(),
+            pending_release: Vec::new(),
             scn,
+        };
+        if !w.docks.is_empty() {
+            w.rebuild_host();
+            w.attach_guests();
         }
+        w
     }
 
     pub fn n(&self) -> usize {
         self.bodies.len()
+    }
+    /// Agent `i` flies the airship (its state is in `airship`, mirrored into `bodies`).
+    pub fn is_airship(&self, i: usize) -> bool {
+        self.scn.kinds[i] == skein_core::scenario::VehicleKind::Airship
+    }
+    /// The agents that are multi-rotors.
+    pub fn multirotors(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n()).filter(|&i| !self.is_airship(i))
+    }
+    /// The airship's agent index, if one flies.
+    pub fn airship_index(&self) -> Option<usize> {
+        (0..self.n()).find(|&i| self.is_airship(i))
     }
     pub fn t(&self) -> f64 {
         self.tick as f64 * self.scn.raw.time.control_dt
@@ -205,7 +271,11 @@ impl WorldCore {
                 self.event(format!("agent_lost {id}"));
                 if self.scn.raw.world.on_agent_loss == LossPolicy::MotorsOff {
                     self.applied[i] = [0.0; 4];
-                    if let Some(a) = &mut self.airship {
+                    if let Some(a) = self
+                        .airship
+                        .as_mut()
+                        .filter(|_| self.scn.kinds[i] == skein_core::scenario::VehicleKind::Airship)
+                    {
                         a.cmds[i] = [0.0; 12];
                     }
                 }
@@ -248,7 +318,7 @@ impl WorldCore {
     pub fn sense(&mut self, i: usize) -> StateMsg {
         let v = Multirotor::view(&self.bodies[i]);
         let mut sensed = self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega);
-        if let Some(a) = &self.airship {
+        if let Some(a) = self.airship.as_ref().filter(|_| self.is_airship(i)) {
             // Air-data probe: the true air-relative body velocity plus the velocity noise.
             let vr = crate::airship::Airship::view(&a.states[i]).v_rel;
             let e = Vec3::from(sensed.vel) - v.vel;
@@ -266,6 +336,7 @@ impl WorldCore {
             leader: None,
             n_shares: 0,
             nearby,
+            docked: self.is_docked(i),
         }
     }
 
@@ -314,7 +385,10 @@ impl WorldCore {
         let share_ok = s.agent as usize == i
             && s.tick == self.tick
             && s.pos.iter().chain(&s.vel).all(|x| x.is_finite());
-        if share_ok && !matches!(r, Err(Reject::WrongAgent) | Err(Reject::WrongTick)) {
+        if share_ok
+            && !self.is_docked(i)
+            && !matches!(r, Err(Reject::WrongAgent) | Err(Reject::WrongTick))
+        {
             self.links.offer(i, cmd.share);
         }
         match r {
@@ -329,6 +403,22 @@ impl WorldCore {
                 }
                 self.reports[i] = cmd.report;
                 self.received.insert(i);
+                if let skein_core::msg::Request::Release(g) = cmd.request {
+                    // Only the host may release its own guest.
+                    let g = g as usize;
+                    if self
+                        .docks
+                        .iter()
+                        .any(|d| d.active && d.guest == g && d.host == i)
+                    {
+                        if !self.pending_release.contains(&g) {
+                            self.pending_release.push(g);
+                        }
+                    } else {
+                        let id = self.scn.topology.nodes[i].clone();
+                        self.event(format!("request_rejected {id} release {g}"));
+                    }
+                }
             }
             Err(Reject::WrongTick) => self.counters.late_commands += 1,
             Err(why) => {
@@ -355,8 +445,8 @@ impl WorldCore {
         if !vals.iter().all(|x| x.is_finite()) {
             return Err(Reject::NonFinite);
         }
-        match (&cmd.act, &self.airship) {
-            (Actuation::Airship(_), Some(_)) => {
+        match (&cmd.act, self.is_airship(i)) {
+            (Actuation::Airship(_), true) => {
                 // Beyond ten times any actuator limit the command is nonsense.
                 return if vals.iter().all(|x| x.abs() <= 250.0) {
                     Ok(())
@@ -364,7 +454,7 @@ impl WorldCore {
                     Err(Reject::OutOfRange)
                 };
             }
-            (Actuation::Airship(_), None) | (Actuation::Rotors(_), Some(_)) => {
+            (Actuation::Airship(_), false) | (Actuation::Rotors(_), true) => {
                 return Err(Reject::OutOfRange)
             }
             _ => {}
@@ -381,31 +471,25 @@ impl WorldCore {
     /// follows `on_agent_loss`), then integrate one control tick of physics.
     pub fn end_tick(&mut self) {
         self.contributed = self.received;
+        // A docked vehicle shares nothing: neighbours neither hear nor wait for it.
+        for d in self.docks.iter().filter(|d| d.active) {
+            self.contributed.remove(d.guest);
+        }
         let h = self.scn.raw.time.physics_dt;
         let t0 = self.t();
-        if let Some(a) = &mut self.airship {
-            for i in 0..a.states.len() {
-                let mut x = a.states[i];
-                for s in 0..self.scn.substeps {
-                    let t = t0 + s as f64 * h;
-                    let u = AsInput {
-                        cmd: a.cmds[i],
-                        wind: self.wind.velocity(t, &Vec3::new(x[0], x[1], x[2])),
-                    };
-                    x = rk4_step(&a.model, t, &x, &u, h);
-                }
-                a.states[i] = x;
-                let w = self.wind.velocity(
-                    t0 + h * self.scn.substeps as f64,
-                    &Vec3::new(x[0], x[1], x[2]),
-                );
-                self.bodies[i] = mirror(&x, &w);
-            }
-            self.tick += 1;
-            return;
+        // Releases asked for with this tick's commands take effect now, at its start.
+        for g in std::mem::take(&mut self.pending_release) {
+            self.release(g);
         }
         let max = self.model.p.max_rpm;
         for i in 0..self.n() {
+            if self.is_airship(i) {
+                self.step_airship(i, t0, h);
+                continue;
+            }
+            if self.is_docked(i) {
+                continue;
+            }
             let cmd = self.applied[i].map(|w| w.clamp(0.0, max));
             let mut x = self.bodies[i];
             for s in 0..self.scn.substeps {
@@ -419,13 +503,8 @@ impl WorldCore {
             }
             if x.iter().all(|v| v.is_finite()) {
                 self.bodies[i] = x;
-            } else if !self.frozen[i] {
-                // NaNs never reach the next step or the outputs: the vehicle stays where it
-                // was last finite, at rest, and is reported.
-                self.frozen[i] = true;
-                self.counters.physics_diverged += 1;
-                let id = self.scn.topology.nodes[i].clone();
-                self.event(format!("physics_diverged {id}"));
+            } else {
+                self.diverged(i);
             }
             if self.frozen[i] {
                 self.bodies[i].fixed_rows_mut::<3>(3).fill(0.0);
@@ -433,6 +512,129 @@ impl WorldCore {
             }
         }
         self.tick += 1;
+        if self.docks.iter().any(|d| d.active) {
+            self.attach_guests();
+        }
+    }
+
+    /// NaNs never reach the next step or the outputs: the vehicle stays where it was last
+    /// finite, at rest, and is reported once.
+    fn diverged(&mut self, i: usize) {
+        if !self.frozen[i] {
+            self.frozen[i] = true;
+            self.counters.physics_diverged += 1;
+            let id = self.scn.topology.nodes[i].clone();
+            self.event(format!("physics_diverged {id}"));
+        }
+    }
+
+    /// One control tick of the airship agent `i` (RK4 substeps), mirrored into `bodies`.
+    fn step_airship(&mut self, i: usize, t0: f64, h: f64) {
+        let Some(a) = &self.airship else { return };
+        let mut x = a.states[i];
+        for s in 0..self.scn.substeps {
+            let t = t0 + s as f64 * h;
+            let u = AsInput {
+                cmd: a.cmds[i],
+                wind: self.wind.velocity(t, &Vec3::new(x[0], x[1], x[2])),
+            };
+            x = rk4_step(&a.model, t, &x, &u, h);
+        }
+        let t1 = if x.iter().all(|v| v.is_finite()) {
+            t0 + h * self.scn.substeps as f64
+        } else {
+            self.diverged(i);
+            t0
+        };
+        let Some(a) = &mut self.airship else { return };
+        if self.frozen[i] {
+            // Held where it was last finite, at rest in the air mass.
+            a.states[i].fixed_rows_mut::<6>(7).fill(0.0);
+        } else {
+            a.states[i] = x;
+        }
+        let x = a.states[i];
+        let w = self.wind.velocity(t1, &Vec3::new(x[0], x[1], x[2]));
+        self.bodies[i] = mirror(&x, &w);
+    }
+
+    /// Agent `i` rides docked on a host.
+    pub fn is_docked(&self, i: usize) -> bool {
+        self.docks.iter().any(|d| d.active && d.guest == i)
+    }
+
+    /// Rebuild the host airship's mass properties and drag from its active guests.
+    fn rebuild_host(&mut self) {
+        let Some(a) = &mut self.airship else { return };
+        let j = skein_core::math::Mat3::from_fn(|r, c| self.scn.vehicle.inertia[r][c]);
+        let mut p = a.base;
+        for d in self.docks.iter().filter(|d| d.active) {
+            p = p.with_guest(self.scn.vehicle.mass, &j, &d.r, GUEST_DRAG_AREA);
+        }
+        let terrain = a.model.terrain.clone();
+        a.model = crate::airship::Airship::new(p, self.scn.raw.world.ground)
+            .expect("a positive guest mass keeps the mass matrix invertible")
+            .with_terrain(terrain);
+    }
+
+    /// Put every docked guest where its dock holds it: the host's pose and, at the
+    /// attachment point, the host's velocity; rotors stopped.
+    fn attach_guests(&mut self) {
+        let Some(a) = &self.airship else { return };
+        for d in self.docks.iter().filter(|d| d.active) {
+            let x = &a.states[d.host];
+            let v = crate::airship::Airship::view(x);
+            let wind = self.wind.velocity(self.t(), &v.pos);
+            let vel =
+                crate::airship::Airship::inertial_velocity(&v, &wind) + v.q * v.omega.cross(&d.r);
+            let mut g = MrState::zeros();
+            g.fixed_rows_mut::<3>(0).copy_from(&(v.pos + v.q * d.r));
+            g.fixed_rows_mut::<3>(3).copy_from(&vel);
+            g.fixed_rows_mut::<4>(6).copy_from(&x.fixed_rows::<4>(3));
+            g.fixed_rows_mut::<3>(10).copy_from(&v.omega);
+            self.bodies[d.guest] = g;
+        }
+    }
+
+    /// Release `guest` from its dock now: it becomes a free body with the host's velocity at
+    /// the attachment point (it already has it: guests are re-attached every tick), and the
+    /// host's mass properties are rebuilt. Linear momentum is conserved. `false` when it is
+    /// not docked.
+    pub fn release(&mut self, guest: usize) -> bool {
+        let Some(k) = self.docks.iter().position(|d| d.active && d.guest == guest) else {
+            return false;
+        };
+        self.attach_guests();
+        self.docks[k].active = false;
+        self.applied[guest] = [0.0; 4];
+        self.rebuild_host();
+        let (g, h) = (
+            self.scn.topology.nodes[guest].clone(),
+            self.scn.topology.nodes[self.docks[k].host].clone(),
+        );
+        self.event(format!("released {g} from {h}"));
+        true
+    }
+
+    /// Total linear momentum of the free bodies, kg m/s (a docked guest is part of its host's
+    /// mass; the air the airship carries along is not counted).
+    pub fn linear_momentum(&self) -> Vec3 {
+        let mut p = Vec3::zeros();
+        for i in 0..self.n() {
+            if self.is_docked(i) {
+                continue;
+            }
+            if let (true, Some(a)) = (self.is_airship(i), &self.airship) {
+                let v = crate::airship::Airship::view(&a.states[i]);
+                let wind = self.wind.velocity(self.t(), &v.pos);
+                let v_cg = crate::airship::Airship::inertial_velocity(&v, &wind)
+                    + v.q * v.omega.cross(&a.model.p.r_cg);
+                p += v_cg * a.model.p.mass;
+            } else {
+                p += Multirotor::view(&self.bodies[i]).vel * self.scn.vehicle.mass;
+            }
+        }
+        p
     }
 
     /// Shares agent `i` receives this tick over the current phase's graph (appended to `out`).
@@ -457,5 +659,116 @@ impl WorldCore {
     /// Hover rotor speed, rpm.
     pub fn hover_rpm(&self) -> f64 {
         (self.model.p.mass * GRAVITY / 4.0 / self.model.p.k_f).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn airdrop() -> WorldCore {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/demo/airdrop2.toml");
+        WorldCore::new(Scenario::load(&p).expect("airdrop2 loads"), 1)
+    }
+
+    /// A release at a tick boundary conserves linear momentum: the host (rebuilt without its
+    /// guest) and the freed guest carry exactly what the combined body did, with the host
+    /// translating and turning (ω = 0.2 rad/s about all three axes), and the guest leaves
+    /// with the host's velocity at its dock.
+    #[test]
+    fn release_conserves_linear_momentum() {
+        let mut w = airdrop();
+        let h = w.airship_index().unwrap();
+        let (m0, cg0) = {
+            let a = w.airship.as_mut().unwrap();
+            a.states[h]
+                .fixed_rows_mut::<3>(7)
+                .copy_from(&Vec3::new(3.0, -1.0, 0.5));
+            a.states[h]
+                .fixed_rows_mut::<3>(10)
+                .copy_from(&Vec3::new(0.2, -0.2, 0.2));
+            (a.model.p.mass, a.model.p.r_cg)
+        };
+        w.attach_guests();
+        let p0 = w.linear_momentum();
+        let g = w.docks[0].guest;
+        assert!(w.is_docked(g));
+        assert!(w.release(g));
+        assert!(!w.is_docked(g) && !w.release(g), "released once");
+        let p1 = w.linear_momentum();
+        let rel = (p1 - p0).norm() / p0.norm();
+        assert!(rel < 1e-12, "momentum {p0} -> {p1} (rel {rel:e})");
+        let a = w.airship.as_ref().unwrap();
+        assert!(
+            (m0 - a.model.p.mass - w.scn.vehicle.mass).abs() < 1e-12,
+            "host mass rebuilt"
+        );
+        assert!((a.model.p.r_cg - cg0).norm() > 1e-3, "host CG moved back");
+        // The guest's velocity is the host's at the dock.
+        let v = crate::airship::Airship::view(&a.states[h]);
+        let want = crate::airship::Airship::inertial_velocity(&v, &Vec3::zeros())
+            + v.q * v.omega.cross(&w.docks[0].r);
+        let got = Multirotor::view(&w.bodies[g]).vel;
+        assert!((got - want).norm() < 1e-12, "{got} vs {want}");
+    }
+
+    /// Docked guests ride along: they are not integrated (no fall), sit at their docks, and
+    /// only the host may release them.
+    #[test]
+    fn docked_guests_ride_and_only_the_host_releases() {
+        let mut w = airdrop();
+        let h = w.airship_index().unwrap();
+        let g = w.docks[1].guest;
+        let z0 = Multirotor::view(&w.bodies[g]).pos.z;
+        w.begin_tick(None);
+        w.end_tick();
+        let z1 = Multirotor::view(&w.bodies[g]).pos.z;
+        let zh = crate::airship::Airship::view(&w.airship.as_ref().unwrap().states[h])
+            .pos
+            .z;
+        assert!(
+            (z1 - zh - w.docks[1].r.z).abs() < 0.05,
+            "guest at its dock: {z1} vs host {zh}"
+        );
+        assert!(
+            (z1 - z0).abs() < 0.01,
+            "a docked guest does not fall: {z0} -> {z1}"
+        );
+        let mut cmd = CmdMsg {
+            version: WIRE_VERSION,
+            tick: w.tick,
+            agent: w.docks[0].guest as u16,
+            act: Actuation::Rotors([0.0; 4]),
+            share: skein_core::msg::ShareMsg::new(
+                w.tick,
+                w.docks[0].guest as u16,
+                [0.0; 3],
+                [0.0; 3],
+            ),
+            report: Default::default(),
+            request: skein_core::msg::Request::Release(g as u16),
+            tag: 0,
+        };
+        w.begin_tick(None);
+        w.accept(w.docks[0].guest, &cmd).unwrap();
+        w.end_tick();
+        assert!(w.is_docked(g), "a guest cannot release another");
+        assert!(w
+            .events
+            .iter()
+            .any(|e| e.text.starts_with("request_rejected")));
+        cmd.agent = h as u16;
+        cmd.tick = w.tick;
+        cmd.act = Actuation::Airship(skein_core::msg::AirshipAct {
+            act: [0.0; 12],
+            mode: 0,
+            leg: 0,
+        });
+        w.begin_tick(None);
+        w.accept(h, &cmd).unwrap();
+        assert!(w.is_docked(g), "a release waits for the tick boundary");
+        w.end_tick();
+        assert!(!w.is_docked(g), "the host released it");
     }
 }

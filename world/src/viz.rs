@@ -102,23 +102,26 @@ impl Viz {
             .recording_id(cfg.recording_id.clone())
             .send_properties(true)
             .recording_name(world.scn.raw.name.clone())
-            .with_default_blueprint(if world.airship.is_some() {
-                blueprint(
-                    "airship (NED)",
-                    &[
-                        ("altitude [m]", "/plots/altitude"),
-                        ("fin deflection [deg]", "/plots/fins"),
-                    ],
-                )
-            } else {
-                blueprint(
-                    "swarm (NED)",
-                    &[
-                        ("formation error [m]", "/plots/formation_error"),
-                        ("altitude [m]", "/plots/altitude"),
-                        ("mean rotor speed [rpm]", "/plots/rotor_rpm"),
-                    ],
-                )
+            .with_default_blueprint({
+                // One blueprint composed from the kinds present.
+                let mut plots: Vec<(&str, &str)> = Vec::new();
+                let swarm = world.multirotors().next().is_some();
+                if swarm {
+                    plots.push(("formation error [m]", "/plots/formation_error"));
+                }
+                plots.push(("altitude [m]", "/plots/altitude"));
+                if swarm {
+                    plots.push(("mean rotor speed [rpm]", "/plots/rotor_rpm"));
+                }
+                if world.airship.is_some() {
+                    plots.push(("fin deflection [deg]", "/plots/fins"));
+                }
+                let title = match (swarm, world.airship.is_some()) {
+                    (true, true) => "airship and swarm (NED)",
+                    (false, true) => "airship (NED)",
+                    _ => "swarm (NED)",
+                };
+                blueprint(title, &plots)
             });
         // A gRPC sink with nobody listening fills its queue and then blocks logging, which
         // would stall the lockstep: check the viewer is there first, else record to file only.
@@ -191,10 +194,16 @@ impl Viz {
         let rec = &self.rec;
         rec.log_static("world", &rerun::ViewCoordinates::FRD())?;
         if let Some(a) = &world.airship {
-            return self.log_static_airship(&a.model.p, world);
+            self.log_static_airship(&a.model.p, world)?;
+            if world.multirotors().next().is_none() {
+                return Ok(());
+            }
         }
         let l = world.model.p.arm_length as f32;
         for (i, id) in self.ids.iter().enumerate() {
+            if world.is_airship(i) {
+                continue;
+            }
             // Body: a flat box spanning the arms, plus a nose arrow so heading is visible.
             rec.log_static(
                 format!("world/vehicles/{id}/body"),
@@ -229,6 +238,9 @@ impl Viz {
         rec.log_static("world", &rerun::ViewCoordinates::FRD())?;
         let (a1, a2, b) = (p.a1 as f32, p.a2 as f32, p.b as f32);
         for (i, id) in self.ids.iter().enumerate() {
+            if !world.is_airship(i) {
+                continue;
+            }
             rec.log_static(
                 format!("world/vehicles/{id}/hull"),
                 &rerun::Ellipsoids3D::from_centers_and_half_sizes(
@@ -239,7 +251,7 @@ impl Viz {
                 .with_labels([id.as_str(), ""]),
             )?;
         }
-        let w = world.wind_at(0);
+        let w = world.wind_at(world.airship_index().unwrap_or(0));
         rec.log_static(
             "world/wind",
             &rerun::Arrows3D::from_vectors([(
@@ -262,6 +274,9 @@ impl Viz {
         };
         let p = &a.model.p;
         for (i, paths) in self.airship_paths.iter().enumerate() {
+            if !world.is_airship(i) {
+                continue;
+            }
             let v = crate::airship::Airship::view(&a.states[i]);
             let origins: Vec<[f32; 3]> = p
                 .r_motor
@@ -355,7 +370,10 @@ impl Viz {
             rec.log(paths[3].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
         }
         self.log_airship(world)?;
-        if let Some(l) = world.leader_state().filter(|_| world.airship.is_none()) {
+        if let Some(l) = world
+            .leader_state()
+            .filter(|_| world.multirotors().next().is_some())
+        {
             rec.log(
                 "world/leader",
                 &rerun::Points3D::new([[l.pos[0] as f32, l.pos[1] as f32, l.pos[2] as f32]])

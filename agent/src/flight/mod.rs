@@ -64,12 +64,12 @@ impl Flight for AirshipFlight {
 /// The flight software agent `index` runs, chosen by its vehicle kind: consensus-guided
 /// SE(3) control for a multi-rotor, the NDI autopilot for the airship.
 pub fn build(scn: &Scenario, index: usize) -> Result<Box<dyn Flight>, SkeinError> {
-    Ok(match scn.raw.vehicle.kind {
+    Ok(match scn.kinds[index] {
         VehicleKind::Airship => match AirshipFlight::new(scn, index)? {
             Some(a) => Box::new(a),
             None => {
                 return Err(SkeinError::Other(
-                    "vehicle.kind = \"airship\" needs an [airship] section".into(),
+                    "an airship node needs an [airship] section".into(),
                 ))
             }
         },

@@ -83,6 +83,21 @@ impl MultirotorFlight {
         leader: Option<&LeaderMsg>,
     ) -> (CmdMsg, ShareMsg) {
         let s = &st.sensed;
+        if st.docked {
+            // Riding on a host: motors stopped, guidance not running; it starts at release.
+            let share = ShareMsg::new(st.tick, self.index as u16, s.pos, s.vel);
+            let cmd = CmdMsg {
+                version: WIRE_VERSION,
+                tick: st.tick,
+                agent: self.index as u16,
+                act: Actuation::Rotors([0.0; 4]),
+                share,
+                report: Default::default(),
+                request: skein_core::msg::Request::None,
+                tag: 0,
+            };
+            return (cmd, share);
+        }
         let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
         let omega = Vec3::from(s.omega);
         let g = self.guidance.update(st, shares, leader, &self.applied);
@@ -119,6 +134,7 @@ impl MultirotorFlight {
                 e_x: ex.into(),
                 e_v: ev.into(),
             },
+            request: skein_core::msg::Request::None,
             tag: 0,
         };
         (cmd, share)
@@ -158,6 +174,7 @@ mod tests {
             leader: None,
             n_shares: 0,
             nearby: Default::default(),
+            docked: false,
         }
     }
 

@@ -162,6 +162,21 @@ impl AirshipParams {
     }
 }
 
+impl AirshipParams {
+    /// The airship carrying a rigid guest of `mass` (kg) and inertia `j_cg` (about its own CG,
+    /// body axes) with its CG at `r` (body frame, from the nose), plus `drag_area` m² of
+    /// gondola-like drag: mass and the CG become the combined body's, the inertia about the
+    /// nose gains the guest's by the parallel-axis theorem (buoyancy is the hull's alone).
+    pub fn with_guest(mut self, mass: f64, j_cg: &Mat3, r: &Vec3, drag_area: f64) -> Self {
+        let m0 = self.mass;
+        self.mass = m0 + mass;
+        self.r_cg = (self.r_cg * m0 + r * mass) / self.mass;
+        self.inertia += j_cg + (Mat3::identity() * r.norm_squared() - r * r.transpose()) * mass;
+        self.s_g += drag_area;
+        self
+    }
+}
+
 /// Derived non-dimensional coefficients (Table 2.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HullCoefficients {

@@ -97,14 +97,16 @@ impl AirshipMetrics {
 
     /// Record agent 0's airship at the current tick; appends its columns to `line`.
     pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
-        let Some(f) = &world.airship else { return };
-        let x = &f.states[0];
+        let (Some(f), Some(i)) = (&world.airship, world.airship_index()) else {
+            return;
+        };
+        let x = &f.states[i];
         let v = Airship::view(x);
-        let vel = Airship::inertial_velocity(&v, &world.wind_at(0));
+        let vel = Airship::inertial_velocity(&v, &world.wind_at(i));
         // The CG (over the gear) is the reference point, as in the flight software.
         let pos = v.pos + v.q * f.model.p.r_cg;
         let start = *self.start.get_or_insert(pos);
-        let (mode, leg) = f.modes[0];
+        let (mode, leg) = f.modes[i];
         let xt = if mode == 1 {
             self.xtrack(&start, leg as usize, &pos)
         } else {
@@ -200,6 +202,24 @@ impl AirshipMetrics {
                 if r.t >= after(turn || climb || accel) {
                     speed_err = speed_err.max((r.airspeed - speed_k).abs());
                 }
+            }
+        }
+        if mission.hold {
+            // Station keeping: from `station_settle` s after the CG first came within 1 m of
+            // the hold point (the approach's tail is the take-off's, not the hold's).
+            let hold = Vec3::new(start.x, start.y, start.z - cruise_alt);
+            let settle = c.station_settle.unwrap_or(20.0);
+            let reached = self.rows.iter().find(|r| (r.pos - hold).norm() <= 1.0);
+            let err = reached.map_or(f64::NAN, |r0| {
+                self.rows
+                    .iter()
+                    .filter(|r| r.t >= r0.t + settle)
+                    .map(|r| (r.pos - hold).norm())
+                    .fold(f64::NAN, |a: f64, e| if a.is_nan() { e } else { a.max(e) })
+            });
+            m.push(("max_station_error_m".into(), err));
+            if let Some(l) = c.max_station_error {
+                crit.push(("station_keeping", err, l, err <= l));
             }
         }
         m.push(("max_leg_xtrack_rms_m".into(), worst_rms));

@@ -22,6 +22,24 @@ use allocation::{fin_share, Allocator};
 use guidance::{HoverCmd, HoverLimits};
 use ndi::{Ndi, Vec5};
 
+/// The flight software's model of its airship with its docked guests, and its allocator.
+fn own_model(
+    params: &AirshipParams,
+    guests: &[(usize, Vec3, bool)],
+    guest: (f64, skein_core::math::Mat3),
+) -> Result<(Airship, Allocator), SkeinError> {
+    let mut p = *params;
+    for (_, r, docked) in guests {
+        if *docked {
+            p = p.with_guest(guest.0, &guest.1, r, 0.0);
+        }
+    }
+    let model = Airship::new(p, false)
+        .map_err(|e| SkeinError::Other(format!("airship flight model: {e}")))?;
+    let alloc = Allocator::new(&model).map_err(|e| SkeinError::Other(e.to_string()))?;
+    Ok((model, alloc))
+}
+
 /// Guidance mode (reported with every command).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -55,6 +73,14 @@ pub struct AirshipSignals {
 pub struct AirshipFlight {
     pub index: usize,
     model: Airship,
+    /// Its own parameter set, without guests.
+    params: AirshipParams,
+    /// Docked guests: (agent, CG in the body frame, still docked).
+    guests: Vec<(usize, Vec3, bool)>,
+    /// A guest's mass and inertia (the scenario's multi-rotor).
+    guest: (f64, skein_core::math::Mat3),
+    /// Releases still to ask for: (guest, time).
+    releases: Vec<(usize, f64)>,
     spec: AirshipSpec,
     dt: f64,
     ndi: Ndi,
@@ -93,9 +119,27 @@ impl AirshipFlight {
         // The flight software's own model, from its own parameter set: `[airship.flight_model]`,
         // or the world's `[airship.model]` when it knows its vehicle. Never the world's object.
         let params = AirshipParams::from_spec(spec.flight_model.as_ref().unwrap_or(&spec.model));
-        let model = Airship::new(params, false)
-            .map_err(|e| SkeinError::Other(format!("airship flight model: {e}")))?;
-        let alloc = Allocator::new(&model).map_err(|e| SkeinError::Other(e.to_string()))?;
+        // The vehicles docked on it are part of its own model until it releases them.
+        let guests: Vec<(usize, Vec3, bool)> = scn
+            .docks
+            .iter()
+            .filter(|d| d.1 == index)
+            .map(|&(g, _, r)| (g, Vec3::from(r), true))
+            .collect();
+        let releases: Vec<(usize, f64)> = spec
+            .mission
+            .release
+            .iter()
+            .filter_map(|r| {
+                let g = scn.topology.nodes.iter().position(|n| *n == r.guest)?;
+                Some((g, r.at))
+            })
+            .collect();
+        let guest = (
+            scn.vehicle.mass,
+            skein_core::math::Mat3::from_fn(|r, c| scn.vehicle.inertia[r][c]),
+        );
+        let (model, alloc) = own_model(&params, &guests, guest)?;
         let c = &spec.control;
         Ok(Some(Self {
             index,
@@ -108,6 +152,10 @@ impl AirshipFlight {
                 gamma_max: 0.15,
             },
             model,
+            params,
+            guests,
+            guest,
+            releases,
             dt: scn.raw.time.control_dt,
             spec,
             mode: Mode::TakeOff,
@@ -121,6 +169,22 @@ impl AirshipFlight {
             cmd: [0.0; 12],
             signals: AirshipSignals::default(),
         }))
+    }
+
+    /// Ask for the next due release (one per tick) and fly without that guest from now on.
+    fn release_due(&mut self, t: f64) -> Result<skein_core::msg::Request, SkeinError> {
+        let Some(k) = self.releases.iter().position(|&(_, at)| t >= at) else {
+            return Ok(skein_core::msg::Request::None);
+        };
+        let (g, _) = self.releases.remove(k);
+        for d in self.guests.iter_mut().filter(|d| d.0 == g) {
+            d.2 = false;
+        }
+        let (model, alloc) = own_model(&self.params, &self.guests, self.guest)?;
+        self.tecs.mass = model.p.mass;
+        self.model = model;
+        self.alloc = alloc;
+        Ok(skein_core::msg::Request::Release(g as u16))
     }
 
     fn limits(&self) -> HoverLimits {
@@ -141,6 +205,10 @@ impl AirshipFlight {
 
     /// One control tick.
     pub fn update(&mut self, st: &StateMsg) -> (CmdMsg, ShareMsg) {
+        // The model without a guest always builds (it did with it), so this cannot fail.
+        let request = self
+            .release_due(st.t)
+            .unwrap_or(skein_core::msg::Request::None);
         let s = &st.sensed;
         let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
         let omega = Vec3::from(s.omega);
@@ -193,7 +261,7 @@ impl AirshipFlight {
                 let target = Vec3::new(start.x, start.y, cruise_z);
                 let h = hover_to(self, target);
                 let horiz = Vector2::new(pos.x - start.x, pos.y - start.y).norm();
-                if (pos.z - cruise_z).abs() < 1.0 && horiz < m.acceptance_radius {
+                if !m.hold && (pos.z - cruise_z).abs() < 1.0 && horiz < m.acceptance_radius {
                     self.mode = Mode::Waypoints;
                 }
                 (h.u, h.w, h.yaw_rate)
@@ -346,7 +414,8 @@ impl AirshipFlight {
             *a += (o.clamp(-lim, lim) - *a) * g;
         }
         self.cmd = out;
-        let share = ShareMsg::new(st.tick, self.index as u16, s.pos, s.vel);
+        // Its share is the CG, the point it flies and that neighbours can follow.
+        let share = ShareMsg::new(st.tick, self.index as u16, pos.into(), vel.into());
         let cmd = CmdMsg {
             version: WIRE_VERSION,
             tick: st.tick,
@@ -369,6 +438,7 @@ impl AirshipFlight {
                 e_x: [self.signals.cross_track, 0.0, 0.0],
                 e_v: [0.0; 3],
             },
+            request,
             tag: 0,
         };
         (cmd, share)

@@ -1,0 +1,146 @@
+//! One world, mixed kinds (issue 10): the airship holds station while four F450s fly a
+//! consensus formation that follows it as a graph node. Distributed (7 processes over zenoh)
+//! equals in-process bit for bit, the run passes its criteria, and a malformed `[nodes]`
+//! section is refused naming the file, line and field.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{heavy_lock, read_summary, run, TempDir};
+
+const SCN: &str = "scenarios/demo/airship-formation.toml";
+
+#[test]
+fn airship_and_multirotors_fly_in_one_world() {
+    let _g = heavy_lock();
+    let (a, b) = (TempDir::new("mixed-dist"), TempDir::new("mixed-inproc"));
+    let args = |o: &TempDir| {
+        vec![
+            "run".to_string(),
+            SCN.to_string(),
+            "--no-plots".into(),
+            "--no-recording".into(),
+            "--out".into(),
+            o.path().display().to_string(),
+        ]
+    };
+    let da = args(&a);
+    let oa = run(
+        &da.iter().map(String::as_str).collect::<Vec<_>>(),
+        Duration::from_secs(120),
+    );
+    let mut db = args(&b);
+    db.push("--inproc".into());
+    let ob = run(
+        &db.iter().map(String::as_str).collect::<Vec<_>>(),
+        Duration::from_secs(120),
+    );
+    assert_eq!(oa.code, Some(0), "distributed: {}", oa.describe());
+    assert_eq!(ob.code, Some(0), "in-process: {}", ob.describe());
+    let ma = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+    let mb = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
+    assert!(ma == mb, "distributed and in-process metrics differ");
+    // Both kinds wrote their columns: the airship's mission columns and the F450s' rotors.
+    let hdr = ma.lines().next().unwrap();
+    assert!(
+        hdr.contains("ship.mode") && hdr.contains("uav4.rpm_mean"),
+        "{hdr}"
+    );
+    let s = read_summary(a.path());
+    let c = s["criteria"].as_table().unwrap();
+    for k in [
+        "station_keeping",
+        "final_formation_error",
+        "no_collision",
+        "all_airborne",
+    ] {
+        assert_eq!(c[k]["pass"].as_bool(), Some(true), "{k}: {}", c[k]);
+    }
+    // The formation is judged on the F450s only: the airship's nose is 5 m from its CG.
+    let f = s["metrics"]["final_formation_error"].as_float().unwrap();
+    assert!(f < 0.2, "final formation error {f}");
+}
+
+#[test]
+fn bad_nodes_sections_are_located() {
+    let d = TempDir::new("mixed-bad");
+    for (from, to, field) in [
+        (
+            "[nodes.ship]\nkind = \"airship\"",
+            "[nodes.boat]\nkind = \"airship\"",
+            "nodes.boat",
+        ),
+        (
+            "[nodes.ship]\nkind = \"airship\"",
+            "[nodes.ship]\nkind = \"airship\"\n[nodes.uav1]\nkind = \"airship\"",
+            "nodes",
+        ),
+        (
+            "[nodes.ship]\nkind = \"airship\"",
+            "[nodes.ship]\nkind = \"blimp\"",
+            ":26: field `kind`", // a wrong type is serde's error: the line and the key
+        ),
+        ("hold = true ", "hold = false ", "airship.mission.waypoints"),
+    ] {
+        let p = common::scenario_variant(&d, SCN, "bad.toml", &[(from, to)]);
+        let o = run(
+            &["check", &p.display().to_string()],
+            Duration::from_secs(30),
+        );
+        assert_eq!(o.code, Some(2), "{field}: {}", o.describe());
+        assert!(
+            o.stderr.contains(field) && o.stderr.contains("bad.toml:"),
+            "{field}: {}",
+            o.stderr
+        );
+    }
+}
+
+/// Docking: the airship releases its two docked F450s at 20 s and 30 s (its flight software
+/// asks; the world carries it out at the tick boundary); each recovers to a hover, and the run
+/// passes its recovery, drop and host-attitude criteria, distributed equal to in-process.
+#[test]
+fn airdrop2_releases_and_both_recover() {
+    let _g = heavy_lock();
+    let scn = "scenarios/demo/airdrop2.toml";
+    let (a, b) = (TempDir::new("drop-dist"), TempDir::new("drop-inproc"));
+    let (pa, pb) = (
+        a.path().display().to_string(),
+        b.path().display().to_string(),
+    );
+    let base = ["run", scn, "--no-plots", "--no-recording", "--out"];
+    let oa = run(
+        &[&base[..], &[pa.as_str()]].concat(),
+        Duration::from_secs(120),
+    );
+    let ob = run(
+        &[&base[..], &[pb.as_str(), "--inproc"]].concat(),
+        Duration::from_secs(120),
+    );
+    assert_eq!(oa.code, Some(0), "distributed: {}", oa.describe());
+    assert_eq!(ob.code, Some(0), "in-process: {}", ob.describe());
+    let ma = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+    let mb = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
+    assert!(ma == mb, "distributed and in-process metrics differ");
+    let ev = std::fs::read_to_string(a.join("events.log")).unwrap();
+    for (g, t) in [("uav1", "t=20.000"), ("uav2", "t=30.000")] {
+        assert!(
+            ev.lines()
+                .any(|l| l.starts_with(t) && l.contains(&format!("released {g} from ship"))),
+            "{g} released at {t}:\n{ev}"
+        );
+    }
+    let s = read_summary(a.path());
+    let m = s["metrics"].as_table().unwrap();
+    for g in ["uav1", "uav2"] {
+        let r = m[&format!("release_{g}_recovery_s")].as_float().unwrap();
+        let dz = m[&format!("release_{g}_altitude_loss_m")]
+            .as_float()
+            .unwrap();
+        println!("{g}: recovered in {r:.2} s, lost {dz:.3} m");
+        assert!(r.is_finite() && r > 0.0, "{g} recovery {r}");
+        // It did fall before its rotors caught it.
+        assert!(dz > 0.01, "{g} altitude loss {dz}");
+    }
+}
