@@ -362,12 +362,16 @@ impl Viz {
                     rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
                 ),
             )?;
+            // In a mixed world the airship has no rotors and no formation slot of its own.
+            let swarm_member = !(world.is_airship(i) && world.multirotors().next().is_some());
             let e = form_err[i];
-            if e.is_finite() {
+            if e.is_finite() && swarm_member {
                 rec.log(paths[1].clone(), &rerun::Scalars::single(e))?;
             }
             rec.log(paths[2].clone(), &rerun::Scalars::single(-v.pos.z))?;
-            rec.log(paths[3].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
+            if swarm_member {
+                rec.log(paths[3].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
+            }
         }
         self.log_airship(world)?;
         if let Some(l) = world
