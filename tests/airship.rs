@@ -256,16 +256,7 @@ fn airship_scenarios_check_and_bad_input_is_located() {
     ] {
         assert!(base.contains(from), "{from}");
         let p = d.write("bad.toml", &base.replacen(from, to, 1));
-        let o = run(
-            &["check", &p.display().to_string()],
-            Duration::from_secs(30),
-        );
-        assert_eq!(o.code, Some(2), "{field}: {}", o.describe());
-        assert!(
-            o.stderr.contains(field) && o.stderr.contains("bad.toml:"),
-            "{field}: {}",
-            o.stderr
-        );
+        common::assert_check_fails(&p, field);
     }
 }
 

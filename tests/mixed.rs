@@ -5,42 +5,14 @@
 
 mod common;
 
-use std::time::Duration;
-
-use common::{heavy_lock, read_summary, run, TempDir};
+use common::{heavy_lock, read_summary, TempDir};
 
 const SCN: &str = "scenarios/demo/airship-formation.toml";
 
 #[test]
 fn airship_and_multirotors_fly_in_one_world() {
     let _g = heavy_lock();
-    let (a, b) = (TempDir::new("mixed-dist"), TempDir::new("mixed-inproc"));
-    let args = |o: &TempDir| {
-        vec![
-            "run".to_string(),
-            SCN.to_string(),
-            "--no-plots".into(),
-            "--no-recording".into(),
-            "--out".into(),
-            o.path().display().to_string(),
-        ]
-    };
-    let da = args(&a);
-    let oa = run(
-        &da.iter().map(String::as_str).collect::<Vec<_>>(),
-        Duration::from_secs(120),
-    );
-    let mut db = args(&b);
-    db.push("--inproc".into());
-    let ob = run(
-        &db.iter().map(String::as_str).collect::<Vec<_>>(),
-        Duration::from_secs(120),
-    );
-    assert_eq!(oa.code, Some(0), "distributed: {}", oa.describe());
-    assert_eq!(ob.code, Some(0), "in-process: {}", ob.describe());
-    let ma = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
-    let mb = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
-    assert!(ma == mb, "distributed and in-process metrics differ");
+    let (a, _b, ma) = common::distributed_equals_inproc(SCN, "mixed");
     // Both kinds wrote their columns: the airship's mission columns and the F450s' rotors.
     let hdr = ma.lines().next().unwrap();
     assert!(
@@ -84,16 +56,7 @@ fn bad_nodes_sections_are_located() {
         ("hold = true ", "hold = false ", "airship.mission.waypoints"),
     ] {
         let p = common::scenario_variant(&d, SCN, "bad.toml", &[(from, to)]);
-        let o = run(
-            &["check", &p.display().to_string()],
-            Duration::from_secs(30),
-        );
-        assert_eq!(o.code, Some(2), "{field}: {}", o.describe());
-        assert!(
-            o.stderr.contains(field) && o.stderr.contains("bad.toml:"),
-            "{field}: {}",
-            o.stderr
-        );
+        common::assert_check_fails(&p, field);
     }
 }
 
@@ -103,26 +66,7 @@ fn bad_nodes_sections_are_located() {
 #[test]
 fn airdrop2_releases_and_both_recover() {
     let _g = heavy_lock();
-    let scn = "scenarios/demo/airdrop2.toml";
-    let (a, b) = (TempDir::new("drop-dist"), TempDir::new("drop-inproc"));
-    let (pa, pb) = (
-        a.path().display().to_string(),
-        b.path().display().to_string(),
-    );
-    let base = ["run", scn, "--no-plots", "--no-recording", "--out"];
-    let oa = run(
-        &[&base[..], &[pa.as_str()]].concat(),
-        Duration::from_secs(120),
-    );
-    let ob = run(
-        &[&base[..], &[pb.as_str(), "--inproc"]].concat(),
-        Duration::from_secs(120),
-    );
-    assert_eq!(oa.code, Some(0), "distributed: {}", oa.describe());
-    assert_eq!(ob.code, Some(0), "in-process: {}", ob.describe());
-    let ma = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
-    let mb = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
-    assert!(ma == mb, "distributed and in-process metrics differ");
+    let (a, _b, _) = common::distributed_equals_inproc("scenarios/demo/airdrop2.toml", "drop");
     let ev = std::fs::read_to_string(a.join("events.log")).unwrap();
     for (g, t) in [("uav1", "t=20.000"), ("uav2", "t=30.000")] {
         assert!(

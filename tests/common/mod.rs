@@ -754,3 +754,48 @@ pub fn run_inproc(scn: &Path, out: &Path, duration: Option<&str>) -> Out {
     }
     run(&a, Duration::from_secs(300))
 }
+
+/// `skein check` on `p` exits 2 and names `field` and the file's line.
+#[allow(dead_code)]
+pub fn assert_check_fails(p: &Path, field: &str) {
+    let o = run(
+        &["check", &p.display().to_string()],
+        Duration::from_secs(30),
+    );
+    assert_eq!(o.code, Some(2), "{field}: {}", o.describe());
+    let file = p.file_name().unwrap().to_string_lossy();
+    assert!(
+        o.stderr.contains(field) && o.stderr.contains(&format!("{file}:")),
+        "{field}: {}",
+        o.stderr
+    );
+}
+
+/// Run `scn` distributed and in-process (no plots, no recording), assert both exit 0 with
+/// byte-identical `metrics.csv`, and return their run folders and the metrics text.
+#[allow(dead_code)]
+pub fn distributed_equals_inproc(scn: &str, tag: &str) -> (TempDir, TempDir, String) {
+    let (a, b) = (
+        TempDir::new(&format!("{tag}-dist")),
+        TempDir::new(&format!("{tag}-inproc")),
+    );
+    let (pa, pb) = (
+        a.path().display().to_string(),
+        b.path().display().to_string(),
+    );
+    let base = ["run", scn, "--no-plots", "--no-recording", "--out"];
+    let oa = run(
+        &[&base[..], &[pa.as_str()]].concat(),
+        Duration::from_secs(120),
+    );
+    let ob = run(
+        &[&base[..], &[pb.as_str(), "--inproc"]].concat(),
+        Duration::from_secs(120),
+    );
+    assert_eq!(oa.code, Some(0), "{scn} distributed: {}", oa.describe());
+    assert_eq!(ob.code, Some(0), "{scn} in-process: {}", ob.describe());
+    let ma = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+    let mb = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
+    assert!(ma == mb, "{scn}: distributed and in-process metrics differ");
+    (a, b, ma)
+}
