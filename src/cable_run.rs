@@ -176,7 +176,7 @@ fn distributed(a: &RunArgs, scn: &CableScenario, out: &Path, t0: Instant) -> Res
         child: spawn_env(&exe, &wargs, &logs.join("world.log"), &[])?,
     }];
     let ptoml = out.join("processes.toml");
-    write_processes(&ptoml, &procs)?;
+    write_processes(&ptoml, &procs, None)?;
     if let Some(port) = port {
         if let Err(e) = wait_port(port, &mut procs[0].child, Duration::from_secs(30)) {
             for p in &mut procs {
@@ -202,7 +202,7 @@ fn distributed(a: &RunArgs, scn: &CableScenario, out: &Path, t0: Instant) -> Res
             id,
         });
     }
-    write_processes(&ptoml, &procs)?;
+    write_processes(&ptoml, &procs, None)?;
     println!("processes ({}):", ptoml.display());
     for p in &procs {
         print!("  {}={}", p.id, p.child.id());

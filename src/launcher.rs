@@ -112,8 +112,30 @@ pub(crate) fn spawn_env(
         .with_context(|| format!("spawning {}", exe.display()))
 }
 
-pub fn write_processes(path: &Path, procs: &[Proc]) -> Result<()> {
+pub fn write_processes(
+    path: &Path,
+    procs: &[Proc],
+    scn: Option<&skein_core::scenario::Scenario>,
+) -> Result<()> {
     let mut s = String::from("# pid of every child process; `kill -9 <pid>` injects a fault\n");
+    // What each agent flies, as comment lines (the pid lines stay `id = pid` for scripts):
+    // a mixed world lists several kinds.
+    if let Some(scn) = scn {
+        for (i, id) in scn.topology.nodes.iter().enumerate() {
+            let k = match scn.kinds[i] {
+                skein_core::scenario::VehicleKind::Airship => "airship",
+                skein_core::scenario::VehicleKind::Multirotor => "multirotor",
+            };
+            let extra = if scn.cable_teams.iter().any(|(j, _)| *j == i) {
+                ", carrying a payload on a cable"
+            } else if scn.docks.iter().any(|d| d.0 == i) {
+                ", docked on the airship"
+            } else {
+                ""
+            };
+            s.push_str(&format!("# {id}: {k}{extra}\n"));
+        }
+    }
     // One line per id: a restarted process replaces the one it follows.
     for (k, p) in procs.iter().enumerate() {
         if !procs[k + 1..].iter().any(|q| q.id == p.id) {
@@ -355,7 +377,7 @@ fn distributed(
         ),
     )?;
     let ptoml = out.join("processes.toml");
-    write_processes(&ptoml, &procs)?;
+    write_processes(&ptoml, &procs, Some(scn))?;
     if a.zenoh_connect.is_none() && !a.secure {
         let port: u16 = world_net[1]
             .rsplit(':')
@@ -418,7 +440,7 @@ fn distributed(
     for id in &scn.topology.nodes {
         procs.push(spawn_agent(id, 0)?);
     }
-    write_processes(&ptoml, &procs)?;
+    write_processes(&ptoml, &procs, Some(scn))?;
     println!("processes ({}):", ptoml.display());
     for p in &procs {
         print!("  {}={}", p.id, p.child.id());
@@ -448,7 +470,7 @@ fn distributed(
             let before = procs.len();
             runner.poll(&mut procs, &mut respawn)?;
             if procs.len() != before {
-                write_processes(&ptoml, &procs)?;
+                write_processes(&ptoml, &procs, Some(scn))?;
             }
             std::thread::sleep(Duration::from_millis(1));
         };

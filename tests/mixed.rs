@@ -88,3 +88,83 @@ fn airdrop2_releases_and_both_recover() {
         assert!(dz > 0.01, "{g} altitude loss {dz}");
     }
 }
+
+/// The mixed demo: three kinds of agent (airship, free F450s, an F450 carrying a payload on a
+/// 10-link cable integrated by the VI) in one world; distributed equals in-process and every
+/// criterion passes.
+#[test]
+fn mixed_three_kinds_pass() {
+    let _g = heavy_lock();
+    let (a, _b, _) = common::distributed_equals_inproc("scenarios/demo/mixed.toml", "mixed3");
+    let procs = std::fs::read_to_string(a.join("processes.toml")).unwrap();
+    for k in [
+        "# ship: airship\n",
+        "# uav1: multirotor\n",
+        "# load: multirotor, carrying a payload on a cable\n",
+    ] {
+        assert!(procs.contains(k), "processes.toml lists {k:?}:\n{procs}");
+    }
+    let s = read_summary(a.path());
+    let m = s["metrics"].as_table().unwrap();
+    let swing = m["load_payload_swing_max_deg"].as_float().unwrap();
+    assert!(swing > 0.0 && swing < 3.0, "payload swing {swing}°");
+}
+
+/// The cable team's vehicle is an ordinary agent: a scheduled kill is detected, a scheduled
+/// restart rejoins, and it recovers its slot with its payload (distributed, with the leader
+/// and a recording the real rerun CLI reads).
+#[test]
+fn cable_vehicle_killed_and_restarted() {
+    let _g = heavy_lock();
+    let d = TempDir::new("mixed-fault");
+    let p = common::scenario_variant(
+        &d,
+        "scenarios/demo/mixed.toml",
+        "fault.toml",
+        &[
+            ("on_agent_loss = \"motors_off\"", "on_agent_loss = \"hold_last\""),
+            (
+                "[airship.mission]",
+                "[[faults]]\nat = 40.0\nkill = \"load\"\n\n[[faults]]\nat = 40.5\nrestart = \"load\"\n\n[airship.mission]",
+            ),
+        ],
+    );
+    let out = d.join("run");
+    let o = common::run(
+        &[
+            "run",
+            &p.display().to_string(),
+            "--no-plots",
+            "--out",
+            &out.display().to_string(),
+        ],
+        std::time::Duration::from_secs(120),
+    );
+    assert!(matches!(o.code, Some(0) | Some(1)), "{}", o.describe());
+    let ev = std::fs::read_to_string(out.join("events.log")).unwrap();
+    let at = |what: &str| {
+        ev.lines()
+            .find(|l| l.contains(what))
+            .unwrap_or_else(|| panic!("no {what:?} in events.log:\n{ev}"))
+            .to_string()
+    };
+    at("agent_lost load");
+    let joined = ev
+        .lines()
+        .filter(|l| l.contains("agent_joined load"))
+        .count();
+    assert_eq!(
+        joined, 2,
+        "load joined at the start and after its restart:\n{ev}"
+    );
+    let s = read_summary(&out);
+    let c = s["criteria"].as_table().unwrap();
+    assert_eq!(
+        c["final_formation_error"]["pass"].as_bool(),
+        Some(true),
+        "recovered its slot: {}",
+        c["final_formation_error"]
+    );
+    let (_, chunks, _) = common::rrd_stats(&out.join("recording.rrd"));
+    assert!(chunks > 0, "recording.rrd: num_chunks = {chunks}");
+}

@@ -59,6 +59,29 @@ pub struct RawScenario {
     /// host's flight software at a tick boundary).
     #[serde(default)]
     pub docks: Vec<DockSpec>,
+    /// Closed-loop multi-rotors carrying a payload on an N-link cable, integrated with it.
+    #[serde(default)]
+    pub cable_teams: Vec<CableTeamSpec>,
+}
+
+/// `[[cable_teams]]`: `vehicles` (one, so far: a slung point payload) carry a point payload
+/// of `payload_mass` kg on `links` links of total `length` m, `link_mass` kg each, integrated
+/// by the Lie-group VI (`integrator = "vi"`, default) or RK4. The vehicle flies its own
+/// flight software with real rotors; the payload starts hanging straight below it.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CableTeamSpec {
+    pub vehicles: Vec<String>,
+    pub links: usize,
+    pub length: f64,
+    pub link_mass: f64,
+    pub payload_mass: f64,
+    #[serde(default = "vi")]
+    pub integrator: String,
+}
+
+fn vi() -> String {
+    "vi".into()
 }
 
 /// `[[docks]]`: `guest` rides on `host`, its CG at `at` in the host's body frame (m, FRD,
@@ -549,6 +572,8 @@ pub struct CriteriaSpec {
     pub max_drop_altitude_loss: Option<f64>,
     /// Largest change of the host's roll or pitch within 10 s of a release, deg.
     pub max_host_attitude_excursion_deg: Option<f64>,
+    /// Largest payload swing (last cable link from the vertical) of any cable team, deg.
+    pub max_payload_swing_deg: Option<f64>,
 }
 
 /// A validated scenario with its topologies loaded.
@@ -571,6 +596,8 @@ pub struct Scenario {
     pub kinds: Vec<VehicleKind>,
     /// Docks as (guest, host, attachment point in the host's body frame).
     pub docks: Vec<(usize, usize, [f64; 3])>,
+    /// Cable teams as (vehicle agent, spec).
+    pub cable_teams: Vec<(usize, CableTeamSpec)>,
     /// Per phase: the formation slot each agent occupies.
     pub slots: Vec<Vec<usize>>,
     /// Per phase: the shape's slot offsets Δ (NED).
@@ -1053,6 +1080,55 @@ impl Scenario {
             }
             docks.push((g, h, d.at));
         }
+        let mut cable_teams = Vec::with_capacity(raw.cable_teams.len());
+        for (k, t) in raw.cable_teams.iter().enumerate() {
+            let f = |x: &str| format!("cable_teams[{k}].{x}");
+            if t.vehicles.len() != 1 {
+                return Err(err(
+                    &f("vehicles"),
+                    "one vehicle per team in a mixed world so far (cooperative teams: \
+                     scenarios/cable/)"
+                        .into(),
+                ));
+            }
+            let Some(i) = topology.nodes.iter().position(|n| *n == t.vehicles[0]) else {
+                return Err(err(
+                    &f("vehicles"),
+                    format!("no node {:?} in the topology", t.vehicles[0]),
+                ));
+            };
+            if kinds[i] != VehicleKind::Multirotor || docks.iter().any(|d| d.0 == i) {
+                return Err(err(
+                    &f("vehicles"),
+                    "a cable team's vehicle is a free multi-rotor".into(),
+                ));
+            }
+            if cable_teams.iter().any(|(j, _)| *j == i) {
+                return Err(err(
+                    &f("vehicles"),
+                    format!("{} is in two teams", t.vehicles[0]),
+                ));
+            }
+            if t.links == 0 {
+                return Err(err(&f("links"), "must be at least 1".into()));
+            }
+            for (x, v) in [
+                ("length", t.length),
+                ("link_mass", t.link_mass),
+                ("payload_mass", t.payload_mass),
+            ] {
+                if v.is_nan() || v <= 0.0 {
+                    return Err(err(&f(x), format!("must be > 0, got {v}")));
+                }
+            }
+            if t.integrator != "vi" && t.integrator != "rk4" {
+                return Err(err(
+                    &f("integrator"),
+                    format!("unknown integrator {:?}; known: vi, rk4", t.integrator),
+                ));
+            }
+            cable_teams.push((i, t.clone()));
+        }
         if let Some(a) = &raw.airship {
             for (k, r) in a.mission.release.iter().enumerate() {
                 let ok = topology
@@ -1069,6 +1145,7 @@ impl Scenario {
             }
         }
         Ok(Scenario {
+            cable_teams,
             docks,
             kinds,
             slots,

@@ -2,6 +2,7 @@
 //! process that drives them over zenoh.
 
 pub mod airship;
+pub mod assembly;
 pub mod cable_process;
 pub mod cable_world;
 pub mod links;

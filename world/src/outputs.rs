@@ -111,6 +111,8 @@ pub struct Outputs {
     airship: Option<crate::airship::metrics::AirshipMetrics>,
     /// Docking metrics (scenarios with docks).
     docking: Option<crate::metrics::docking::DockMetrics>,
+    /// Cable-team metrics (scenarios with cable teams).
+    cable: Option<crate::metrics::cable::CableMetrics>,
 }
 
 impl Outputs {
@@ -172,6 +174,8 @@ impl Outputs {
             line: String::with_capacity(4096),
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
+            cable: (!world.teams.is_empty())
+                .then(|| crate::metrics::cable::CableMetrics::new(world)),
             docking: (!world.docks.is_empty())
                 .then(|| crate::metrics::docking::DockMetrics::new(world)),
             airship: airship.map(|(a, _)| {
@@ -217,6 +221,9 @@ impl Outputs {
         }));
         if let Some(d) = &mut self.docking {
             d.record(world);
+        }
+        if let Some(c) = &mut self.cable {
+            c.record(world);
         }
         let emax = live.iter().map(|&i| errs[i]).fold(0.0, f64::max);
         let emean = live.iter().map(|&i| errs[i]).sum::<f64>() / live.len().max(1) as f64;
@@ -484,6 +491,9 @@ impl Outputs {
         if let Some(d) = &self.docking {
             metrics.extend(d.finish(world));
         }
+        if let Some(c) = &self.cable {
+            metrics.extend(c.finish(world));
+        }
         let get = |k: &str| {
             metrics
                 .iter()
@@ -505,6 +515,11 @@ impl Outputs {
                 "host_attitude_at_release",
                 cr.max_host_attitude_excursion_deg,
                 "host_attitude_excursion_max_deg",
+            ),
+            (
+                "payload_swing",
+                cr.max_payload_swing_deg,
+                "payload_swing_max_deg",
             ),
         ] {
             if let Some(l) = limit {

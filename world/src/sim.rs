@@ -90,6 +90,8 @@ pub struct WorldCore {
     pub docks: Vec<Dock>,
     /// Releases requested this tick, carried out at its end (a tick boundary).
     pending_release: Vec<usize>,
+    /// Cable teams: a multi-rotor with its cable and payload, integrated together.
+    pub teams: Vec<crate::assembly::cable_team::CableTeam>,
     /// The airship's model and state when a node is an airship (then `bodies` mirrors its rigid state
     /// for the shared outputs and viewer).
     pub airship: Option<AirshipFleet>,
@@ -194,7 +196,18 @@ impl WorldCore {
                 .collect(),
             None => bodies,
         };
+        let init = scn.initial_positions();
+        let teams: Vec<crate::assembly::cable_team::CableTeam> = scn
+            .cable_teams
+            .iter()
+            .map(|(i, spec)| crate::assembly::cable_team::CableTeam::new(&scn, *i, spec, init[*i]))
+            .collect();
+        let mut bodies = bodies;
+        for t in &teams {
+            bodies[t.agent] = t.vehicle_state();
+        }
         let mut w = Self {
+            teams,
             airship,
             model,
             wind: Box::new(Steady(Vec3::new(w[0], w[1], w[2]))),
@@ -491,6 +504,25 @@ impl WorldCore {
                 continue;
             }
             let cmd = self.applied[i].map(|w| w.clamp(0.0, max));
+            if let Some(k) = self.teams.iter().position(|t| t.agent == i) {
+                if !self.frozen[i] {
+                    let mut ok = true;
+                    for s in 0..self.scn.substeps {
+                        let t = t0 + s as f64 * h;
+                        ok &= self.teams[k].step(t, &cmd, &*self.wind);
+                        if !ok {
+                            break;
+                        }
+                    }
+                    if ok {
+                        self.bodies[i] = self.teams[k].vehicle_state();
+                    } else {
+                        // The team is frozen where it was last finite.
+                        self.diverged(i);
+                    }
+                }
+                continue;
+            }
             let mut x = self.bodies[i];
             for s in 0..self.scn.substeps {
                 let t = t0 + s as f64 * h;

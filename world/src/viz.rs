@@ -374,6 +374,24 @@ impl Viz {
             }
         }
         self.log_airship(world)?;
+        for t in &world.teams {
+            // The cable as the segment vehicle → payload, and the payload itself.
+            let id = &self.ids[t.agent];
+            let v = Multirotor::view(&world.bodies[t.agent]).pos;
+            let p = t.payload();
+            let f = |x: &skein_core::math::Vec3| [x.x as f32, x.y as f32, x.z as f32];
+            rec.log(
+                format!("world/cables/{id}"),
+                &rerun::LineStrips3D::new([[f(&v), f(&p)]])
+                    .with_colors([rerun::Color::from_rgb(200, 200, 200)]),
+            )?;
+            rec.log(
+                format!("world/payloads/{id}"),
+                &rerun::Points3D::new([f(&p)])
+                    .with_radii([0.08])
+                    .with_colors([rerun::Color::from_rgb(255, 200, 0)]),
+            )?;
+        }
         if let Some(l) = world
             .leader_state()
             .filter(|_| world.multirotors().next().is_some())

@@ -133,18 +133,20 @@ impl Airship {
         self
     }
 
-    /// At rest on the gear with the CG over `pos` (NED; z ignored when on the ground), heading
-    /// `yaw` (rad). The state holds the nose, ρ_cg ahead of the CG.
+    /// At rest with the CG at `pos` (NED), or on the gear over it when `pos` is at or below the
+    /// ground (z then ignored), heading `yaw` (rad). The state holds the nose, ρ_cg ahead of
+    /// (and above) the CG.
     pub fn rest_state(&self, pos: [f64; 3], yaw: f64) -> AsState {
         let mut x = AsState::zeros();
         let gz = self.terrain.ground_z(pos[0], pos[1]);
+        let q = UnitQuat::from_euler_angles(0.0, 0.0, yaw);
+        let cg = q * self.p.r_cg;
+        // On the ground the gear sets the height; in the air the CG is at `pos`.
         let z = if self.ground && pos[2] >= gz {
             gz - self.p.gear[0].z + 0.25 * GRAVITY / (3.0 * self.gear_k)
         } else {
-            pos[2]
+            pos[2] - cg.z
         };
-        let q = UnitQuat::from_euler_angles(0.0, 0.0, yaw);
-        let cg = q * self.p.r_cg;
         x.fixed_rows_mut::<3>(0)
             .copy_from(&Vec3::new(pos[0] - cg.x, pos[1] - cg.y, z));
         x[3] = q.w;
