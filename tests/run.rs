@@ -469,3 +469,41 @@ fn a_metrics_write_error_fails_the_run() {
         );
     }
 }
+
+/// `[world] terrain`: a height field raises the ground; vehicles spawned "on the ground" rest
+/// on it (5 m up here), and a malformed height field is refused naming the file and field.
+#[test]
+fn terrain_raises_the_ground() {
+    let d = TempDir::new("terrain");
+    let t = d.write(
+        "hill.toml",
+        "origin = [-50.0, -50.0]\nspacing = 100.0\nheights = [[5.0, 5.0], [5.0, 5.0]]\n",
+    );
+    let edit = format!("ground = true\nterrain = {:?}", t.display().to_string());
+    let p = common::scenario_variant(&d, SCN, "hill-run.toml", &[("ground = true", &edit)]);
+    let out = d.join("out");
+    let o = common::run_inproc(&p, &out, Some("1"));
+    assert!(matches!(o.code, Some(0) | Some(1)), "{}", o.describe());
+    let m = common::Metrics::read(&out);
+    let z0 = m.column("uav1.z")[0];
+    assert!(
+        (z0 + 5.0).abs() < 0.01,
+        "uav1 starts on the 5 m ground: z = {z0}"
+    );
+    let bad = d.write(
+        "bad-hill.toml",
+        "origin = [0.0, 0.0]\nspacing = 10.0\nheights = [[1.0, 2.0], [3.0]]\n",
+    );
+    let edit = format!("ground = true\nterrain = {:?}", bad.display().to_string());
+    let p = common::scenario_variant(&d, SCN, "bad.toml", &[("ground = true", &edit)]);
+    let o = run(
+        &["check", &p.display().to_string()],
+        Duration::from_secs(30),
+    );
+    assert_eq!(o.code, Some(2), "{}", o.describe());
+    assert!(
+        o.stderr.contains("bad-hill.toml") && o.stderr.contains("heights"),
+        "{}",
+        o.stderr
+    );
+}

@@ -447,9 +447,56 @@ pub enum LossPolicy {
 pub struct WorldSpec {
     #[serde(default)]
     pub on_agent_loss: LossPolicy,
-    /// Ground plane at z = 0 (NED).
+    /// Ground contact (flat at z = 0 NED unless `terrain` is given).
     #[serde(default = "yes")]
     pub ground: bool,
+    /// A height-field file (relative to the scenario): the ground's height over a grid (see
+    /// [`TerrainGrid`]).
+    #[serde(default)]
+    pub terrain: Option<PathBuf>,
+}
+
+/// A height-field file: `origin = [x, y]` (NED m of sample (0, 0)), `spacing` (m), and
+/// `heights` (rows along x, columns along y, m above z = 0); bilinear in between.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TerrainGrid {
+    pub origin: [f64; 2],
+    pub spacing: f64,
+    pub heights: Vec<Vec<f64>>,
+}
+
+impl TerrainGrid {
+    /// Read and validate a height-field file; errors name the file, line and field.
+    pub fn load(path: &Path) -> Result<Self, FileError> {
+        let src = crate::locate::read_source(path)?;
+        let g: Self = toml::from_str(&src).map_err(|e| toml_error(path, &src, &e))?;
+        let err = |field: &str, message: String| FileError {
+            file: path.to_path_buf(),
+            line: line_of(&src, field),
+            field: field.to_string(),
+            message,
+        };
+        if !(g.spacing.is_finite() && g.spacing > 0.0) {
+            return Err(err("spacing", format!("must be > 0, got {}", g.spacing)));
+        }
+        let ny = g.heights.first().map_or(0, Vec::len);
+        if g.heights.len() < 2 || ny < 2 {
+            return Err(err("heights", "need at least 2 × 2 samples".into()));
+        }
+        for (i, r) in g.heights.iter().enumerate() {
+            if r.len() != ny {
+                return Err(err(
+                    "heights",
+                    format!("row {i} has {} values, row 0 has {ny}", r.len()),
+                ));
+            }
+            if let Some(j) = r.iter().position(|v| !v.is_finite()) {
+                return Err(err("heights", format!("heights[{i}][{j}] is not finite")));
+            }
+        }
+        Ok(g)
+    }
 }
 
 impl Default for WorldSpec {
@@ -457,6 +504,7 @@ impl Default for WorldSpec {
         Self {
             on_agent_loss: LossPolicy::MotorsOff,
             ground: true,
+            terrain: None,
         }
     }
 }
@@ -598,6 +646,8 @@ pub struct Scenario {
     pub docks: Vec<(usize, usize, [f64; 3])>,
     /// Cable teams as (vehicle agent, spec).
     pub cable_teams: Vec<(usize, CableTeamSpec)>,
+    /// `[world] terrain`, loaded.
+    pub terrain: Option<TerrainGrid>,
     /// Per phase: the formation slot each agent occupies.
     pub slots: Vec<Vec<usize>>,
     /// Per phase: the shape's slot offsets Δ (NED).
@@ -1144,7 +1194,21 @@ impl Scenario {
                 }
             }
         }
+        let terrain = match &raw.world.terrain {
+            Some(rel) => {
+                let p = dir.join(rel);
+                if !p.exists() {
+                    return Err(err(
+                        "world.terrain",
+                        format!("terrain file {} not found", p.display()),
+                    ));
+                }
+                Some(TerrainGrid::load(&p)?)
+            }
+            None => None,
+        };
         Ok(Scenario {
+            terrain,
             cable_teams,
             docks,
             kinds,

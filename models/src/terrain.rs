@@ -110,6 +110,11 @@ impl HeightField {
         })
     }
 
+    /// From a scenario's loaded `[world] terrain` grid.
+    pub fn from_grid(g: &skein_core::scenario::TerrainGrid) -> Result<Self, String> {
+        Self::new(g.origin, g.spacing, &g.heights)
+    }
+
     /// Read a height-field file; errors name the file and what is wrong with it.
     pub fn from_file(path: &Path) -> Result<Self, TerrainError> {
         let err = |msg: String| TerrainError::File {

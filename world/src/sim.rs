@@ -137,7 +137,14 @@ fn mirror(x: &AsState, wind: &Vec3) -> MrState {
 
 impl WorldCore {
     pub fn new(scn: Scenario, seed: u64) -> Self {
-        let model = Multirotor::new(scn.vehicle, scn.raw.world.ground);
+        let terrain = scn.terrain.as_ref().map_or(Default::default(), |g| {
+            crate::terrain::Terrain::HeightField(
+                crate::terrain::HeightField::from_grid(g)
+                    .expect("terrain validated when the scenario was loaded"),
+            )
+        });
+        let model =
+            Multirotor::new(scn.vehicle, scn.raw.world.ground).with_terrain(terrain.clone());
         let yaw = scn.raw.initial.yaw_deg.to_radians();
         let bodies: Vec<MrState> = scn
             .initial_positions()
@@ -162,7 +169,8 @@ impl WorldCore {
                 .unwrap_or_default();
             let params = crate::airship::AirshipParams::from_spec(&spec);
             let model = crate::airship::Airship::new(params, scn.raw.world.ground)
-                .expect("airship parameters validated when the scenario was loaded");
+                .expect("airship parameters validated when the scenario was loaded")
+                .with_terrain(terrain.clone());
             // Indexed by agent; only the airship agents' entries are integrated.
             let states: Vec<AsState> = scn
                 .initial_positions()
