@@ -194,7 +194,9 @@ fn a_criterion_without_data_fails() {
         "nodata.toml",
         &[(
             "commands_rejected = 0\n",
-            "commands_rejected = 0\nmax_eso_error = 0.1\nsettle_time_constants = 4.0\n",
+            "commands_rejected = 0\nmax_eso_error = 0.1\nsettle_time_constants = 4.0\n\
+             rules = { nothing = { metric = \"no_such_metric\", max = 1.0 }, \
+             alive = { metric = \"agents_alive\", min = 8.0 } }\n",
         )],
     );
     let out = TempDir::new("no-data-run");
@@ -202,8 +204,26 @@ fn a_criterion_without_data_fails() {
     assert_eq!(o.code, Some(1), "{}", o.describe());
     let s = read_summary(out.path());
     let c = s["criteria"].as_table().unwrap();
-    for k in ["eso_tracks_disturbance", "transition_settles"] {
+    // The generic form: a rule on a metric that does not exist fails; a `min` rule passes.
+    assert_eq!(c["alive"]["pass"].as_bool(), Some(true), "{}", c["alive"]);
+    for k in ["eso_tracks_disturbance", "transition_settles", "nothing"] {
         assert_eq!(c[k]["pass"].as_bool(), Some(false), "{k}: {}", c[k]);
         assert!(c[k]["value"].as_float().unwrap().is_nan(), "{k}: {}", c[k]);
     }
+}
+
+/// A generic rule needs exactly one of `max` and `min`.
+#[test]
+fn a_rule_with_both_limits_is_bad_input() {
+    let d = TempDir::new("bad-rule");
+    let p = common::scenario_variant(
+        &d,
+        "scenarios/demo/hover8.toml",
+        "bad.toml",
+        &[(
+            "commands_rejected = 0\n",
+            "commands_rejected = 0\nrules = { r = { metric = \"ticks\", max = 1.0, min = 0.0 } }\n",
+        )],
+    );
+    common::assert_check_fails(&p, "criteria.rules.r");
 }

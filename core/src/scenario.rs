@@ -622,6 +622,20 @@ pub struct CriteriaSpec {
     pub max_host_attitude_excursion_deg: Option<f64>,
     /// Largest payload swing (last cable link from the vertical) of any cable team, deg.
     pub max_payload_swing_deg: Option<f64>,
+    /// Criteria in the one generic form, on any metric of `summary.toml`:
+    /// `[criteria.rules] name = { metric = "…", max = … }` (or `min`). A metric that produced
+    /// no data fails.
+    #[serde(default)]
+    pub rules: BTreeMap<String, RuleSpec>,
+}
+
+/// One generic criterion: `metric` must stay at most `max`, or at least `min`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RuleSpec {
+    pub metric: String,
+    pub max: Option<f64>,
+    pub min: Option<f64>,
 }
 
 /// A validated scenario with its topologies loaded.
@@ -874,6 +888,16 @@ impl Scenario {
                 "criteria.settle_fraction",
                 format!("must be in [0, 1), got {fr}"),
             ));
+        }
+        for (name, r) in &raw.criteria.rules {
+            let f = format!("criteria.rules.{name}");
+            match (r.max, r.min) {
+                (Some(v), None) | (None, Some(v)) if v.is_finite() => {}
+                (Some(_), Some(_)) | (None, None) => {
+                    return Err(err(&f, "give exactly one of max or min".into()))
+                }
+                _ => return Err(err(&f, "the limit must be finite".into())),
+            }
         }
         for (f, v) in [
             (

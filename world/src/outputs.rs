@@ -527,6 +527,15 @@ impl Outputs {
                 crit.push((name.into(), v, l, v <= l));
             }
         }
+        for (name, r) in &cr.rules {
+            let v = get(&r.metric);
+            let (l, pass) = match (r.max, r.min) {
+                (Some(l), _) => (l, v <= l),
+                (_, Some(l)) => (l, v >= l),
+                _ => (f64::NAN, false),
+            };
+            crit.push((name.clone(), v, l, pass));
+        }
         if let Some(l) = cr.min_separation {
             let v = get("min_separation_m");
             crit.push(("no_collision".into(), v, l, v >= l));
