@@ -227,3 +227,49 @@ fn a_rule_with_both_limits_is_bad_input() {
     );
     common::assert_check_fails(&p, "criteria.rules.r");
 }
+
+/// The multi-rotor flight software builds its SE(3) and allocation from its own parameter set
+/// (`[flight_vehicle]`), not the world's: believing itself 10% heavier than it is, each F450
+/// over-thrusts by Δ = 0.1 g at zero error. Only the pinned agent hears the leader, so the
+/// whole formation rises until k_x (L + G) δ = Δ 1: δ = Δ/k_x (L + G)⁻¹ 1, computed here from
+/// the graph. The matched run holds its slot. Both judged at the end of hover8 (hovering).
+#[test]
+fn multirotor_flight_model_mismatch() {
+    let _g = heavy_lock();
+    let d = TempDir::new("mr-mismatch");
+    let fly = |tag: &str, extra: &str| -> (f64, std::path::PathBuf) {
+        let edit = format!("{extra}[initial]");
+        let p = common::scenario_variant(
+            &d,
+            "scenarios/demo/hover8.toml",
+            &format!("{tag}.toml"),
+            &[("[initial]", &edit)],
+        );
+        let out = d.join(tag);
+        let o = common::run_inproc(&p, &out, None);
+        assert!(
+            matches!(o.code, Some(0) | Some(1)),
+            "{tag}: {}",
+            o.describe()
+        );
+        let m = common::Metrics::read(&out);
+        let (z, l) = (m.column("uav5.z"), m.column("leader.z"));
+        (z.last().unwrap() - l.last().unwrap(), p)
+    };
+    let (matched, _) = fly("matched", "");
+    let (heavy, p) = fly("heavy", "[flight_vehicle]\nmass = 1.65\n\n");
+    let scn = skein_core::scenario::Scenario::load(&p).unwrap();
+    let lg = scn.phase_topologies[0].laplacian_pinned();
+    let x = lg
+        .lu()
+        .solve(&nalgebra::DVector::from_element(scn.n_agents(), 1.0))
+        .unwrap();
+    let predicted = -(0.1 * skein_core::math::GRAVITY / scn.raw.control.k_x) * x[4];
+    println!("uav5 height error at the end: matched {matched:.3} m, believing 1.65 kg {heavy:.3} m (predicted {predicted:.3} m)");
+    assert!(matched.abs() < 0.2, "matched {matched}");
+    // NED: above the slot is negative z. The linear prediction ignores the rotor drag terms.
+    assert!(
+        (heavy - predicted).abs() < 0.15 * predicted.abs(),
+        "mismatch {heavy} vs {predicted}"
+    );
+}

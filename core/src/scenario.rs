@@ -62,6 +62,11 @@ pub struct RawScenario {
     /// Closed-loop multi-rotors carrying a payload on an N-link cable, integrated with it.
     #[serde(default)]
     pub cable_teams: Vec<CableTeamSpec>,
+    /// The multi-rotor flight software's own parameter set: `[vehicle]` with these changes
+    /// (SE(3) mass and inertia, allocation). Default: the world's vehicle (it knows its
+    /// vehicle). Set it to fly with a model mismatch.
+    #[serde(default)]
+    pub flight_vehicle: crate::params::MultirotorOverrides,
 }
 
 /// `[[cable_teams]]`: `vehicles` (one, so far: a slung point payload) carry a point payload
@@ -662,6 +667,8 @@ pub struct Scenario {
     pub cable_teams: Vec<(usize, CableTeamSpec)>,
     /// `[world] terrain`, loaded.
     pub terrain: Option<TerrainGrid>,
+    /// The multi-rotor flight software's own parameters (`[flight_vehicle]` over `[vehicle]`).
+    pub flight_vehicle: MultirotorParams,
     /// Per phase: the formation slot each agent occupies.
     pub slots: Vec<Vec<usize>>,
     /// Per phase: the shape's slot offsets Δ (NED).
@@ -775,6 +782,23 @@ impl Scenario {
             if v < 0.0 {
                 return Err(err(f, format!("must be >= 0, got {v}")));
             }
+        }
+        let flight_vehicle = raw.flight_vehicle.apply(vehicle);
+        for (f, v) in [
+            ("flight_vehicle.mass", flight_vehicle.mass),
+            ("flight_vehicle.arm_length", flight_vehicle.arm_length),
+            ("flight_vehicle.k_f", flight_vehicle.k_f),
+            ("flight_vehicle.k_m", flight_vehicle.k_m),
+            ("flight_vehicle.max_rpm", flight_vehicle.max_rpm),
+        ] {
+            pos(f, v)?;
+        }
+        let jf = crate::math::Mat3::from_fn(|r, c| flight_vehicle.inertia[r][c]);
+        if (jf - jf.transpose()).amax() > 1e-12 || jf.symmetric_eigenvalues().min() <= 0.0 {
+            return Err(err(
+                "flight_vehicle.inertia",
+                "inertia must be symmetric positive definite".into(),
+            ));
         }
         let j = crate::math::Mat3::from_fn(|r, c| vehicle.inertia[r][c]);
         if (j - j.transpose()).amax() > 1e-12 || j.symmetric_eigenvalues().min() <= 0.0 {
@@ -1232,6 +1256,7 @@ impl Scenario {
             None => None,
         };
         Ok(Scenario {
+            flight_vehicle,
             terrain,
             cable_teams,
             docks,

@@ -41,7 +41,8 @@ pub struct MultirotorFlight {
 impl MultirotorFlight {
     pub fn new(scn: &Scenario, index: usize) -> Self {
         let c = &scn.raw.control;
-        let p = &scn.vehicle;
+        // Its own model of the vehicle, never the world's: `[flight_vehicle]` over `[vehicle]`.
+        let p = &scn.flight_vehicle;
         let j = skein_core::math::Mat3::from_fn(|r, k| p.inertia[r][k]);
         Self {
             index,
