@@ -81,6 +81,18 @@ pub struct StateMsg {
     pub nearby: Nearby,
     /// Dock status: this vehicle rides docked on a host, its actuation ignored until released.
     pub docked: bool,
+    /// Height above the terrain under it, m (a rangefinder's view; no noise yet).
+    pub agl: f64,
+    /// Its cable, when it carries a payload on one.
+    pub cable: Option<CableObs>,
+}
+
+/// What a vehicle on a cable senses of it: the unit direction of its last link (toward the
+/// load, world NED) and the payload attachment point relative to itself (world, m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CableObs {
+    pub direction: [f64; 3],
+    pub attachment: [f64; 3],
 }
 
 /// Most vehicles a proximity sensor reports.
@@ -420,6 +432,8 @@ mod tests {
             n_shares: 0,
             nearby: Nearby::default(),
             docked: false,
+            agl: 10.0,
+            cable: None,
         };
         let mut buf = [0u8; MAX_MSG];
         let n = encode(&m, &mut buf).unwrap().len();

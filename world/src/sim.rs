@@ -358,6 +358,14 @@ impl WorldCore {
             n_shares: 0,
             nearby,
             docked: self.is_docked(i),
+            agl: self.model.terrain.height_above(v.pos.x, v.pos.y, v.pos.z),
+            cable: self.teams.iter().find(|t| t.agent == i).map(|t| {
+                let c = t.cw.sense(0);
+                skein_core::msg::CableObs {
+                    direction: c.cable_direction.into(),
+                    attachment: c.attachment_relative.into(),
+                }
+            }),
         }
     }
 
@@ -810,5 +818,37 @@ mod tests {
         assert!(w.is_docked(g), "a release waits for the tick boundary");
         w.end_tick();
         assert!(!w.is_docked(g), "the host released it");
+    }
+
+    /// The observation blocks: a vehicle on a cable senses its last link (straight down at the
+    /// start) and the payload 1 m below; every vehicle senses its height above the terrain.
+    #[test]
+    fn cable_and_height_observations() {
+        let p =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/mixed.toml");
+        let mut w = WorldCore::new(Scenario::load(&p).expect("mixed loads"), 1);
+        let load = w
+            .scn
+            .topology
+            .nodes
+            .iter()
+            .position(|n| n == "load")
+            .unwrap();
+        let st = w.sense(load);
+        let c = st.cable.expect("the load vehicle senses its cable");
+        assert!((Vec3::from(c.direction) - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
+        assert!((Vec3::from(c.attachment) - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
+        assert!((st.agl - 20.0).abs() < 1e-9, "agl {}", st.agl);
+        let uav1 = w
+            .scn
+            .topology
+            .nodes
+            .iter()
+            .position(|n| n == "uav1")
+            .unwrap();
+        let st = w.sense(uav1);
+        assert!(st.cable.is_none());
+        // On the ground: resting a hair into it (the contact spring's static compression).
+        assert!(st.agl.abs() < 0.01, "agl {}", st.agl);
     }
 }

@@ -176,6 +176,8 @@ mod tests {
             n_shares: 0,
             nearby: Default::default(),
             docked: false,
+            agl: 10.0,
+            cable: None,
         }
     }
 
