@@ -628,6 +628,80 @@ fn run_catenary(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<R
     Ok(res)
 }
 
+/// A text output written as the run goes: appended to in memory and drained to disk every
+/// 0.5 s, at the end, and on every other exit path (drop), so a crash leaves what was
+/// recorded up to half a second before it. A write error fails the run at `finish`.
+struct Streamed {
+    path: PathBuf,
+    file: std::io::BufWriter<std::fs::File>,
+    buf: String,
+    last: Instant,
+    error: Option<std::io::Error>,
+}
+
+impl Streamed {
+    fn create(path: PathBuf, first: String) -> Result<Self> {
+        let file =
+            std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        Ok(Self {
+            path,
+            file: std::io::BufWriter::new(file),
+            buf: first,
+            last: Instant::now(),
+            error: None,
+        })
+    }
+    fn push(&mut self, c: char) {
+        self.buf.push(c);
+    }
+    fn push_str(&mut self, s: &str) {
+        self.buf.push_str(s);
+    }
+    fn drain(&mut self) {
+        use std::io::Write as _;
+        let r = self
+            .file
+            .write_all(self.buf.as_bytes())
+            .and_then(|()| self.file.flush());
+        self.buf.clear();
+        self.last = Instant::now();
+        if let (Err(e), None) = (r, &self.error) {
+            self.error = Some(e);
+        }
+    }
+    /// Drain when the flush period has passed.
+    fn tick(&mut self) {
+        if self.last.elapsed() >= Duration::from_millis(500) {
+            self.drain();
+        }
+    }
+    fn finish(mut self) -> Result<()> {
+        self.drain();
+        match self.error.take() {
+            Some(e) => Err(anyhow::anyhow!(
+                "outputs incomplete: {}: {e}",
+                self.path.display()
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
+impl std::fmt::Write for Streamed {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        self.buf.push_str(s);
+        Ok(())
+    }
+}
+
+impl Drop for Streamed {
+    fn drop(&mut self) {
+        if !self.buf.is_empty() {
+            self.drain();
+        }
+    }
+}
+
 fn wall_ms() -> u128 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -751,7 +825,7 @@ fn run_dynamic(
             }
         })
         .collect();
-    let mut csv = String::from("t");
+    let mut header = String::from("t");
     for tr in &tracks {
         for col in [
             "energy_rel",
@@ -767,11 +841,12 @@ fn run_dynamic(
             "vehicle1_y",
             "vehicle1_z",
         ] {
-            write!(csv, ",{}_{col}", tr.name)?;
+            write!(header, ",{}_{col}", tr.name)?;
         }
     }
-    csv.push('\n');
-    let mut events = String::new();
+    header.push('\n');
+    let mut csv = Streamed::create(out.join("metrics.csv"), header)?;
+    let mut events = Streamed::create(out.join("events.log"), String::new())?;
     let mut viz = rrd.map(|p| CableViz::new(p, &r.name)).transpose()?;
     let (f_lo, f_hi) = (0.1 * r.duration, 0.9 * r.duration);
     let x0 = sys.base_x(&s0);
@@ -944,6 +1019,8 @@ fn run_dynamic(
                 }
             }
             csv.push('\n');
+            csv.tick();
+            events.tick();
         }
         if k % frame_every == 0 {
             if let Some(v) = viz.as_mut() {
@@ -1089,8 +1166,8 @@ fn run_dynamic(
             r.control_dt
         ),
     );
-    std::fs::write(out.join("metrics.csv"), csv)?;
-    std::fs::write(out.join("events.log"), events)?;
+    csv.finish()?;
+    events.finish()?;
     if let Some(v) = viz {
         v.finish();
     }

@@ -297,3 +297,38 @@ fn killed_cable_world_makes_agents_exit() {
         assert!(log.contains("the world disappeared"), "{id}: {log}");
     }
 }
+
+/// A cable run streams its outputs: killed with SIGKILL mid-run, it leaves a `metrics.csv`
+/// with the rows recorded up to about half a second before (it used to hold them all in
+/// memory until the end).
+#[test]
+fn a_killed_cable_run_leaves_its_metrics() {
+    let dir = TempDir::new("cable-kill");
+    let mut child = common::skein(&[
+        "run",
+        "scenarios/cable/vi-coop3.toml",
+        "--inproc",
+        "--no-plots",
+        "--no-recording",
+        "--out",
+        &dir.path().display().to_string(),
+    ])
+    .spawn()
+    .expect("spawn");
+    let csv = dir.join("metrics.csv");
+    let t0 = std::time::Instant::now();
+    let rows = |p: &std::path::Path| std::fs::read_to_string(p).map_or(0, |s| s.lines().count());
+    while rows(&csv) < 200 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "metrics.csv never grew"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().expect("SIGKILL");
+    let _ = child.wait();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let n = text.lines().count();
+    assert!(n >= 200, "{n} lines");
+    assert!(text.starts_with("t,vi_energy_rel,"), "header first");
+}
