@@ -763,50 +763,36 @@ impl Scenario {
                 ),
             ));
         };
-        let vehicle = raw.vehicle.overrides.apply(base);
-        for (f, v) in [
-            ("vehicle.mass", vehicle.mass),
-            ("vehicle.arm_length", vehicle.arm_length),
-            ("vehicle.k_f", vehicle.k_f),
-            ("vehicle.k_m", vehicle.k_m),
-            ("vehicle.max_rpm", vehicle.max_rpm),
-            ("vehicle.motor_tau", vehicle.motor_tau),
-        ] {
-            pos(f, v)?;
-        }
-        for (f, v) in [
-            ("vehicle.k_d", vehicle.k_d),
-            ("vehicle.k_z", vehicle.k_z),
-            ("vehicle.k_h", vehicle.k_h),
-        ] {
-            if v < 0.0 {
-                return Err(err(f, format!("must be >= 0, got {v}")));
+        // The world's vehicle and the flight software's own view of it pass the same checks.
+        let check_vehicle = |sec: &str, v: &MultirotorParams| -> Result<(), FileError> {
+            for (f, x) in [
+                ("mass", v.mass),
+                ("arm_length", v.arm_length),
+                ("k_f", v.k_f),
+                ("k_m", v.k_m),
+                ("max_rpm", v.max_rpm),
+                ("motor_tau", v.motor_tau),
+            ] {
+                pos(&format!("{sec}.{f}"), x)?;
             }
-        }
+            for (f, x) in [("k_d", v.k_d), ("k_z", v.k_z), ("k_h", v.k_h)] {
+                if x < 0.0 {
+                    return Err(err(&format!("{sec}.{f}"), format!("must be >= 0, got {x}")));
+                }
+            }
+            let j = crate::math::Mat3::from_fn(|r, c| v.inertia[r][c]);
+            if (j - j.transpose()).amax() > 1e-12 || j.symmetric_eigenvalues().min() <= 0.0 {
+                return Err(err(
+                    &format!("{sec}.inertia"),
+                    "inertia must be symmetric positive definite".into(),
+                ));
+            }
+            Ok(())
+        };
+        let vehicle = raw.vehicle.overrides.apply(base);
+        check_vehicle("vehicle", &vehicle)?;
         let flight_vehicle = raw.flight_vehicle.apply(vehicle);
-        for (f, v) in [
-            ("flight_vehicle.mass", flight_vehicle.mass),
-            ("flight_vehicle.arm_length", flight_vehicle.arm_length),
-            ("flight_vehicle.k_f", flight_vehicle.k_f),
-            ("flight_vehicle.k_m", flight_vehicle.k_m),
-            ("flight_vehicle.max_rpm", flight_vehicle.max_rpm),
-        ] {
-            pos(f, v)?;
-        }
-        let jf = crate::math::Mat3::from_fn(|r, c| flight_vehicle.inertia[r][c]);
-        if (jf - jf.transpose()).amax() > 1e-12 || jf.symmetric_eigenvalues().min() <= 0.0 {
-            return Err(err(
-                "flight_vehicle.inertia",
-                "inertia must be symmetric positive definite".into(),
-            ));
-        }
-        let j = crate::math::Mat3::from_fn(|r, c| vehicle.inertia[r][c]);
-        if (j - j.transpose()).amax() > 1e-12 || j.symmetric_eigenvalues().min() <= 0.0 {
-            return Err(err(
-                "vehicle.inertia",
-                "inertia must be symmetric positive definite".into(),
-            ));
-        }
+        check_vehicle("flight_vehicle", &flight_vehicle)?;
 
         let dir = path.parent().unwrap_or(Path::new("."));
         let load_topo = |field: &str, rel: &Path| -> Result<Topology, FileError> {

@@ -827,25 +827,14 @@ mod tests {
         let p =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/mixed.toml");
         let mut w = WorldCore::new(Scenario::load(&p).expect("mixed loads"), 1);
-        let load = w
-            .scn
-            .topology
-            .nodes
-            .iter()
-            .position(|n| n == "load")
-            .unwrap();
+        let agent = |w: &WorldCore, id: &str| w.scn.topology.nodes.iter().position(|n| n == id);
+        let load = agent(&w, "load").unwrap();
         let st = w.sense(load);
         let c = st.cable.expect("the load vehicle senses its cable");
         assert!((Vec3::from(c.direction) - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
         assert!((Vec3::from(c.attachment) - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
         assert!((st.agl - 20.0).abs() < 1e-9, "agl {}", st.agl);
-        let uav1 = w
-            .scn
-            .topology
-            .nodes
-            .iter()
-            .position(|n| n == "uav1")
-            .unwrap();
+        let uav1 = agent(&w, "uav1").unwrap();
         let st = w.sense(uav1);
         assert!(st.cable.is_none());
         // On the ground: resting a hair into it (the contact spring's static compression).
