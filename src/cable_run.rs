@@ -628,9 +628,10 @@ fn run_catenary(scn: &CableScenario, out: &Path, rrd: Option<&Path>) -> Result<R
     Ok(res)
 }
 
-/// A text output written as the run goes: appended to in memory and drained to disk every
-/// 0.5 s, at the end, and on every other exit path (drop), so a crash leaves what was
-/// recorded up to half a second before it. A write error fails the run at `finish`.
+/// `metrics.csv` of a cable run, written as the run goes: rows are appended in memory and
+/// drained to disk every 0.5 s, at the end, and on every other exit path (drop), so a crash
+/// leaves what was recorded up to half a second before it. A write error fails the run at
+/// `finish`. (`events.log` is the world's `EventLog`, flushed with it.)
 struct Streamed {
     path: PathBuf,
     file: std::io::BufWriter<std::fs::File>,
@@ -669,11 +670,13 @@ impl Streamed {
             self.error = Some(e);
         }
     }
-    /// Drain when the flush period has passed.
-    fn tick(&mut self) {
-        if self.last.elapsed() >= Duration::from_millis(500) {
+    /// Drain when the flush period has passed; `true` when it did.
+    fn tick(&mut self) -> bool {
+        let due = self.last.elapsed() >= Duration::from_millis(500);
+        if due {
             self.drain();
         }
+        due
     }
     fn finish(mut self) -> Result<()> {
         self.drain();
@@ -846,7 +849,7 @@ fn run_dynamic(
     }
     header.push('\n');
     let mut csv = Streamed::create(out.join("metrics.csv"), header)?;
-    let mut events = Streamed::create(out.join("events.log"), String::new())?;
+    let mut events = skein_world::outputs::EventLog::create(&out.join("events.log"))?;
     let mut viz = rrd.map(|p| CableViz::new(p, &r.name)).transpose()?;
     let (f_lo, f_hi) = (0.1 * r.duration, 0.9 * r.duration);
     let x0 = sys.base_x(&s0);
@@ -888,7 +891,7 @@ fn run_dynamic(
             agents.exchange(tick, &states, &mut cmds, &mut net_events);
             ticks += 1;
             for (wall, text) in net_events.drain(..) {
-                writeln!(events, "t={tk:.3} wall_ms={wall} {text}")?;
+                events.write_at(tk, wall, &text);
                 println!("  t = {tk:.2} s: {text}");
             }
             for (c, cmd) in cmds.iter().enumerate() {
@@ -901,13 +904,14 @@ fn run_dynamic(
                     let ok = j < m.n_copies as usize && tr.world.command(c, from_wire(&m.acts[j]));
                     if !ok {
                         rejected += 1;
-                        writeln!(
-                            events,
-                            "t={tk:.3} wall_ms={} command_rejected uav{} {} not_finite_or_missing",
-                            wall_ms(),
-                            c + 1,
-                            tr.name
-                        )?;
+                        events.write(
+                            tk,
+                            &format!(
+                                "command_rejected uav{} {} not_finite_or_missing",
+                                c + 1,
+                                tr.name
+                            ),
+                        );
                     }
                 }
             }
@@ -924,12 +928,7 @@ fn run_dynamic(
                 tr.alive = false;
                 tr.failed_at = Some(t);
                 tr.diverged_at.get_or_insert(t);
-                writeln!(
-                    events,
-                    "t={t:.3} wall_ms={} integrator_failed {} {e}",
-                    wall_ms(),
-                    tr.name
-                )?;
+                events.write(t, &format!("integrator_failed {} {e}", tr.name));
                 tracing::warn!("{} failed at t = {t:.3} s: {e}", tr.name);
             }
         }
@@ -995,12 +994,7 @@ fn run_dynamic(
                     }
                 }
                 for why in &newly {
-                    writeln!(
-                        events,
-                        "t={t:.3} wall_ms={} diverged {} {why}",
-                        wall_ms(),
-                        tr.name
-                    )?;
+                    events.write(t, &format!("diverged {} {why}", tr.name));
                     println!("  {} at t = {t:.2} s: {why}", tr.name);
                 }
                 if !newly.is_empty() {
@@ -1010,17 +1004,13 @@ fn run_dynamic(
                 if tr.alive && (!e.is_finite() || d.q_norm_err > 0.1) {
                     tr.alive = false;
                     tr.failed_at = Some(t);
-                    writeln!(
-                        events,
-                        "t={t:.3} wall_ms={} blown_up {}",
-                        wall_ms(),
-                        tr.name
-                    )?;
+                    events.write(t, &format!("blown_up {}", tr.name));
                 }
             }
             csv.push('\n');
-            csv.tick();
-            events.tick();
+            if csv.tick() {
+                events.flush();
+            }
         }
         if k % frame_every == 0 {
             if let Some(v) = viz.as_mut() {
@@ -1167,7 +1157,10 @@ fn run_dynamic(
         ),
     );
     csv.finish()?;
-    events.finish()?;
+    events.flush();
+    if let Some(e) = events.error() {
+        anyhow::bail!("outputs incomplete: {e}");
+    }
     if let Some(v) = viz {
         v.finish();
     }

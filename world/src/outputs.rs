@@ -211,14 +211,10 @@ impl Outputs {
         }
         let mut live = std::mem::take(&mut self.live);
         live.clear();
-        // Formation metrics judge the live multi-rotors; in a mixed world the airship has its
-        // own mission metrics (a lone airship keeps the old behaviour).
-        let swarm = world.multirotors().next().is_some();
-        live.extend((0..n).filter(|&i| {
-            world.status[i] != AgentStatus::Lost
-                && !(swarm && world.is_airship(i))
-                && !world.is_docked(i)
-        }));
+        // Formation metrics judge the live multi-rotors (`WorldCore::in_formation`).
+        live.extend(
+            (0..n).filter(|&i| world.status[i] != AgentStatus::Lost && world.in_formation(i)),
+        );
         if let Some(d) = &mut self.docking {
             d.record(world);
         }
@@ -368,14 +364,13 @@ impl Outputs {
         let live: Vec<usize> = (0..n)
             .filter(|&i| world.status[i] != AgentStatus::Lost)
             .collect();
-        let swarm = world.multirotors().next().is_some();
         let mut final_err: f64 = 0.0;
         let mut final_err_mean = 0.0;
         let mut alt_min = f64::INFINITY;
         let judged: Vec<usize> = live
             .iter()
             .copied()
-            .filter(|&i| !(world.is_docked(i) || (swarm && world.is_airship(i))))
+            .filter(|&i| world.in_formation(i))
             .collect();
         for &i in &live {
             let v = Multirotor::view(&world.bodies[i]);

@@ -265,6 +265,11 @@ impl WorldCore {
     pub fn multirotors(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.n()).filter(|&i| !self.is_airship(i))
     }
+    /// Agent `i` counts in the formation metrics: not docked, and not the airship of a world
+    /// that has multi-rotors (it has its own mission metrics; a lone airship keeps them all).
+    pub fn in_formation(&self, i: usize) -> bool {
+        !(self.is_docked(i) || (self.is_airship(i) && self.multirotors().next().is_some()))
+    }
     /// The airship's agent index, if one flies.
     pub fn airship_index(&self) -> Option<usize> {
         (0..self.n()).find(|&i| self.is_airship(i))
@@ -292,11 +297,8 @@ impl WorldCore {
                 self.event(format!("agent_lost {id}"));
                 if self.scn.raw.world.on_agent_loss == LossPolicy::MotorsOff {
                     self.applied[i] = [0.0; 4];
-                    if let Some(a) = self
-                        .airship
-                        .as_mut()
-                        .filter(|_| self.scn.kinds[i] == skein_core::scenario::VehicleKind::Airship)
-                    {
+                    let ship = self.is_airship(i);
+                    if let Some(a) = self.airship.as_mut().filter(|_| ship) {
                         a.cmds[i] = [0.0; 12];
                     }
                 }

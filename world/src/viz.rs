@@ -363,7 +363,7 @@ impl Viz {
                 ),
             )?;
             // In a mixed world the airship has no rotors and no formation slot of its own.
-            let swarm_member = !(world.is_airship(i) && world.multirotors().next().is_some());
+            let swarm_member = world.in_formation(i) || world.is_docked(i);
             let e = form_err[i];
             if e.is_finite() && swarm_member {
                 rec.log(paths[1].clone(), &rerun::Scalars::single(e))?;
