@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use skein_agent::guidance::consensus::hstar_eigenvalues;
-use skein_core::scenario::Scenario;
+
 use skein_core::topology::Topology;
 
 fn is_scenario(path: &Path) -> bool {
@@ -14,7 +14,10 @@ fn is_scenario(path: &Path) -> bool {
         .ok()
         .and_then(|s| s.parse::<toml::Table>().ok())
         .is_some_and(|t| {
-            t.contains_key("vehicle") || t.contains_key("time") || t.contains_key("duration")
+            t.contains_key("vehicle")
+                || t.contains_key("time")
+                || t.contains_key("duration")
+                || t.contains_key("analysis")
         })
 }
 
@@ -79,23 +82,26 @@ pub fn run(path: &Path, json: bool) -> Result<u8> {
         }
         .into());
     }
-    if skein_core::scenario_cable::is_cable_file(path) {
-        let c = skein_core::scenario_cable::CableScenario::load(path)?;
-        println!("cable scenario {} ({:?}): valid", c.raw.name, c.model);
-        return Ok(0);
-    }
     if !is_scenario(path) {
         let t = Topology::load(path)?;
         print_topology(&t, json);
         return Ok(0);
     }
-    let scn = Scenario::load(path)?;
-    if scn
-        .kinds
-        .iter()
-        .all(|k| *k == skein_core::scenario::VehicleKind::Airship)
-    {
-        // No consensus gains to check: the airship flies its own mission.
+    let scn = match skein_core::scenario_analysis::ScenarioFile::load(path)? {
+        skein_core::scenario_analysis::ScenarioFile::Run(s) => *s,
+        skein_core::scenario_analysis::ScenarioFile::Analysis(a) => {
+            let n = a.raw.analysis.catenary.len();
+            println!("analysis {}: valid ({n} catenary cases)", a.raw.name);
+            return Ok(0);
+        }
+    };
+    let consensus = (0..scn.n_agents()).any(|i| {
+        scn.kinds[i] == skein_core::scenario::VehicleKind::Multirotor
+            && scn.flights[i] == skein_core::scenario::FlightKind::Default
+    });
+    if !consensus {
+        // No consensus gains to check: the airship flies its own mission, an open-loop cable
+        // vehicle its constant thrust.
         if json {
             println!(
                 "{}",
@@ -103,7 +109,7 @@ pub fn run(path: &Path, json: bool) -> Result<u8> {
             );
         } else {
             println!(
-                "scenario {} ({}): airship, {} ticks of {} s, {} physics substeps: valid",
+                "scenario {} ({}): no consensus flown, {} ticks of {} s, {} physics substeps: valid",
                 scn.raw.name,
                 path.display(),
                 scn.ticks,

@@ -126,7 +126,10 @@ pub fn write_processes(
                 skein_core::scenario::VehicleKind::Airship => "airship",
                 skein_core::scenario::VehicleKind::Multirotor => "multirotor",
             };
-            let extra = if scn.cable_teams.iter().any(|(j, _)| *j == i) {
+            let open = scn.flights[i] == skein_core::scenario::FlightKind::OpenLoop;
+            let extra = if open {
+                " (lumped, open loop), carrying a payload on a cable"
+            } else if scn.cable_teams.iter().any(|t| t.agents.contains(&i)) {
                 ", carrying a payload on a cable"
             } else if scn.docks.iter().any(|d| d.0 == i) {
                 ", docked on the airship"
@@ -160,8 +163,10 @@ pub(crate) fn wait_port(port: u16, world: &mut Child, timeout: Duration) -> Resu
 }
 
 pub fn run(a: RunArgs) -> Result<u8> {
-    if skein_core::scenario_cable::is_cable_file(&a.scenario) {
-        return crate::cable_run::run(&a);
+    if let skein_core::scenario_analysis::ScenarioFile::Analysis(an) =
+        skein_core::scenario_analysis::ScenarioFile::load(&a.scenario)?
+    {
+        return crate::analysis::run(&an, &a);
     }
     let scn = load(&a.scenario, a.duration)?;
     let seed = a.seed.unwrap_or(scn.raw.seed);
@@ -651,6 +656,10 @@ fn print_summary(out: &Path, wall: f64, world_ok: bool) -> Result<u8> {
 
 fn fmt_val(v: &toml::Value) -> String {
     match v {
+        // Small and large numbers (constraint residuals, drift ratios) in scientific form.
+        toml::Value::Float(f) if *f != 0.0 && (f.abs() < 1e-3 || f.abs() >= 1e6) => {
+            format!("{f:.4e}")
+        }
         toml::Value::Float(f) => format!("{f:.4}"),
         other => other.to_string(),
     }

@@ -7,9 +7,9 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 
+mod analysis;
 mod bench;
 mod bench_cable;
-mod cable_run;
 mod check;
 mod faults;
 mod inject;

@@ -358,8 +358,12 @@ fn trajectories_3d(m: &Metrics, path: &Path) -> Result<bool> {
 
 /// Write every plot; returns how many files were written.
 pub fn run(run_dir: &Path) -> Result<usize> {
-    if crate::plot_cable::is_cable_run(run_dir) {
-        return crate::plot_cable::run(run_dir);
+    let analysis = std::fs::read_to_string(run_dir.join("summary.toml"))
+        .ok()
+        .and_then(|s| s.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.get("analysis").and_then(|a| a.as_str()) == Some("catenary"));
+    if analysis {
+        return crate::plot_cable::catenary(run_dir);
     }
     register_font();
     let m = Metrics::load(&run_dir.join("metrics.csv"))?;
@@ -387,7 +391,12 @@ pub fn run(run_dir: &Path) -> Result<usize> {
                 .or_default()
                 .push((id.to_string(), &m.data[i])),
             _ => {
-                if !matches!(c.as_str(), "tick" | "t" | "phase") && !c.starts_with("leader.") {
+                // Integrator-copy columns (`vi_…`, `rk4_…`) get the cable figures below.
+                let copy = c.starts_with("vi_") || c.starts_with("rk4_");
+                if !matches!(c.as_str(), "tick" | "t" | "phase")
+                    && !c.starts_with("leader.")
+                    && !copy
+                {
                     singles.push((c.clone(), &m.data[i][..]));
                 }
             }
@@ -446,6 +455,7 @@ pub fn run(run_dir: &Path) -> Result<usize> {
     if eso_figure(&m, t, &phases, &dir.join("eso.png"))? {
         count += 1;
     }
+    count += crate::plot_cable::team_plots(&m, &dir)?;
     Ok(count)
 }
 

@@ -1,6 +1,6 @@
-//! `skein plot` for cable runs: the VI-vs-RK4 energy, momentum and constraint figures (like
-//! Fig. 2.22 and 2.26, both integrators overlaid), and for the catenary run the N-link shapes
-//! and tensions against the analytical catenary (Fig. 2.6).
+//! Cable plots: for a run with a cable team, the VI-vs-RK4 energy, momentum and constraint
+//! figures (like Fig. 2.22 and 2.26, every integrator copy overlaid); for the catenary
+//! analysis, the N-link shapes and tensions against the analytical catenary (Fig. 2.6).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -9,15 +9,6 @@ use anyhow::{bail, Result};
 use plotters::prelude::*;
 
 use crate::plot::{register_font, Metrics};
-
-/// A cable run writes `kind` under `[info]` in its summary.
-pub fn is_cable_run(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join("summary.toml"))
-        .ok()
-        .and_then(|s| s.parse::<toml::Table>().ok())
-        .and_then(|t| t.get("info")?.get("kind")?.as_str().map(str::to_string))
-        .is_some_and(|k| k == "catenary" || k == "dynamics")
-}
 
 /// Lower and upper envelopes over at most `buckets` buckets, so long runs plot quickly
 /// without aliasing the energy oscillation away: (bucket times, per column (lo, hi)).
@@ -107,21 +98,18 @@ fn band_chart(
     Ok(())
 }
 
-pub fn run(run_dir: &Path) -> Result<usize> {
-    register_font();
-    let dir = run_dir.join("plots");
-    std::fs::create_dir_all(&dir)?;
-    let m = Metrics::load(&run_dir.join("metrics.csv"))?;
-    if m.col("case").is_some() {
-        return catenary_plots(&m, &dir);
-    }
+/// The team figures of a run's `metrics.csv` into `dir` (none without a cable team).
+pub fn team_plots(m: &Metrics, dir: &Path) -> Result<usize> {
     let Some(t) = m.col("t") else {
         bail!("metrics.csv has no `t` column")
     };
     let integs: Vec<&str> = ["vi", "rk4"]
         .into_iter()
-        .filter(|n| m.col(&format!("{n}_energy_rel")).is_some())
+        .filter(|n| m.col(&format!("{n}_q_norm_err")).is_some())
         .collect();
+    if integs.is_empty() {
+        return Ok(0);
+    }
     let figs = [
         (
             "energy_rel",
@@ -134,7 +122,6 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         ("q_norm_err", "max |‖q‖ − 1| over the links", ""),
         ("orth_err", "max ‖RᵀR − I‖", ""),
         ("payload_z", "payload z (NED, down +)", "m"),
-        ("vehicle1_z", "vehicle 1 z (NED, down +)", "m"),
     ];
     let mut count = 0;
     for (q, title, unit) in figs {
@@ -184,6 +171,15 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         count += 1;
     }
     Ok(count)
+}
+
+/// The catenary analysis's figures from its `metrics.csv`, into `run_dir/plots`.
+pub fn catenary(run_dir: &Path) -> Result<usize> {
+    register_font();
+    let dir = run_dir.join("plots");
+    std::fs::create_dir_all(&dir)?;
+    let m = Metrics::load(&run_dir.join("metrics.csv"))?;
+    catenary_plots(&m, &dir)
 }
 
 fn catenary_plots(m: &Metrics, dir: &Path) -> Result<usize> {

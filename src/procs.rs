@@ -158,7 +158,16 @@ pub fn positive_seconds(s: &str) -> Result<f64, String> {
 }
 
 pub fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Scenario> {
-    let mut scn = Scenario::load(path)?;
+    use skein_core::scenario_analysis::ScenarioFile;
+    let mut scn = match ScenarioFile::load(path)? {
+        ScenarioFile::Run(s) => *s,
+        ScenarioFile::Analysis(_) => {
+            bail!(
+                "{}: an analysis has no world or agents; run it with `skein run`",
+                path.display()
+            )
+        }
+    };
     if let Some(d) = duration {
         if !(d > 0.0 && d.is_finite()) {
             bail!("--duration must be > 0, got {d}");
@@ -174,9 +183,6 @@ fn run_id(net: &NetOpts, scn: &Scenario) -> String {
 }
 
 pub fn world(a: WorldCmd) -> Result<u8> {
-    if skein_core::scenario_cable::is_cable_file(&a.scenario) {
-        return crate::cable_run::world_process(&a);
-    }
     let scn = load(&a.scenario, a.duration)?;
     let run_id = run_id(&a.net, &scn);
     let seed = a.seed.unwrap_or(scn.raw.seed);
@@ -227,9 +233,6 @@ pub fn world(a: WorldCmd) -> Result<u8> {
 }
 
 pub fn agent(a: AgentCmd) -> Result<u8> {
-    if skein_core::scenario_cable::is_cable_file(&a.scenario) {
-        return cable_agent(a);
-    }
     let scn = load(&a.scenario, None)?;
     let run_id = run_id(&a.net, &scn);
     let realtime = a.realtime || scn.raw.time.mode == skein_core::scenario::Mode::Realtime;
@@ -275,30 +278,6 @@ pub fn agent(a: AgentCmd) -> Result<u8> {
         AgentExit::NoWorld => {
             eprintln!(
                 "agent {}: no world appeared within the startup timeout",
-                a.id
-            );
-            Ok(EXIT_WORLD_LOST)
-        }
-    }
-}
-
-/// `skein agent` on a cable scenario: one vehicle's open-loop cable flight software.
-fn cable_agent(a: AgentCmd) -> Result<u8> {
-    let scn = skein_core::scenario_cable::CableScenario::load(&a.scenario)?;
-    let run_id = a.net.run_id.clone().unwrap_or_else(|| scn.raw.name.clone());
-    let exit = skein_agent::cable::run(skein_agent::cable::CableAgentArgs {
-        bus: bus_config(&a.net, false)?,
-        scenario: scn,
-        id: a.id.clone(),
-        run_id,
-        startup_timeout: std::time::Duration::from_secs(30),
-    })?;
-    use skein_agent::process::AgentExit;
-    match exit {
-        AgentExit::Finished => Ok(0),
-        AgentExit::WorldLost | AgentExit::NoWorld => {
-            eprintln!(
-                "agent {}: the world disappeared or never appeared; exiting",
                 a.id
             );
             Ok(EXIT_WORLD_LOST)

@@ -1,22 +1,13 @@
-//! `skein run` on the shipped cable scenarios (short horizons; the 1000 s runs are the
-//! scenarios themselves), and bad cable scenario input.
+//! The cable studies as ordinary runs (short horizons; the 1000 s runs are the scenarios
+//! themselves): the catenary analysis, the VI-vs-RK4 invariants with RK4 as a shadow world on
+//! the same commands, distributed == in-process, faults with the leader and the recording,
+//! streamed outputs, and bad cable input.
 
 mod common;
 
 use std::time::Duration;
 
-use common::{run, TempDir};
-
-fn summary(dir: &TempDir) -> toml::Table {
-    let text = std::fs::read_to_string(dir.join("summary.toml")).expect("summary.toml");
-    text.parse().expect("summary.toml parses")
-}
-
-fn metric(t: &toml::Table, k: &str) -> f64 {
-    t["metrics"][k]
-        .as_float()
-        .unwrap_or_else(|| panic!("metric {k} missing"))
-}
+use common::{metric, read_summary, run, TempDir};
 
 /// The exit code agrees with the criteria table.
 fn code_matches_criteria(t: &toml::Table, code: Option<i32>) {
@@ -29,7 +20,7 @@ fn code_matches_criteria(t: &toml::Table, code: Option<i32>) {
 }
 
 #[test]
-fn catenary_scenario_passes_and_errors_shrink_with_n() {
+fn catenary_analysis_passes_and_errors_shrink_with_n() {
     let dir = TempDir::new("cable-catenary");
     let out = run(
         &[
@@ -41,7 +32,7 @@ fn catenary_scenario_passes_and_errors_shrink_with_n() {
         Duration::from_secs(60),
     );
     assert_eq!(out.code, Some(0), "{}", out.describe());
-    let t = summary(&dir);
+    let t = read_summary(dir.path());
     code_matches_criteria(&t, out.code);
     for case in 0..3 {
         let e: Vec<f64> = [20, 30, 40]
@@ -59,8 +50,12 @@ fn catenary_scenario_passes_and_errors_shrink_with_n() {
     // 3 cases × (21 + 31 + 41 joints) + header.
     assert_eq!(csv.lines().count(), 1 + 3 * (21 + 31 + 41));
     assert!(dir.join("plots/catenary_shape_case0.png").exists());
+    let (_, chunks, _) = common::rrd_stats(&dir.join("recording.rrd"));
+    assert!(chunks > 0, "recording.rrd: num_chunks = {chunks}");
 }
 
+/// 5 s of the single slung load, distributed with its leader: the VI keeps the links unit
+/// length, the momentum and the energy; RK4, on the same commands, leaves the manifold.
 #[test]
 fn vi_single_short_run_keeps_invariants() {
     let dir = TempDir::new("cable-single");
@@ -77,38 +72,43 @@ fn vi_single_short_run_keeps_invariants() {
         Duration::from_secs(120),
     );
     assert!(matches!(out.code, Some(0 | 1)), "{}", out.describe());
-    let t = summary(&dir);
+    let t = read_summary(dir.path());
     code_matches_criteria(&t, out.code);
     assert!(metric(&t, "vi_q_norm_err_max") < 1e-13);
     assert!(metric(&t, "rk4_q_norm_err_max") > 1e3 * metric(&t, "vi_q_norm_err_max"));
     assert!(metric(&t, "vi_momentum_drift_rel") < 1e-9);
     assert!(metric(&t, "vi_energy_drift_rel") < 2e-6);
     assert_eq!(metric(&t, "vi_diverged"), 0.0);
-    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 500, "one row per 10 ms");
-    assert!(csv.lines().next().unwrap().starts_with("t,vi_energy_rel,"));
+    assert_eq!(metric(&t, "commands_rejected"), 0.0);
+    // No formation is flown: its metrics are left out, not reported as 0.
+    assert!(t["metrics"].get("final_formation_error").is_none());
+    let m = common::Metrics::read(dir.path());
+    assert_eq!(m.rows.len(), 500, "one row per 10 ms tick");
+    let e = m.column("vi_energy_rel");
+    assert!(e.iter().all(|v| v.abs() < 2e-6), "VI energy error bounded");
+    assert!(e[0] == 0.0, "the first sample is the start: {}", e[0]);
     let (_, chunks, _) = common::rrd_stats(&dir.join("recording.rrd"));
     assert!(chunks > 0, "recording.rrd: num_chunks = {chunks}");
+    let procs = std::fs::read_to_string(dir.join("processes.toml")).unwrap();
+    assert!(
+        procs.contains("leader = ") && procs.contains("uav1 = "),
+        "{procs}"
+    );
+    assert!(
+        procs.contains("# uav1: multirotor (lumped, open loop)"),
+        "{procs}"
+    );
 }
 
 #[test]
 fn vi_coop3_short_run_keeps_the_payload_on_axis() {
-    let dir = TempDir::new("cable-coop3");
-    let out = run(
-        &[
-            "run",
-            "scenarios/cable/vi-coop3.toml",
-            "--duration",
-            "3",
-            "--no-plots",
-            "--no-recording",
-            "--out",
-            dir.path().to_str().unwrap(),
-        ],
-        Duration::from_secs(120),
+    let d = TempDir::new("cable-coop3");
+    let out = common::run_inproc(
+        &common::root().join("scenarios/cable/vi-coop3.toml"),
+        d.path(),
+        Some("3"),
     );
-    assert!(matches!(out.code, Some(0 | 1)), "{}", out.describe());
-    let t = summary(&dir);
+    let t = read_summary(d.path());
     code_matches_criteria(&t, out.code);
     assert!(metric(&t, "vi_q_norm_err_max") < 1e-13);
     assert!(
@@ -120,187 +120,95 @@ fn vi_coop3_short_run_keeps_the_payload_on_axis() {
     assert_eq!(out.code, Some(1));
 }
 
-#[test]
-fn bad_cable_scenarios_exit_2_naming_file_line_and_field() {
-    let dir = TempDir::new("cable-bad");
-    let cases = [
-        ("kind = \"cable\"\nname = \"x\"\nmodel = \"slung\"\nduration = 1.0\nh = -0.001\nintegrators = [\"vi\"]\n", "h", 5),
-        ("kind = \"cable\"\nname = \"x\"\nmodel = \"pendulum\"\n", "model", 3),
-        ("kind = \"cable\"\nname = \"x\"\nmodel = \"slung\"\nduration = 1.0\nh = 0.001\ncontrol_dt = 0.0015\nintegrators = [\"vi\"]\n", "control_dt", 6),
-        ("kind = \"cable\"\nname = \"x\"\nmodel = \"catenary\"\n\n[[catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = nan\nmass = 0.1\nlinks = [10]\n", "catenary[0].length", 8),
-        ("kind = \"cable\"\nname = \"x\"\nmodel = \"catenary\"\n\n[[catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria]\nc = { metric = \"no_such_metric\", max = 1.0 }\n", "criteria.c.metric", 13),
-    ];
-    for (i, (src, field, line)) in cases.iter().enumerate() {
-        let p = dir.write(&format!("bad{i}.toml"), src);
-        let out = run(
-            &[
-                "run",
-                p.to_str().unwrap(),
-                "--out",
-                dir.join(format!("o{i}")).to_str().unwrap(),
-            ],
-            Duration::from_secs(30),
-        );
-        assert_eq!(out.code, Some(2), "case {i}: {}", out.describe());
-        let needle = format!("bad{i}.toml:{line}: field `{field}`");
-        assert!(
-            out.stderr.contains(&needle),
-            "case {i}: want {needle:?} in {}",
-            out.stderr
-        );
-    }
-}
-
-/// Wait until the world of a distributed cable run reports every agent up, then return the
-/// run's pids by id.
-fn wait_running(dir: &TempDir, timeout: Duration) -> Vec<(String, i64)> {
-    let t0 = std::time::Instant::now();
-    loop {
-        let log = std::fs::read_to_string(dir.join("logs/world.log")).unwrap_or_default();
-        if log.contains("all agents up; running") {
-            if let Some(p) = common::read_processes(&dir.join("processes.toml")) {
-                return p;
-            }
-        }
-        assert!(t0.elapsed() < timeout, "run did not start: {log}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn kill9(pid: i64) {
-    let st = std::process::Command::new("kill")
-        .args(["-9", &pid.to_string()])
-        .status()
-        .expect("kill");
-    assert!(st.success(), "kill -9 {pid}");
-}
-
 /// The vehicles are agent processes; `--inproc` runs the same flight software from the same
-/// loop, so both give the same metrics.csv bit for bit.
+/// loop, so both give the same metrics.csv bit for bit (2 s of each multi-vehicle study).
 #[test]
 fn distributed_and_inproc_cable_runs_are_bit_identical() {
     let _g = common::heavy_lock();
-    for (scn, n_agents) in [
-        ("scenarios/cable/vi-single.toml", 1),
-        ("scenarios/cable/vi-coop3.toml", 3),
+    for shipped in [
+        "scenarios/cable/vi-coop3.toml",
+        "scenarios/cable/vi-rigid4.toml",
     ] {
-        let dist = TempDir::new("cable-dist");
-        let inp = TempDir::new("cable-inproc");
-        for (dir, extra) in [(&dist, None), (&inp, Some("--inproc"))] {
-            let mut args = vec![
-                "run",
-                scn,
-                "--duration",
-                "2",
-                "--no-plots",
-                "--no-recording",
-                "--out",
-                dir.path().to_str().unwrap(),
-            ];
-            args.extend(extra);
-            let out = run(&args, Duration::from_secs(120));
-            assert!(matches!(out.code, Some(0 | 1)), "{}", out.describe());
-            code_matches_criteria(&summary(dir), out.code);
-        }
-        let a = std::fs::read(dist.join("metrics.csv")).unwrap();
-        let b = std::fs::read(inp.join("metrics.csv")).unwrap();
-        assert!(
-            a == b,
-            "{scn}: metrics.csv differ between distributed and --inproc"
+        let d = TempDir::new("cable-short");
+        // 2 s; the criteria are for the full run, so keep only one that holds over 2 s.
+        let src = std::fs::read_to_string(common::root().join(shipped)).unwrap();
+        let rules = src.find("[criteria.rules]").unwrap();
+        let end = src[rules..].find("\n\n").map_or(src.len(), |k| rules + k);
+        let block = src[rules..end].to_string();
+        let p = common::scenario_variant(
+            &d,
+            shipped,
+            "short.toml",
+            &[
+                ("duration = ", "duration = 2.0 # was "),
+                (&block, "[criteria.rules]\nvi_unit_links = { metric = \"vi_q_norm_err_max\", max = 1e-12 }"),
+            ],
         );
-        let procs = common::read_processes(&dist.join("processes.toml")).expect("processes");
-        let agents: Vec<&str> = procs
-            .iter()
-            .map(|(id, _)| id.as_str())
-            .filter(|id| id.starts_with("uav"))
-            .collect();
-        assert_eq!(agents.len(), n_agents, "{procs:?}");
-        let t = summary(&dist);
-        assert_eq!(metric(&t, "control_ticks"), 200.0, "2 s at 10 ms");
-        assert_eq!(metric(&t, "commands_held"), 0.0);
-        assert!(t["info"]["execution"]
-            .as_str()
-            .unwrap()
-            .starts_with("distributed"));
-        assert!(!inp.join("processes.toml").exists());
+        let (a, _b, _) = common::distributed_equals_inproc(&p.display().to_string(), "cable");
+        let t = read_summary(a.path());
+        assert_eq!(metric(&t, "ticks"), 200.0, "2 s at 10 ms");
+        assert_eq!(metric(&t, "late_commands"), 0.0);
     }
 }
 
-/// Killing a cable agent mid-run: the world sees its token vanish, logs agent_lost, holds its
-/// last command and finishes the run.
+/// A cable study is an ordinary run: a scheduled kill of one vehicle's agent is detected
+/// (its thrust is held, `on_agent_loss = "hold_last"`), a scheduled restart rejoins, the
+/// leader runs throughout, and the recording is readable. The physics does not depend on
+/// the outage: the held command is the open-loop law's own.
 #[test]
-fn killed_cable_agent_is_lost_and_the_run_completes() {
+fn cable_study_agent_killed_and_restarted() {
     let _g = common::heavy_lock();
-    let dir = TempDir::new("cable-kill-agent");
-    let child = common::skein(&[
-        "run",
+    let d = TempDir::new("cable-fault");
+    let p = common::scenario_variant(
+        &d,
         "scenarios/cable/vi-coop3.toml",
-        "--duration",
-        "60",
-        "--no-plots",
-        "--no-recording",
-        "--out",
-        dir.path().to_str().unwrap(),
-    ])
-    .spawn()
-    .expect("spawn");
-    let procs = wait_running(&dir, Duration::from_secs(60));
-    std::thread::sleep(Duration::from_millis(300));
-    let uav2 = procs.iter().find(|(id, _)| id == "uav2").expect("uav2").1;
-    kill9(uav2);
-    let out = common::wait(child, Duration::from_secs(180));
-    assert!(!out.timed_out, "{}", out.describe());
-    assert!(matches!(out.code, Some(0 | 1)), "{}", out.describe());
-    let events = std::fs::read_to_string(dir.join("events.log")).unwrap();
-    assert!(events.contains("agent_lost uav2"), "{events}");
-    assert!(!events.contains("agent_lost uav1"), "{events}");
-    let t = summary(&dir);
-    code_matches_criteria(&t, out.code);
-    assert_eq!(metric(&t, "control_ticks"), 6000.0);
-    let held = metric(&t, "commands_held");
-    assert!(held > 0.0 && held < 6000.0, "held {held}");
-    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 6000, "the run went to the end");
-}
-
-/// Killing the world of a cable run: the agents see its token vanish and exit by themselves.
-#[test]
-fn killed_cable_world_makes_agents_exit() {
-    let _g = common::heavy_lock();
-    let dir = TempDir::new("cable-kill-world");
-    let child = common::skein(&[
-        "run",
-        "scenarios/cable/vi-coop3.toml",
-        "--duration",
-        "60",
-        "--no-plots",
-        "--no-recording",
-        "--out",
-        dir.path().to_str().unwrap(),
-    ])
-    .spawn()
-    .expect("spawn");
-    let procs = wait_running(&dir, Duration::from_secs(60));
-    std::thread::sleep(Duration::from_millis(300));
-    let world = procs.iter().find(|(id, _)| id == "world").expect("world").1;
-    kill9(world);
-    let out = common::wait(child, Duration::from_secs(60));
-    assert!(!out.timed_out, "{}", out.describe());
-    assert_eq!(out.code, Some(1), "no summary: {}", out.describe());
-    assert!(
-        !out.stderr.contains("did not exit after the world"),
-        "{}",
-        out.describe()
+        "fault.toml",
+        &[(
+            "[criteria]",
+            "[[faults]]\nat = 4.0\nkill = \"uav2\"\n\n[[faults]]\nat = 5.0\nrestart = \"uav2\"\n\n[criteria]",
+        )],
     );
-    for id in ["uav1", "uav2", "uav3"] {
-        let log = std::fs::read_to_string(dir.join(format!("logs/{id}.log"))).unwrap();
-        assert!(log.contains("the world disappeared"), "{id}: {log}");
-    }
+    let out = d.join("run");
+    let o = run(
+        &[
+            "run",
+            &p.display().to_string(),
+            "--no-plots",
+            "--realtime",
+            "2",
+            "--duration",
+            "10",
+            "--out",
+            &out.display().to_string(),
+        ],
+        Duration::from_secs(120),
+    );
+    assert!(matches!(o.code, Some(0) | Some(1)), "{}", o.describe());
+    let ev = std::fs::read_to_string(out.join("events.log")).unwrap();
+    assert!(ev.contains("agent_lost uav2"), "{ev}");
+    assert!(!ev.contains("agent_lost uav1"), "{ev}");
+    let joined = ev
+        .lines()
+        .filter(|l| l.contains("agent_joined uav2"))
+        .count();
+    assert_eq!(
+        joined, 2,
+        "uav2 joined at the start and after its restart:\n{ev}"
+    );
+    assert!(ev.contains("leader_joined"), "{ev}");
+    let t = read_summary(&out);
+    assert_eq!(metric(&t, "ticks"), 1000.0, "the run went to the end");
+    assert!(metric(&t, "vi_q_norm_err_max") < 1e-12);
+    assert!(
+        metric(&t, "vi_payload_horizontal_max_m") < 1e-9,
+        "held thrust = the law's own"
+    );
+    let (_, chunks, _) = common::rrd_stats(&out.join("recording.rrd"));
+    assert!(chunks > 0, "recording.rrd: num_chunks = {chunks}");
 }
 
 /// A cable run streams its outputs: killed with SIGKILL mid-run, it leaves a `metrics.csv`
-/// with the rows recorded up to about half a second before (it used to hold them all in
-/// memory until the end).
+/// with the rows recorded up to about half a second before.
 #[test]
 fn a_killed_cable_run_leaves_its_metrics() {
     let dir = TempDir::new("cable-kill");
@@ -330,5 +238,89 @@ fn a_killed_cable_run_leaves_its_metrics() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let n = text.lines().count();
     assert!(n >= 200, "{n} lines");
-    assert!(text.starts_with("t,vi_energy_rel,"), "header first");
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.starts_with("tick,t,") && header.contains(",vi_energy_rel,"),
+        "{header}"
+    );
+}
+
+/// Bad cable input exits 2 naming the file, line and field.
+#[test]
+fn bad_cable_scenarios_exit_2_naming_file_line_and_field() {
+    let dir = TempDir::new("cable-bad");
+    let shipped = "scenarios/cable/vi-coop3.toml";
+    for (i, (from, to, field)) in [
+        (
+            "compare = [\"rk4\"]",
+            "compare = [\"euler\"]",
+            "cable_teams[0].compare",
+        ),
+        (
+            "payload = { mass = 0.5 }",
+            "payload = { mass = 0.5, side = 1.0 }",
+            "cable_teams[0].payload.side",
+        ),
+        (
+            "elevation_deg = 30.0",
+            "elevation_deg = 120.0",
+            "cable_teams[0].elevation_deg",
+        ),
+        (
+            "vehicles = [\"uav1\", \"uav2\", \"uav3\"]",
+            "vehicles = [\"uav1\", \"uav2\"]",
+            "nodes.uav3.flight",
+        ),
+        (
+            "vehicles = [\"uav1\", \"uav2\", \"uav3\"]",
+            "vehicles = [\"uav1\", \"uav2\", \"uav9\"]",
+            "cable_teams[0].vehicles",
+        ),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let p = common::scenario_variant(&dir, shipped, &format!("bad{i}.toml"), &[(from, to)]);
+        common::assert_check_fails(&p, field);
+    }
+    let cases = [
+        ("name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = nan\nmass = 0.1\nlinks = [10]\n", "analysis.catenary[0].length", 6),
+        ("name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria.rules]\nc = { metric = \"m\" }\n", "criteria.rules.c", 11),
+    ];
+    for (i, (src, field, line)) in cases.iter().enumerate() {
+        let p = dir.write(&format!("an{i}.toml"), src);
+        let out = run(
+            &[
+                "run",
+                p.to_str().unwrap(),
+                "--out",
+                dir.join(format!("o{i}")).to_str().unwrap(),
+            ],
+            Duration::from_secs(30),
+        );
+        assert_eq!(out.code, Some(2), "case {i}: {}", out.describe());
+        let needle = format!("an{i}.toml:{line}: field `{field}`");
+        assert!(
+            out.stderr.contains(&needle),
+            "case {i}: want {needle:?} in {}",
+            out.stderr
+        );
+    }
+    // A rule on a metric the analysis does not produce fails (no data is no pass).
+    let p = dir.write(
+        "an_nodata.toml",
+        "name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria.rules]\nc = { metric = \"no_such_metric\", max = 1.0 }\n",
+    );
+    let o = dir.join("nodata");
+    let out = run(
+        &[
+            "run",
+            p.to_str().unwrap(),
+            "--no-plots",
+            "--out",
+            o.to_str().unwrap(),
+        ],
+        Duration::from_secs(30),
+    );
+    assert_eq!(out.code, Some(1), "{}", out.describe());
 }

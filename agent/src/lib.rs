@@ -1,7 +1,6 @@
 //! Skein agent: one vehicle's flight software (guidance, control, estimation) behind the
 //! [`Flight`] trait, and the agent process that hosts it over zenoh.
 
-pub mod cable;
 pub mod control;
 pub mod estimation;
 pub mod flight;

@@ -20,14 +20,6 @@ impl Keys {
     pub fn cmd(&self, id: &str) -> String {
         format!("{}/cmd/{id}", self.root)
     }
-    /// World → cable agent: own sensed state and cable view (cable runs).
-    pub fn cable_state(&self, id: &str) -> String {
-        format!("{}/cable/state/{id}", self.root)
-    }
-    /// Cable agent → world: thrust and moment per integrator copy (cable runs).
-    pub fn cable_cmd(&self, id: &str) -> String {
-        format!("{}/cable/cmd/{id}", self.root)
-    }
     /// All command keys (world subscription).
     pub fn cmd_all(&self) -> String {
         format!("{}/cmd/*", self.root)

@@ -13,7 +13,7 @@ pub mod msg;
 pub mod params;
 pub mod scenario;
 pub mod scenario_airship;
-pub mod scenario_cable;
+pub mod scenario_analysis;
 pub mod topology;
 
 pub use error::{FileError, SkeinError};

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Wire protocol version; bump on any layout change.
-pub const WIRE_VERSION: u8 = 4;
+pub const WIRE_VERSION: u8 = 5;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
 pub const MAX_MSG: usize = 16 * 1024;
@@ -123,6 +123,9 @@ pub enum Actuation {
     Rotors([f64; 4]),
     /// Airship: motor thrusts (N), tilt angles (rad) and fin deflections (rad).
     Airship(AirshipAct),
+    /// Collective thrust along −b3 (N) and body moment (N m): a lumped vehicle with no rotor
+    /// model, such as the open-loop cable vehicles of the §2.2.3 studies.
+    Thrust([f64; 4]),
 }
 
 /// Airship actuator command, eq. 3.18 order: `act = [f_FL f_FR f_BL f_BR θ_FL θ_FR θ_BL θ_BR
@@ -139,6 +142,7 @@ impl Actuation {
         match self {
             Actuation::Rotors(w) => w,
             Actuation::Airship(a) => &a.act,
+            Actuation::Thrust(t) => t,
         }
     }
 }
@@ -286,58 +290,6 @@ pub struct FaultMsg {
     pub target: u16,
 }
 
-/// Most integrator copies of one cable run (the VI and RK4 side by side).
-pub const MAX_COPIES: usize = 2;
-
-/// What one vehicle of a cable run senses in one integrator copy: its own rigid-body state
-/// and the cable (dissertation §2.1.2–2.1.3). World frame NED, SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct CableSensed {
-    /// Vehicle position, m.
-    pub pos: [f64; 3],
-    /// Vehicle velocity, m/s.
-    pub vel: [f64; 3],
-    /// Attitude R_Q body→world, column-major.
-    pub rot: [f64; 9],
-    /// Body rate, body frame, rad/s.
-    pub omega: [f64; 3],
-    /// Unit direction from the vehicle along its last cable link (towards the load).
-    pub cable_dir: [f64; 3],
-    /// Payload attachment point relative to the vehicle, m.
-    pub attach_rel: [f64; 3],
-}
-
-/// World → cable agent `i`, once per control tick: its own sensed view in each integrator
-/// copy the world steps (`copies[..n_copies]`, in the scenario's `integrators` order).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CableStateMsg {
-    pub version: u8,
-    pub tick: u64,
-    /// Simulation time, s.
-    pub t: f64,
-    pub agent: u16,
-    pub n_copies: u8,
-    pub copies: [CableSensed; MAX_COPIES],
-}
-
-/// A cable vehicle's command: collective thrust along −R_Q e3 (N) and body moment (N m).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct CableAct {
-    pub thrust: f64,
-    pub moment: [f64; 3],
-}
-
-/// Cable agent `i` → world, once per tick: one command per integrator copy, held by the world
-/// over the tick's physics substeps.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CableCmdMsg {
-    pub version: u8,
-    pub tick: u64,
-    pub agent: u16,
-    pub n_copies: u8,
-    pub acts: [CableAct; MAX_COPIES],
-}
-
 /// Why a message was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum WireError {
@@ -461,37 +413,6 @@ mod tests {
         assert_eq!(
             decode_frame(&buf[..n - 3], &mut out),
             Err(WireError::Malformed)
-        );
-        // Cable messages round-trip and check the version like the others.
-        let cs = CableStateMsg {
-            version: WIRE_VERSION,
-            tick: 3,
-            t: 0.03,
-            agent: 2,
-            n_copies: 2,
-            copies: [CableSensed {
-                cable_dir: [0.5, 0.0, 0.866],
-                ..Default::default()
-            }; MAX_COPIES],
-        };
-        let n = encode(&cs, &mut buf).unwrap().len();
-        assert_eq!(decode::<CableStateMsg>(&buf[..n]).unwrap(), cs);
-        let cc = CableCmdMsg {
-            version: WIRE_VERSION,
-            tick: 3,
-            agent: 2,
-            n_copies: 1,
-            acts: [CableAct {
-                thrust: 8.9,
-                moment: [0.0; 3],
-            }; MAX_COPIES],
-        };
-        let n = encode(&cc, &mut buf).unwrap().len();
-        assert_eq!(decode::<CableCmdMsg>(&buf[..n]).unwrap(), cc);
-        buf[0] = WIRE_VERSION - 1;
-        assert_eq!(
-            decode::<CableCmdMsg>(&buf[..n]),
-            Err(WireError::WrongVersion)
         );
     }
 }

@@ -69,10 +69,17 @@ pub struct RawScenario {
     pub flight_vehicle: crate::params::MultirotorOverrides,
 }
 
-/// `[[cable_teams]]`: `vehicles` (one, so far: a slung point payload) carry a point payload
-/// of `payload_mass` kg on `links` links of total `length` m, `link_mass` kg each, integrated
-/// by the Lie-group VI (`integrator = "vi"`, default) or RK4. The vehicle flies its own
-/// flight software with real rotors; the payload starts hanging straight below it.
+/// `[[cable_teams]]`: `vehicles` (one, or m spread 360°/m apart) carry a payload on N-link
+/// cables of `links` links, total `length` m, `link_mass` kg each (dissertation §2.1.2–2.1.3),
+/// integrated as one coupled system by the Lie-group VI (`integrator = "vi"`, default) or
+/// RK4. `compare` lists integrators run as shadow worlds on the same commands (the VI vs RK4
+/// studies of §2.2.3). A vehicle flying the multi-rotor flight software has real rotors; one
+/// flying `flight = "open_loop"` is a lumped mass under a thrust and moment.
+///
+/// Placement: with `payload_position` the team is laid out from it, every cable straight at
+/// `elevation_deg` above the horizontal (the team places its vehicles; `[initial]` is not
+/// used for them); without it (one vehicle only) the payload hangs straight below the
+/// vehicle's `[initial]` position.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CableTeamSpec {
@@ -80,9 +87,100 @@ pub struct CableTeamSpec {
     pub links: usize,
     pub length: f64,
     pub link_mass: f64,
-    pub payload_mass: f64,
+    pub payload: PayloadSpec,
     #[serde(default = "vi")]
     pub integrator: String,
+    #[serde(default)]
+    pub compare: Vec<String>,
+    pub payload_position: Option<[f64; 3]>,
+    #[serde(default = "straight_down")]
+    pub elevation_deg: f64,
+    #[serde(default)]
+    pub vi: ViSpec,
+    #[serde(default)]
+    pub divergence: DivergenceSpec,
+}
+
+fn straight_down() -> f64 {
+    90.0
+}
+
+/// A team's payload: a point mass, or with `inertia` a rigid square plate of `side` m with
+/// the cables at its corners (eq. 2.30–2.36).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadSpec {
+    /// m_P, kg.
+    pub mass: f64,
+    /// Principal inertia diag(J_P), kg m² (rigid payload).
+    pub inertia: Option<[f64; 3]>,
+    /// Plate side, m (rigid payload; default 1).
+    pub side: Option<f64>,
+}
+
+/// The VI's Newton iteration.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViSpec {
+    /// Relative tolerance (default 1e-12).
+    #[serde(default = "default_tol")]
+    pub tol: f64,
+    /// Iteration cap (default 25).
+    #[serde(default = "default_iter")]
+    pub max_iter: usize,
+}
+
+impl Default for ViSpec {
+    fn default() -> Self {
+        Self {
+            tol: default_tol(),
+            max_iter: default_iter(),
+        }
+    }
+}
+fn default_tol() -> f64 {
+    1e-12
+}
+fn default_iter() -> usize {
+    25
+}
+
+/// When an integrator copy counts as diverged (it keeps running; metrics only).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DivergenceSpec {
+    /// max |‖q‖ − 1| over the links.
+    #[serde(default = "default_qdiv")]
+    pub q_norm: f64,
+    /// Relative energy error (conservative teams only).
+    #[serde(default = "default_ediv")]
+    pub energy_rel: f64,
+    /// Horizontal payload drift from its start, m (for a symmetric team whose payload can
+    /// only move vertically).
+    pub payload_horizontal: Option<f64>,
+}
+
+impl Default for DivergenceSpec {
+    fn default() -> Self {
+        Self {
+            q_norm: default_qdiv(),
+            energy_rel: default_ediv(),
+            payload_horizontal: None,
+        }
+    }
+}
+fn default_qdiv() -> f64 {
+    1e-5
+}
+fn default_ediv() -> f64 {
+    1e-2
+}
+
+/// A validated cable team: its vehicles' agent indices and its spec.
+#[derive(Debug, Clone)]
+pub struct CableTeam {
+    pub agents: Vec<usize>,
+    pub spec: CableTeamSpec,
 }
 
 fn vi() -> String {
@@ -104,6 +202,22 @@ pub struct DockSpec {
 #[serde(deny_unknown_fields)]
 pub struct NodeSpec {
     pub kind: VehicleKind,
+    /// Its flight software (default: the kind's own).
+    #[serde(default)]
+    pub flight: FlightKind,
+}
+
+/// Which flight software a node runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlightKind {
+    /// The kind's own: consensus + SE(3) + allocation for a multi-rotor, the NDI autopilot
+    /// for the airship.
+    #[default]
+    Default,
+    /// A cable-team vehicle under constant vertical thrust equal to its share of the team's
+    /// weight and no moment (the open-loop law of §2.2.3): a lumped mass, no rotors.
+    OpenLoop,
 }
 
 /// One scheduled fault: exactly one of `kill`, `restart`, `stop` (with `for`).
@@ -663,8 +777,10 @@ pub struct Scenario {
     pub kinds: Vec<VehicleKind>,
     /// Docks as (guest, host, attachment point in the host's body frame).
     pub docks: Vec<(usize, usize, [f64; 3])>,
-    /// Cable teams as (vehicle agent, spec).
-    pub cable_teams: Vec<(usize, CableTeamSpec)>,
+    /// Cable teams.
+    pub cable_teams: Vec<CableTeam>,
+    /// Per agent: its flight software.
+    pub flights: Vec<FlightKind>,
     /// `[world] terrain`, loaded.
     pub terrain: Option<TerrainGrid>,
     /// The multi-rotor flight software's own parameters (`[flight_vehicle]` over `[vehicle]`).
@@ -721,6 +837,14 @@ impl Scenario {
         let ticks = (raw.duration / raw.time.control_dt).round() as u64;
 
         let airship = raw.vehicle.kind == VehicleKind::Airship;
+        // No node flies consensus (an airship world, or a study of open-loop cable vehicles):
+        // `[control]` needs no consensus gains.
+        let no_consensus = airship
+            || (!raw.nodes.is_empty()
+                && raw
+                    .nodes
+                    .values()
+                    .all(|n| n.kind == VehicleKind::Airship || n.flight == FlightKind::OpenLoop));
         if airship {
             let Some(a) = &raw.airship else {
                 return Err(err(
@@ -848,15 +972,21 @@ impl Scenario {
             ));
         }
         pos("formation.spacing", raw.formation.spacing)?;
-        if !airship && raw.control.law != "consensus" {
+        if !no_consensus && raw.control.law != "consensus" {
             return Err(err(
                 "control.law",
                 format!("unknown law {:?}; known: consensus", raw.control.law),
             ));
         }
         for (f, v) in [
-            ("control.k_x", if airship { 1.0 } else { raw.control.k_x }),
-            ("control.k_v", if airship { 1.0 } else { raw.control.k_v }),
+            (
+                "control.k_x",
+                if no_consensus { 1.0 } else { raw.control.k_x },
+            ),
+            (
+                "control.k_v",
+                if no_consensus { 1.0 } else { raw.control.k_v },
+            ),
             ("control.a_max", raw.control.a_max),
             ("control.k_r", raw.control.k_r),
             ("control.k_omega", raw.control.k_omega),
@@ -1164,34 +1294,48 @@ impl Scenario {
             }
             docks.push((g, h, d.at));
         }
-        let mut cable_teams = Vec::with_capacity(raw.cable_teams.len());
+        let flights: Vec<FlightKind> = topology
+            .nodes
+            .iter()
+            .map(|id| raw.nodes.get(id).map_or(FlightKind::Default, |n| n.flight))
+            .collect();
+        let flown = (0..kinds.len())
+            .any(|i| kinds[i] == VehicleKind::Multirotor && flights[i] == FlightKind::Default);
+        if flown && no_consensus {
+            // Some node left out of [nodes] flies consensus after all.
+            if raw.control.law != "consensus" {
+                return Err(err(
+                    "control.law",
+                    format!("unknown law {:?}; known: consensus", raw.control.law),
+                ));
+            }
+            pos("control.k_x", raw.control.k_x)?;
+            pos("control.k_v", raw.control.k_v)?;
+        }
+        let mut cable_teams: Vec<CableTeam> = Vec::with_capacity(raw.cable_teams.len());
         for (k, t) in raw.cable_teams.iter().enumerate() {
             let f = |x: &str| format!("cable_teams[{k}].{x}");
-            if t.vehicles.len() != 1 {
-                return Err(err(
-                    &f("vehicles"),
-                    "one vehicle per team in a mixed world so far (cooperative teams: \
-                     scenarios/cable/)"
-                        .into(),
-                ));
+            if t.vehicles.is_empty() {
+                return Err(err(&f("vehicles"), "a team needs a vehicle".into()));
             }
-            let Some(i) = topology.nodes.iter().position(|n| *n == t.vehicles[0]) else {
-                return Err(err(
-                    &f("vehicles"),
-                    format!("no node {:?} in the topology", t.vehicles[0]),
-                ));
-            };
-            if kinds[i] != VehicleKind::Multirotor || docks.iter().any(|d| d.0 == i) {
-                return Err(err(
-                    &f("vehicles"),
-                    "a cable team's vehicle is a free multi-rotor".into(),
-                ));
-            }
-            if cable_teams.iter().any(|(j, _)| *j == i) {
-                return Err(err(
-                    &f("vehicles"),
-                    format!("{} is in two teams", t.vehicles[0]),
-                ));
+            let mut agents = Vec::with_capacity(t.vehicles.len());
+            for v in &t.vehicles {
+                let Some(i) = topology.nodes.iter().position(|n| n == v) else {
+                    return Err(err(
+                        &f("vehicles"),
+                        format!("no node {v:?} in the topology"),
+                    ));
+                };
+                if kinds[i] != VehicleKind::Multirotor || docks.iter().any(|d| d.0 == i) {
+                    return Err(err(
+                        &f("vehicles"),
+                        format!("{v}: a cable team's vehicle is a free multi-rotor"),
+                    ));
+                }
+                if agents.contains(&i) || cable_teams.iter().any(|c| c.agents.contains(&i)) {
+                    return Err(err(&f("vehicles"), format!("{v} is in a team twice")));
+                }
+                agents.push(i);
             }
             if t.links == 0 {
                 return Err(err(&f("links"), "must be at least 1".into()));
@@ -1199,19 +1343,85 @@ impl Scenario {
             for (x, v) in [
                 ("length", t.length),
                 ("link_mass", t.link_mass),
-                ("payload_mass", t.payload_mass),
+                ("payload.mass", t.payload.mass),
             ] {
                 if v.is_nan() || v <= 0.0 {
                     return Err(err(&f(x), format!("must be > 0, got {v}")));
                 }
             }
-            if t.integrator != "vi" && t.integrator != "rk4" {
+            if let Some(j) = t.payload.inertia {
+                if j.iter().any(|v| *v <= 0.0) {
+                    return Err(err(&f("payload.inertia"), "must be > 0".into()));
+                }
+                if agents.len() < 2 {
+                    return Err(err(
+                        &f("payload.inertia"),
+                        "a rigid payload hangs from two or more vehicles".into(),
+                    ));
+                }
+                if t.payload.side.is_some_and(|s| s <= 0.0) {
+                    return Err(err(&f("payload.side"), "must be > 0".into()));
+                }
+            } else if t.payload.side.is_some() {
                 return Err(err(
-                    &f("integrator"),
-                    format!("unknown integrator {:?}; known: vi, rk4", t.integrator),
+                    &f("payload.side"),
+                    "a point payload has no side (give `inertia` for a rigid plate)".into(),
                 ));
             }
-            cable_teams.push((i, t.clone()));
+            for n in std::iter::once(&t.integrator).chain(&t.compare) {
+                if n != "vi" && n != "rk4" {
+                    return Err(err(
+                        &f(if *n == t.integrator {
+                            "integrator"
+                        } else {
+                            "compare"
+                        }),
+                        format!("unknown integrator {n:?}; known: vi, rk4"),
+                    ));
+                }
+            }
+            if t.compare.contains(&t.integrator) || t.compare.len() > 1 {
+                return Err(err(
+                    &f("compare"),
+                    "the other integrator, once (vi or rk4)".into(),
+                ));
+            }
+            if !(t.elevation_deg > 0.0 && t.elevation_deg <= 90.0) {
+                return Err(err(
+                    &f("elevation_deg"),
+                    format!("must be in (0, 90], got {}", t.elevation_deg),
+                ));
+            }
+            if t.payload_position.is_none() && (agents.len() > 1 || t.elevation_deg != 90.0) {
+                return Err(err(
+                    &f("payload_position"),
+                    "needed to lay out a team of several vehicles or slanted cables".into(),
+                ));
+            }
+            if t.vi.tol.is_nan() || t.vi.tol <= 0.0 || t.vi.max_iter == 0 {
+                return Err(err(&f("vi"), "tol must be > 0 and max_iter ≥ 1".into()));
+            }
+            let lumped = agents
+                .iter()
+                .filter(|&&i| flights[i] == FlightKind::OpenLoop);
+            if lumped.count() % agents.len() != 0 {
+                return Err(err(
+                    &f("vehicles"),
+                    "a team's vehicles are all open loop or all closed loop".into(),
+                ));
+            }
+            cable_teams.push(CableTeam {
+                agents,
+                spec: t.clone(),
+            });
+        }
+        for (i, fk) in flights.iter().enumerate() {
+            if *fk == FlightKind::OpenLoop && !cable_teams.iter().any(|c| c.agents.contains(&i)) {
+                return Err(err(
+                    &format!("nodes.{}.flight", topology.nodes[i]),
+                    "open_loop flies a cable-team vehicle; this node is in no team".into(),
+                ));
+            }
         }
         if let Some(a) = &raw.airship {
             for (k, r) in a.mission.release.iter().enumerate() {
@@ -1245,6 +1455,7 @@ impl Scenario {
             flight_vehicle,
             terrain,
             cable_teams,
+            flights,
             docks,
             kinds,
             slots,

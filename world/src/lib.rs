@@ -3,8 +3,6 @@
 
 pub mod airship;
 pub mod assembly;
-pub mod cable_process;
-pub mod cable_world;
 pub mod links;
 pub mod metrics;
 pub mod outputs;

@@ -113,6 +113,7 @@ pub struct Outputs {
     docking: Option<crate::metrics::docking::DockMetrics>,
     /// Cable-team metrics (scenarios with cable teams).
     cable: Option<crate::metrics::cable::CableMetrics>,
+    cable_events: Vec<(f64, String)>,
 }
 
 impl Outputs {
@@ -157,6 +158,11 @@ impl Outputs {
                 &world.scn.topology.nodes[*i],
             ));
         }
+        let cable =
+            (!world.teams.is_empty()).then(|| crate::metrics::cable::CableMetrics::new(world));
+        if let Some(c) = &cable {
+            header.push_str(&c.header(world));
+        }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
         let events = EventLog::create(&dir.join("events.log"))?;
         Ok(Self {
@@ -174,8 +180,8 @@ impl Outputs {
             line: String::with_capacity(4096),
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
-            cable: (!world.teams.is_empty())
-                .then(|| crate::metrics::cable::CableMetrics::new(world)),
+            cable,
+            cable_events: Vec::new(),
             docking: (!world.docks.is_empty())
                 .then(|| crate::metrics::docking::DockMetrics::new(world)),
             airship: airship.map(|(a, _)| {
@@ -217,9 +223,6 @@ impl Outputs {
         );
         if let Some(d) = &mut self.docking {
             d.record(world);
-        }
-        if let Some(c) = &mut self.cable {
-            c.record(world);
         }
         let emax = live.iter().map(|&i| errs[i]).fold(0.0, f64::max);
         let emean = live.iter().map(|&i| errs[i]).sum::<f64>() / live.len().max(1) as f64;
@@ -310,6 +313,15 @@ impl Outputs {
         if let Some(a) = &mut self.airship {
             a.record(world, due.then_some(&mut self.line));
         }
+        if let Some(c) = &mut self.cable {
+            c.record(world, due.then_some(&mut self.line), &mut self.cable_events);
+            for (t, e) in self.cable_events.drain(..) {
+                self.events.write(t, &e);
+                if let Some(v) = &self.viz {
+                    v.event(t, &e);
+                }
+            }
+        }
         if due {
             let r = writeln!(self.metrics, "{}", self.line);
             self.metrics_failed(r);
@@ -375,6 +387,10 @@ impl Outputs {
         for &i in &live {
             let v = Multirotor::view(&world.bodies[i]);
             alt_min = alt_min.min(-v.pos.z);
+        }
+        if judged.is_empty() {
+            // No data: a criterion on the final formation error fails.
+            final_err = f64::NAN;
         }
         for &i in &judged {
             let v = Multirotor::view(&world.bodies[i]);
@@ -486,8 +502,11 @@ impl Outputs {
         if let Some(d) = &self.docking {
             metrics.extend(d.finish(world));
         }
-        if let Some(c) = &self.cable {
-            metrics.extend(c.finish(world));
+        if let Some(c) = &mut self.cable {
+            metrics.extend(c.finish(world, &mut self.cable_events));
+            for (t, e) in self.cable_events.drain(..) {
+                self.events.write(t, &e);
+            }
         }
         let get = |k: &str| {
             metrics
@@ -535,13 +554,14 @@ impl Outputs {
             let v = get("min_separation_m");
             crit.push(("no_collision".into(), v, l, v >= l));
         }
+        // The formation metrics mean nothing when nobody flies a formation (a lone airship,
+        // open-loop cable vehicles): they are left out, and a criterion on one fails.
+        if !(0..n).any(|i| world.in_formation(i) && !world.is_airship(i)) {
+            metrics.retain(|(k, _)| {
+                !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
+            });
+        }
         if let (Some(a), Some(i)) = (&self.airship, world.airship_index()) {
-            // The formation metrics mean nothing for a lone airship.
-            if world.multirotors().next().is_none() {
-                metrics.retain(|(k, _)| {
-                    !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
-                });
-            }
             let (m, c) = a.finish(&world.wind_at(i));
             metrics.extend(m);
             crit.extend(c.into_iter().map(|(k, v, l, p)| (k.to_string(), v, l, p)));
@@ -566,7 +586,7 @@ impl Outputs {
         // One row per phase: the settle time next to the graph's λ_min(L+G) and Fiedler value
         // (the dissertation's scenario-2 comparison).
         let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
-        let formation = world.multirotors().next().is_some();
+        let formation = (0..n).any(|i| world.in_formation(i) && !world.is_airship(i));
         for (k, ph) in world.scn.phases.iter().enumerate().filter(|_| formation) {
             let p = format!("phase{k}_{}", ph.formation);
             s.push_str(&format!(

@@ -65,7 +65,8 @@ pub struct WorldCore {
     pub model: Multirotor,
     wind: Box<dyn Wind>,
     pub bodies: Vec<MrState>,
-    /// Rotor command in force per agent, rpm.
+    /// Command in force per agent: rotor speeds, rpm, or for a lumped (open-loop) vehicle
+    /// thrust (N) and body moment (N m).
     pub applied: Vec<[f64; 4]>,
     /// Last flight-software report per agent (for metrics only).
     pub reports: Vec<skein_core::msg::Report>,
@@ -90,7 +91,7 @@ pub struct WorldCore {
     pub docks: Vec<Dock>,
     /// Releases requested this tick, carried out at its end (a tick boundary).
     pending_release: Vec<usize>,
-    /// Cable teams: a multi-rotor with its cable and payload, integrated together.
+    /// Cable teams: vehicles with their cables and payload, integrated together.
     pub teams: Vec<crate::assembly::cable_team::CableTeam>,
     /// The airship's model and state when a node is an airship (then `bodies` mirrors its rigid state
     /// for the shared outputs and viewer).
@@ -208,11 +209,13 @@ impl WorldCore {
         let teams: Vec<crate::assembly::cable_team::CableTeam> = scn
             .cable_teams
             .iter()
-            .map(|(i, spec)| crate::assembly::cable_team::CableTeam::new(&scn, *i, spec, init[*i]))
+            .map(|t| crate::assembly::cable_team::CableTeam::new(&scn, t, &init))
             .collect();
         let mut bodies = bodies;
         for t in &teams {
-            bodies[t.agent] = t.vehicle_state();
+            for (c, &i) in t.agents.iter().enumerate() {
+                bodies[i] = t.vehicle_state(c);
+            }
         }
         let mut w = Self {
             teams,
@@ -265,10 +268,12 @@ impl WorldCore {
     pub fn multirotors(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.n()).filter(|&i| !self.is_airship(i))
     }
-    /// Agent `i` counts in the formation metrics: not docked, and not the airship of a world
-    /// that has multi-rotors (it has its own mission metrics; a lone airship keeps them all).
+    /// Agent `i` counts in the formation metrics: not docked, not an open-loop cable vehicle
+    /// (it flies no formation), and not the airship of a world that has multi-rotors (it has its own mission metrics; a lone airship keeps them all).
     pub fn in_formation(&self, i: usize) -> bool {
-        !(self.is_docked(i) || (self.is_airship(i) && self.multirotors().next().is_some()))
+        !(self.is_docked(i)
+            || self.is_lumped(i)
+            || (self.is_airship(i) && self.multirotors().next().is_some()))
     }
     /// The airship's agent index, if one flies.
     pub fn airship_index(&self) -> Option<usize> {
@@ -361,8 +366,8 @@ impl WorldCore {
             nearby,
             docked: self.is_docked(i),
             agl: self.model.terrain.height_above(v.pos.x, v.pos.y, v.pos.z),
-            cable: self.teams.iter().find(|t| t.agent == i).map(|t| {
-                let c = t.cw.sense(0);
+            cable: self.team_of(i).map(|(k, c)| {
+                let c = self.teams[k].sense(c);
                 skein_core::msg::CableObs {
                     direction: c.cable_direction.into(),
                     attachment: c.attachment_relative.into(),
@@ -425,7 +430,7 @@ impl WorldCore {
         match r {
             Ok(()) => {
                 match (cmd.act, &mut self.airship) {
-                    (Actuation::Rotors(w), _) => self.applied[i] = w,
+                    (Actuation::Rotors(w) | Actuation::Thrust(w), _) => self.applied[i] = w,
                     (Actuation::Airship(a), Some(f)) => {
                         f.cmds[i] = a.act;
                         f.modes[i] = (a.mode, a.leg);
@@ -485,9 +490,23 @@ impl WorldCore {
                     Err(Reject::OutOfRange)
                 };
             }
-            (Actuation::Airship(_), false) | (Actuation::Rotors(_), true) => {
+            (Actuation::Airship(_), false)
+            | (Actuation::Rotors(_) | Actuation::Thrust(_), true) => {
                 return Err(Reject::OutOfRange)
             }
+            (Actuation::Thrust(t), false) => {
+                // A lumped vehicle's thrust: beyond ten times its team's weight, or a moment
+                // beyond 100 N m, the command is nonsense.
+                let Some(team) = self.team_of(i).map(|(k, _)| &self.teams[k]) else {
+                    return Err(Reject::OutOfRange);
+                };
+                let w = 10.0 * team.sys.total_mass() * team.sys.gravity;
+                let ok = self.is_lumped(i)
+                    && (0.0..=w).contains(&t[0])
+                    && t[1..].iter().all(|m| m.abs() <= 100.0);
+                return if ok { Ok(()) } else { Err(Reject::OutOfRange) };
+            }
+            (Actuation::Rotors(_), false) if self.is_lumped(i) => return Err(Reject::OutOfRange),
             _ => {}
         }
         // Above ω_max the motor saturates; beyond twice that the command is nonsense.
@@ -521,26 +540,10 @@ impl WorldCore {
             if self.is_docked(i) {
                 continue;
             }
-            let cmd = self.applied[i].map(|w| w.clamp(0.0, max));
-            if let Some(k) = self.teams.iter().position(|t| t.agent == i) {
-                if !self.frozen[i] {
-                    let mut ok = true;
-                    for s in 0..self.scn.substeps {
-                        let t = t0 + s as f64 * h;
-                        ok &= self.teams[k].step(t, &cmd, &*self.wind);
-                        if !ok {
-                            break;
-                        }
-                    }
-                    if ok {
-                        self.bodies[i] = self.teams[k].vehicle_state();
-                    } else {
-                        // The team is frozen where it was last finite.
-                        self.diverged(i);
-                    }
-                }
+            if self.team_of(i).is_some() {
                 continue;
             }
+            let cmd = self.applied[i].map(|w| w.clamp(0.0, max));
             let mut x = self.bodies[i];
             for s in 0..self.scn.substeps {
                 let t = t0 + s as f64 * h;
@@ -561,6 +564,9 @@ impl WorldCore {
                 self.bodies[i].fixed_rows_mut::<3>(10).fill(0.0);
             }
         }
+        for k in 0..self.teams.len() {
+            self.step_team(k, t0, h);
+        }
         self.tick += 1;
         if self.docks.iter().any(|d| d.active) {
             self.attach_guests();
@@ -576,6 +582,62 @@ impl WorldCore {
             let id = self.scn.topology.nodes[i].clone();
             self.event(format!("physics_diverged {id}"));
         }
+    }
+
+    /// One control tick of cable team `k` (its substeps with the commands in force).
+    fn step_team(&mut self, k: usize, t0: f64, h: f64) {
+        let lead = self.teams[k].agents[0];
+        if self.frozen[lead] {
+            return;
+        }
+        let max = self.model.p.max_rpm;
+        let lumped = self.teams[k].lumped;
+        let mut cmds = [[0.0; 4]; skein_core::msg::MAX_AGENTS];
+        let m = self.teams[k].agents.len();
+        for (c, &i) in self.teams[k].agents.iter().enumerate() {
+            cmds[c] = if lumped {
+                self.applied[i]
+            } else {
+                self.applied[i].map(|w| w.clamp(0.0, max))
+            };
+        }
+        let mut ok = true;
+        for s in 0..self.scn.substeps {
+            let t = t0 + s as f64 * h;
+            if !self.teams[k].step(t, &cmds[..m], &*self.wind) {
+                ok = false;
+                break;
+            }
+        }
+        ok = ok && self.teams[k].check_blown_up();
+        for c in 0..m {
+            let i = self.teams[k].agents[c];
+            if ok {
+                self.bodies[i] = self.teams[k].vehicle_state(c);
+            } else {
+                // The team is frozen where it was last finite (the failed step is not kept:
+                // the vehicles keep their last state).
+                self.diverged(i);
+            }
+        }
+        if !ok {
+            let why = self.teams[k].copies[0].failed.clone().unwrap_or_default();
+            let id = self.scn.topology.nodes[lead].clone();
+            self.event(format!("integrator_failed {id} {why}"));
+        }
+    }
+
+    /// The team agent `i` flies in, and its cable index there.
+    pub fn team_of(&self, i: usize) -> Option<(usize, usize)> {
+        self.teams
+            .iter()
+            .enumerate()
+            .find_map(|(k, t)| t.agents.iter().position(|&a| a == i).map(|c| (k, c)))
+    }
+
+    /// Agent `i` is a lumped open-loop vehicle (commands are thrust and moment).
+    pub fn is_lumped(&self, i: usize) -> bool {
+        self.scn.flights[i] == skein_core::scenario::FlightKind::OpenLoop
     }
 
     /// One control tick of the airship agent `i` (RK4 substeps), mirrored into `bodies`.

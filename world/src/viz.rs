@@ -36,6 +36,7 @@ pub struct Viz {
     pos: Vec<[f32; 3]>,
     /// Per agent, built once (airship runs): thrust, fins, and the four fin-angle series.
     airship_paths: Vec<[rerun::EntityPath; 6]>,
+    cable: crate::viz_cable::CableDraw,
 }
 
 fn rr_err(e: impl std::fmt::Display) -> SkeinError {
@@ -116,6 +117,12 @@ impl Viz {
                 if world.airship.is_some() {
                     plots.push(("fin deflection [deg]", "/plots/fins"));
                 }
+                if !world.teams.is_empty() {
+                    plots.push((
+                        "cable: log10 max |‖q‖ − 1|",
+                        "/plots/cable/log10_q_norm_err",
+                    ));
+                }
                 let title = match (swarm, world.airship.is_some()) {
                     (true, true) => "airship and swarm (NED)",
                     (false, true) => "airship (NED)",
@@ -169,6 +176,7 @@ impl Viz {
             strips: Vec::new(),
             paths: ids_paths(&scn.topology.nodes),
             pos: Vec::with_capacity(scn.n_agents()),
+            cable: Default::default(),
             airship_paths: scn
                 .topology
                 .nodes
@@ -374,23 +382,21 @@ impl Viz {
             }
         }
         self.log_airship(world)?;
-        for t in &world.teams {
-            // The cable as the segment vehicle → payload, and the payload itself.
-            let id = &self.ids[t.agent];
-            let v = Multirotor::view(&world.bodies[t.agent]).pos;
-            let p = t.payload();
-            let f = |x: &skein_core::math::Vec3| [x.x as f32, x.y as f32, x.z as f32];
-            rec.log(
-                format!("world/cables/{id}"),
-                &rerun::LineStrips3D::new([[f(&v), f(&p)]])
-                    .with_colors([rerun::Color::from_rgb(200, 200, 200)]),
-            )?;
-            rec.log(
-                format!("world/payloads/{id}"),
-                &rerun::Points3D::new([f(&p)])
-                    .with_radii([0.08])
-                    .with_colors([rerun::Color::from_rgb(255, 200, 0)]),
-            )?;
+        for (k, t) in world.teams.iter().enumerate() {
+            let cp = &t.copies[0];
+            if let Err(e) =
+                self.cable
+                    .log_team(rec, &format!("world/teams/{k}"), &t.sys, &cp.s, &cp.cmd)
+            {
+                tracing::warn!("rerun: {e}");
+            }
+            for cp in t.copies.iter().filter(|c| c.alive) {
+                let q = t.sys.diagnostics(&cp.s, &cp.cmd).q_norm_err;
+                rec.log(
+                    format!("plots/cable/log10_q_norm_err/{k}/{}", cp.name),
+                    &rerun::Scalars::single(q.max(1e-17).log10()),
+                )?;
+            }
         }
         if let Some(l) = world
             .leader_state()

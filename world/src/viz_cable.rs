@@ -1,11 +1,7 @@
-//! Rerun output of the cable runs (kept apart from `viz.rs`, which draws the formation
-//! runs): cables as line strips through their joints, link masses as points coloured by
-//! tension (blue slack → red at the reference tension), the payload as a box (a plate for the
-//! rigid payload), vehicles as boxes, and the energy and ‖q‖ − 1 series under `plots/`.
-//! The 3-D scene is NED (`ViewCoordinates::FRD`); the RK4 copy of a run is drawn 3 m east
-//! of the VI copy so both are visible.
-
-use std::path::Path;
+//! Drawing cables into a rerun recording, for the world's viewer (`viz.rs`) and the
+//! catenary analysis: cables as line strips through their joints, link masses as points
+//! coloured by tension (blue slack → red at the reference tension), the payload as a box (a
+//! plate for the rigid payload). The scene is NED (`ViewCoordinates::FRD`).
 
 use nalgebra::DVector;
 use skein_core::SkeinError;
@@ -27,34 +23,23 @@ fn heat(x: f64) -> rerun::Color {
     )
 }
 
-pub struct CableViz {
-    rec: rerun::RecordingStream,
-    ws: Option<(usize, Workspace, DVector<f64>)>,
-    tens: Vec<f64>,
-    joints: Vec<crate::dynamics::chain::JointBuf>,
-    t_ref: Option<f64>,
-}
+/// A recording of static cable shapes (the catenary analysis), scene in NED.
+pub struct StaticRecording(rerun::RecordingStream);
 
-impl CableViz {
-    pub fn new(path: &Path, name: &str) -> Result<Self, SkeinError> {
+impl StaticRecording {
+    pub fn create(path: &std::path::Path, name: &str) -> Result<Self, SkeinError> {
         let rec = rerun::RecordingStreamBuilder::new("skein")
             .recording_name(name.to_string())
             .save(path)
             .map_err(rr_err)?;
         rec.log_static("world", &rerun::ViewCoordinates::FRD())
             .map_err(rr_err)?;
-        Ok(Self {
-            rec,
-            ws: None,
-            tens: Vec::new(),
-            joints: Vec::new(),
-            t_ref: None,
-        })
+        Ok(Self(rec))
     }
 
     /// A static N-link shape with its catenary (catenary scenario).
     pub fn log_static_cable(
-        &mut self,
+        &self,
         case: usize,
         n: usize,
         joints: &[skein_core::math::Vec3],
@@ -65,7 +50,7 @@ impl CableViz {
         let (t1, t2) = cat.end_tensions();
         let tmax = t1.max(t2);
         let base = format!("world/case{case}/n{n}");
-        self.rec
+        self.0
             .log_static(
                 format!("{base}/cable"),
                 &rerun::LineStrips3D::new([joints.iter().map(p).collect::<Vec<_>>()])
@@ -77,7 +62,7 @@ impl CableViz {
             .windows(2)
             .map(|w| p(&((w[0] + w[1]) * 0.5)))
             .collect();
-        self.rec
+        self.0
             .log_static(
                 format!("{base}/masses"),
                 &rerun::Points3D::new(centres)
@@ -86,7 +71,7 @@ impl CableViz {
             )
             .map_err(rr_err)?;
         let curve: Vec<[f32; 3]> = cat.shape(200).iter().map(|(v, _)| p(v)).collect();
-        self.rec
+        self.0
             .log_static(
                 format!("world/case{case}/catenary"),
                 &rerun::LineStrips3D::new([curve])
@@ -97,19 +82,32 @@ impl CableViz {
         Ok(())
     }
 
-    /// One frame of a dynamic run.
-    pub fn log_system(
+    /// Flush to disk and close.
+    pub fn finish(self) -> Result<(), SkeinError> {
+        self.0.flush_blocking().map_err(rr_err)
+    }
+}
+
+/// Scratch for drawing a dynamic team (tensions need a solve of the coupled system).
+#[derive(Default)]
+pub struct CableDraw {
+    ws: Option<(usize, Workspace, DVector<f64>)>,
+    tens: Vec<f64>,
+    joints: Vec<crate::dynamics::chain::JointBuf>,
+    t_ref: Option<f64>,
+}
+
+impl CableDraw {
+    /// One frame of a team under `base` (its cables, link masses and payload).
+    pub fn log_team(
         &mut self,
-        name: &str,
-        t: f64,
+        rec: &rerun::RecordingStream,
+        base: &str,
         sys: &CableSystem,
         s: &DVector<f64>,
         u: &[EndInput],
     ) -> Result<(), SkeinError> {
-        let rec = &self.rec;
-        rec.set_duration_secs("sim_time", t);
-        let off = if name == "vi" { 0.0 } else { 3.0 };
-        let p = |v: &skein_core::math::Vec3| [v.x as f32, (v.y + off) as f32, v.z as f32];
+        let p = |v: &skein_core::math::Vec3| [v.x as f32, v.y as f32, v.z as f32];
         if self.ws.as_ref().is_none_or(|(d, _, _)| *d != sys.dim()) {
             self.ws = Some((sys.dim(), sys.workspace(), DVector::zeros(sys.state_len())));
         }
@@ -124,7 +122,6 @@ impl CableViz {
         let mut strips = Vec::with_capacity(sys.cables.len());
         let mut centres = Vec::with_capacity(sys.n_links());
         let mut colors = Vec::with_capacity(sys.n_links());
-        let mut vehicles = Vec::with_capacity(sys.cables.len());
         let mut g = 0;
         for c in 0..sys.cables.len() {
             let jb = &mut self.joints[c];
@@ -135,9 +132,7 @@ impl CableViz {
                 colors.push(heat(self.tens[g] / t_ref));
                 g += 1;
             }
-            vehicles.push(p(jb.last().expect("n + 1 joints")));
         }
-        let base = format!("world/{name}");
         rec.log(
             format!("{base}/cables"),
             &rerun::LineStrips3D::new(strips)
@@ -150,13 +145,6 @@ impl CableViz {
             &rerun::Points3D::new(centres)
                 .with_radii([0.015])
                 .with_colors(colors),
-        )
-        .map_err(rr_err)?;
-        let nv = vehicles.len();
-        rec.log(
-            format!("{base}/vehicles"),
-            &rerun::Boxes3D::from_centers_and_half_sizes(vehicles, vec![[0.15f32, 0.15, 0.03]; nv])
-                .with_labels([name.to_string()]),
         )
         .map_err(rr_err)?;
         let x = sys.base_x(s);
@@ -181,33 +169,5 @@ impl CableViz {
         )
         .map_err(rr_err)?;
         Ok(())
-    }
-
-    /// Time series: relative energy error and max |‖q‖ − 1| of one integrator's copy.
-    pub fn log_scalars(
-        &self,
-        name: &str,
-        t: f64,
-        energy_rel: f64,
-        q_norm_err: f64,
-    ) -> Result<(), SkeinError> {
-        self.rec.set_duration_secs("sim_time", t);
-        self.rec
-            .log(
-                format!("plots/energy_rel/{name}"),
-                &rerun::Scalars::single(energy_rel),
-            )
-            .map_err(rr_err)?;
-        self.rec
-            .log(
-                format!("plots/log10_q_norm_err/{name}"),
-                &rerun::Scalars::single(q_norm_err.max(1e-17).log10()),
-            )
-            .map_err(rr_err)?;
-        Ok(())
-    }
-
-    pub fn finish(self) {
-        let _ = self.rec.flush_blocking();
     }
 }

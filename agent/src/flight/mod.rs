@@ -5,13 +5,15 @@
 //! go through [`Flight::update`], so a lockstep run is bit-identical either way.
 //!
 //! - `multirotor.rs`: guidance (consensus) → SE(3) attitude control → rotor allocation;
-//! - `airship/`: take-off/landing guidance and L1 → NDI → allocation, with TECS.
+//! - `airship/`: take-off/landing guidance and L1 → NDI → allocation, with TECS;
+//! - `open_loop.rs`: the constant-thrust law of the §2.2.3 cable studies.
 
 pub mod airship;
 pub mod multirotor;
+pub mod open_loop;
 
 use skein_core::msg::{CmdMsg, LeaderMsg, ShareMsg, StateMsg};
-use skein_core::scenario::{Scenario, VehicleKind};
+use skein_core::scenario::{FlightKind, Scenario, VehicleKind};
 use skein_core::SkeinError;
 
 pub use airship::AirshipFlight;
@@ -61,9 +63,13 @@ impl Flight for AirshipFlight {
     }
 }
 
-/// The flight software agent `index` runs, chosen by its vehicle kind: consensus-guided
-/// SE(3) control for a multi-rotor, the NDI autopilot for the airship.
+/// The flight software agent `index` runs, chosen by its node's `flight` and else by its
+/// vehicle kind: consensus-guided SE(3) control for a multi-rotor, the NDI autopilot for the
+/// airship.
 pub fn build(scn: &Scenario, index: usize) -> Result<Box<dyn Flight>, SkeinError> {
+    if scn.flights[index] == FlightKind::OpenLoop {
+        return Ok(Box::new(open_loop::OpenLoopFlight::new(scn, index)?));
+    }
     Ok(match scn.kinds[index] {
         VehicleKind::Airship => match AirshipFlight::new(scn, index)? {
             Some(a) => Box::new(a),

@@ -1,57 +1,52 @@
-//! A cable team built from a cable scenario: m vehicles on N-link cables carrying a point or
-//! rigid payload, or one vehicle with a slung load (dissertation §2.1.2–2.1.3), as one coupled
-//! [`CableSystem`] with its initial state. The world integrates it; a vehicle's flight
-//! software may build its own copy from its own parameters.
+//! A cable team as one coupled [`CableSystem`] with its initial state, built from its
+//! scenario section: m vehicles on N-link cables carrying a point or rigid payload, or one
+//! vehicle with a slung load (dissertation §2.1.2–2.1.3). The world integrates it; a
+//! vehicle's flight software builds its own copy from its own parameters.
 
 use nalgebra::DVector;
-use skein_core::math::{Mat3, Vec3, GRAVITY};
-use skein_core::scenario_cable::{CableModel, CableScenario};
+use skein_core::math::{Mat3, Vec3};
+use skein_core::scenario::CableTeamSpec;
 
 use super::chain::{CableSystem, ChainError};
 use super::slung::{self, CableParams, VehicleMass};
 use super::{coop_point, coop_rigid};
 
-fn arr(a: [f64; 3]) -> Vec3 {
-    Vec3::new(a[0], a[1], a[2])
-}
-
-/// Build a dynamic cable scenario's coupled system and its initial state (panics on the
-/// catenary, which has no dynamics).
-pub fn build(scn: &CableScenario) -> Result<(CableSystem, DVector<f64>), ChainError> {
-    let r = &scn.raw;
-    let g = r.gravity.unwrap_or(GRAVITY);
-    let v = r.vehicles.as_ref().expect("validated");
-    let c = r.cable.as_ref().expect("validated");
-    let p = r.payload.as_ref().expect("validated");
-    let init = r.initial.as_ref().expect("validated");
-    let vm = VehicleMass {
-        mass: v.mass,
-        inertia: Mat3::from_diagonal(&arr(v.inertia)),
-    };
+/// The team of `spec` with vehicles of mass properties `vm`, under gravity `g`; `anchor` is
+/// the first vehicle's position, used when the spec gives no payload position (the payload
+/// then hangs straight below it).
+pub fn build(
+    spec: &CableTeamSpec,
+    vm: &VehicleMass,
+    anchor: Vec3,
+    g: f64,
+) -> Result<(CableSystem, DVector<f64>), ChainError> {
     let cp = CableParams {
-        links: c.links,
-        length: c.length,
-        link_mass: c.link_mass,
+        links: spec.links,
+        length: spec.length,
+        link_mass: spec.link_mass,
     };
-    let x0 = arr(init.payload_position);
-    let el = init.elevation_deg.to_radians();
-    Ok(match scn.model {
-        CableModel::Slung => {
-            let sys = slung::system(&vm, &cp, p.mass, g)?;
-            let s = slung::initial_state(&sys, x0, el);
-            (sys, s)
-        }
-        CableModel::CoopPoint => {
-            let sys = coop_point::system(v.count, &vm, &cp, p.mass, g)?;
-            let s = coop_point::initial_state(&sys, x0, el);
-            (sys, s)
-        }
-        CableModel::CoopRigid => {
-            let j = Mat3::from_diagonal(&arr(p.inertia.expect("validated")));
-            let sys = coop_rigid::system(v.count, &vm, &cp, p.mass, j, p.side.unwrap_or(1.0), g)?;
+    let m = spec.vehicles.len();
+    let x0 = spec
+        .payload_position
+        .map_or(anchor + Vec3::new(0.0, 0.0, spec.length), Vec3::from);
+    let el = spec.elevation_deg.to_radians();
+    let p = &spec.payload;
+    Ok(match p.inertia {
+        Some(j) => {
+            let j = Mat3::from_diagonal(&Vec3::from(j));
+            let sys = coop_rigid::system(m, vm, &cp, p.mass, j, p.side.unwrap_or(1.0), g)?;
             let s = coop_rigid::initial_state(&sys, x0, el);
             (sys, s)
         }
-        CableModel::Catenary => unreachable!(),
+        None if m == 1 => {
+            let sys = slung::system(vm, &cp, p.mass, g)?;
+            let s = slung::initial_state(&sys, x0, el);
+            (sys, s)
+        }
+        None => {
+            let sys = coop_point::system(m, vm, &cp, p.mass, g)?;
+            let s = coop_point::initial_state(&sys, x0, el);
+            (sys, s)
+        }
     })
 }

@@ -1,91 +1,230 @@
-//! A cable team in the one world: a closed-loop multi-rotor carrying a point payload on an
-//! N-link cable (dissertation §2.1.2–2.1.3), integrated as one coupled system by the
-//! Lie-group VI or RK4 (`CableWorld`). The vehicle is the same as a free one: its rotor-speed
-//! commands go through the same [`Propulsion`] (first-order motors, drag terms) to a thrust,
-//! a body torque and a drag force at its cable end; its flight software sees its own rigid
-//! state like any multi-rotor. No ground contact yet: a team starts and stays airborne.
+//! A cable team in the one world: m multi-rotors carrying a point or rigid payload on N-link
+//! cables (dissertation §2.1.2–2.1.3), integrated as one coupled system by the Lie-group VI
+//! or RK4 (§2.2). A closed-loop vehicle is the same as a free one: its rotor-speed commands
+//! go through the same [`Propulsion`] (first-order motors, drag terms) to a thrust, a body
+//! torque and a drag force at its cable end. An open-loop vehicle is a lumped mass under a
+//! commanded thrust and moment (the §2.2.3 studies). No ground contact: a team starts and
+//! stays airborne.
+//!
+//! `compare` integrators run as shadow copies of the team on the same commands: two worlds
+//! on the same inputs, so the VI and RK4 differ only in the integrator. The primary copy is
+//! the world's truth: the vehicles' states, what they sense, the viewer.
 
+use std::time::Instant;
+
+use nalgebra::DVector;
 use skein_core::math::{Mat3, UnitQuat, Vec3, Vec4, GRAVITY};
-use skein_core::scenario::{CableTeamSpec, Scenario};
+use skein_core::scenario::{CableTeam as TeamSpec, FlightKind, Scenario};
 
-use crate::cable_world::CableWorld;
-use crate::dynamics::chain::EndInput;
-use crate::dynamics::slung::{self, CableParams, VehicleMass};
+use crate::dynamics::chain::{CableSystem, EndInput, VehicleSense};
+use crate::dynamics::slung::{self, VehicleMass};
 use crate::dynamics::{MrState, Propulsion};
-use crate::integrators::lie_vi::{CableIntegrator, ViSettings};
+use crate::integrators::lie_vi::{
+    rk4_cable_step, vi_step, CableIntegrator, Rk4Workspace, ViSettings, ViWorkspace,
+};
 use crate::wind::Wind;
 
+/// One integrator's copy of the team.
+pub struct Copy {
+    pub name: &'static str,
+    pub integ: CableIntegrator,
+    pub s: DVector<f64>,
+    /// The state before the last step: a failed step is undone, so the copy stays finite.
+    last: DVector<f64>,
+    /// The end inputs in force (for the energy of the constant thrust).
+    pub cmd: Vec<EndInput>,
+    /// Per vehicle: rotor speeds, rpm (closed-loop vehicles).
+    pub rpm: Vec<Vec4>,
+    /// Integrating; `false` after an integrator error or a blow-up (`failed` says why).
+    pub alive: bool,
+    pub failed: Option<String>,
+    vw: ViWorkspace,
+    rw: Rk4Workspace,
+    pub iters_max: usize,
+    pub iters_sum: u64,
+    pub steps: u64,
+    pub step_secs: f64,
+}
+
+impl Copy {
+    /// Steps that needed the VI's exact-Jacobian Newton iteration.
+    pub fn exact_newton_steps(&self) -> u64 {
+        self.vw.exact_steps
+    }
+}
+
 pub struct CableTeam {
-    /// The vehicle's agent index.
-    pub agent: usize,
-    pub cw: CableWorld,
+    /// The vehicles' agent indices, in cable order.
+    pub agents: Vec<usize>,
+    pub sys: CableSystem,
+    /// Open-loop vehicles: commands are thrust and moment, no rotors.
+    pub lumped: bool,
+    /// `copies[0]` is the primary; the rest are the `compare` shadows.
+    pub copies: Vec<Copy>,
     prop: Propulsion,
-    /// Rotor speeds, rpm (the motors' state).
-    pub rpm: Vec4,
+    h: f64,
+    settings: ViSettings,
+}
+
+fn integrator(name: &str) -> (&'static str, CableIntegrator) {
+    if name == "rk4" {
+        ("rk4", CableIntegrator::Rk4)
+    } else {
+        ("vi", CableIntegrator::Vi)
+    }
 }
 
 impl CableTeam {
-    /// The team of `spec` with its vehicle at `pos` (NED), the payload hanging straight
-    /// below, rotors at the speed that holds the whole team up.
-    pub fn new(scn: &Scenario, agent: usize, spec: &CableTeamSpec, pos: [f64; 3]) -> Self {
+    /// The team of `team` laid out as its spec says (`pos`: the agents' `[initial]`
+    /// positions), at rest; closed-loop rotors at the speed that holds the team up.
+    pub fn new(scn: &Scenario, team: &TeamSpec, pos: &[[f64; 3]]) -> Self {
         let p = &scn.vehicle;
+        let spec = &team.spec;
         let vm = VehicleMass {
             mass: p.mass,
             inertia: Mat3::from_fn(|r, c| p.inertia[r][c]),
         };
-        let cp = CableParams {
-            links: spec.links,
-            length: spec.length,
-            link_mass: spec.link_mass,
-        };
-        let sys = slung::system(&vm, &cp, spec.payload_mass, GRAVITY)
-            .expect("cable team validated with the scenario");
-        let payload = Vec3::new(pos[0], pos[1], pos[2] + spec.length);
-        let s0 = slung::initial_state(&sys, payload, std::f64::consts::FRAC_PI_2);
-        let hover = (sys.total_mass() * GRAVITY / (4.0 * p.k_f)).sqrt();
-        let integ = if spec.integrator == "rk4" {
-            CableIntegrator::Rk4
-        } else {
-            CableIntegrator::Vi
-        };
+        let (sys, s0) =
+            crate::dynamics::team::build(spec, &vm, Vec3::from(pos[team.agents[0]]), GRAVITY)
+                .expect("cable team validated with the scenario");
+        let m = team.agents.len();
+        let hover = (sys.total_mass() * GRAVITY / (m as f64 * 4.0 * p.k_f)).sqrt();
+        let lumped = scn.flights[team.agents[0]] == FlightKind::OpenLoop;
+        let copies = std::iter::once(&spec.integrator)
+            .chain(&spec.compare)
+            .map(|n| {
+                let (name, integ) = integrator(n);
+                Copy {
+                    name,
+                    integ,
+                    s: s0.clone(),
+                    last: s0.clone(),
+                    // A lumped team starts under its trim (the open-loop law), so the energy
+                    // of the constant thrust is right from the first sample.
+                    cmd: if lumped {
+                        slung::hover_inputs(&sys)
+                    } else {
+                        vec![EndInput::default(); m]
+                    },
+                    rpm: vec![
+                        if lumped {
+                            Vec4::zeros()
+                        } else {
+                            Vec4::repeat(hover)
+                        };
+                        m
+                    ],
+                    alive: true,
+                    failed: None,
+                    vw: ViWorkspace::new(&sys),
+                    rw: Rk4Workspace::new(&sys),
+                    iters_max: 0,
+                    iters_sum: 0,
+                    steps: 0,
+                    step_secs: 0.0,
+                }
+            })
+            .collect();
         Self {
-            agent,
-            cw: CableWorld::new(
-                sys,
-                s0,
-                integ,
-                scn.raw.time.physics_dt,
-                ViSettings::default(),
-            ),
+            agents: team.agents.clone(),
+            sys,
+            lumped,
+            copies,
             prop: Propulsion::new(p),
-            rpm: Vec4::repeat(hover),
+            h: scn.raw.time.physics_dt,
+            settings: ViSettings {
+                tol: spec.vi.tol,
+                max_iter: spec.vi.max_iter,
+            },
         }
     }
 
-    /// One physics step at time `t` with the rotor command `cmd` (rpm, already saturated);
-    /// `false` when the integrator failed or the state stopped being finite.
-    pub fn step(&mut self, t: f64, cmd: &[f64; 4], wind: &dyn Wind) -> bool {
-        let v = self.cw.sense(0);
-        let r = v.attitude;
-        let v_rel = r.transpose() * (v.velocity - wind.velocity(t, &v.position));
-        let (fb, torque) = self.prop.wrench(&self.rpm, &v_rel);
-        // Thrust along −b3; the in-plane drag as a world force at the cable end.
-        let u = EndInput {
-            force: r * Vec3::new(fb.x, fb.y, 0.0),
-            thrust: -fb.z,
-            torque,
-        };
-        self.cw.command(0, u);
-        let h = self.cw.h;
-        for (w, c) in self.rpm.iter_mut().zip(cmd) {
-            *w += h * self.prop.rotor_rate(*c, *w);
+    /// One physics step at time `t`; `cmds[c]` is vehicle c's command in force: rotor speeds
+    /// (rpm, saturated) or, for a lumped vehicle, `[thrust, moment]`. `false` when the
+    /// primary's integrator failed or its state stopped being finite (a shadow that fails
+    /// stops, with `failed` set).
+    pub fn step(&mut self, t: f64, cmds: &[[f64; 4]], wind: &dyn Wind) -> bool {
+        let (sys, prop, h, set) = (&self.sys, &self.prop, self.h, &self.settings);
+        for (k, cp) in self.copies.iter_mut().enumerate() {
+            if !cp.alive {
+                continue;
+            }
+            for (c, cmd) in cmds.iter().enumerate() {
+                cp.cmd[c] = if self.lumped {
+                    EndInput {
+                        thrust: cmd[0],
+                        torque: Vec3::new(cmd[1], cmd[2], cmd[3]),
+                        ..EndInput::default()
+                    }
+                } else {
+                    let v = sys.vehicle_sense(&cp.s, c);
+                    let r = v.attitude;
+                    let v_rel = r.transpose() * (v.velocity - wind.velocity(t, &v.position));
+                    let (fb, torque) = prop.wrench(&cp.rpm[c], &v_rel);
+                    for (w, u) in cp.rpm[c].iter_mut().zip(cmd) {
+                        *w += h * prop.rotor_rate(*u, *w);
+                    }
+                    // Thrust along −b3; the in-plane drag as a world force at the cable end.
+                    EndInput {
+                        force: r * Vec3::new(fb.x, fb.y, 0.0),
+                        thrust: -fb.z,
+                        torque,
+                    }
+                };
+            }
+            cp.last.copy_from(&cp.s);
+            let t0 = Instant::now();
+            let r = match cp.integ {
+                CableIntegrator::Vi => {
+                    vi_step(sys, &mut cp.s, &cp.cmd, &cp.cmd, h, set, &mut cp.vw)
+                }
+                CableIntegrator::Rk4 => {
+                    rk4_cable_step(sys, &mut cp.s, &cp.cmd, h, &mut cp.rw).map(|()| 0)
+                }
+            };
+            cp.step_secs += t0.elapsed().as_secs_f64();
+            cp.steps += 1;
+            let why = match r {
+                Ok(it) => {
+                    cp.iters_max = cp.iters_max.max(it);
+                    cp.iters_sum += it as u64;
+                    (!cp.s.iter().all(|x| x.is_finite())).then(|| "state not finite".to_string())
+                }
+                Err(e) => Some(e.to_string()),
+            };
+            if let Some(why) = why {
+                cp.s.copy_from(&cp.last);
+                cp.alive = false;
+                cp.failed = Some(why);
+                if k == 0 {
+                    return false;
+                }
+            }
         }
-        self.cw.step().is_ok() && self.cw.state().iter().all(|x| x.is_finite())
+        true
     }
 
-    /// The vehicle's rigid state in the multi-rotor layout.
-    pub fn vehicle_state(&self) -> MrState {
-        let v = self.cw.sense(0);
+    /// Once per tick: a copy whose links have stretched by a tenth has blown up and stops
+    /// (a VI copy never gets there; RK4 may). `false` when the primary did.
+    pub fn check_blown_up(&mut self) -> bool {
+        for cp in self.copies.iter_mut().filter(|c| c.alive) {
+            let q = self.sys.diagnostics(&cp.s, &cp.cmd).q_norm_err;
+            if q.is_nan() || q > 0.1 {
+                cp.alive = false;
+                cp.failed = Some(format!("blown up: |q|-1 = {q:.3e}"));
+            }
+        }
+        self.copies[0].alive
+    }
+
+    /// What vehicle `c` senses in the primary copy.
+    pub fn sense(&self, c: usize) -> VehicleSense {
+        self.sys.vehicle_sense(&self.copies[0].s, c)
+    }
+
+    /// Vehicle `c`'s rigid state in the multi-rotor layout.
+    pub fn vehicle_state(&self, c: usize) -> MrState {
+        let v = self.sense(c);
         let q = UnitQuat::from_matrix(&v.attitude);
         let mut x = MrState::zeros();
         x.fixed_rows_mut::<3>(0).copy_from(&v.position);
@@ -95,19 +234,68 @@ impl CableTeam {
         x[8] = q.j;
         x[9] = q.k;
         x.fixed_rows_mut::<3>(10).copy_from(&v.rate);
-        x.fixed_rows_mut::<4>(13).copy_from(&self.rpm);
+        x.fixed_rows_mut::<4>(13).copy_from(&self.copies[0].rpm[c]);
         x
     }
 
-    /// The payload's swing: the angle of the vehicle's last link from the vertical, rad.
+    /// The largest swing over the vehicles: the angle of a last link from the vertical, rad.
     pub fn swing(&self) -> f64 {
-        let d = self.cw.sense(0).cable_direction;
-        d.z.clamp(-1.0, 1.0).acos()
+        (0..self.agents.len())
+            .map(|c| self.sense(c).cable_direction.z.clamp(-1.0, 1.0).acos())
+            .fold(0.0, f64::max)
     }
 
-    /// Payload position, NED.
+    /// Payload position (its CG), NED.
     pub fn payload(&self) -> Vec3 {
-        let v = self.cw.sense(0);
-        v.position + v.attachment_relative
+        self.sys.base_x(&self.copies[0].s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skein_core::math::GRAVITY;
+
+    /// A lumped team holds its open-loop command over 100 steps: finite, the payload about a
+    /// cable length away and below the vehicle; the VI keeps the links unit length.
+    #[test]
+    fn open_loop_team_steps_and_keeps_unit_links() {
+        let (sys, s0) = slung::dissertation_single(4, GRAVITY);
+        let hover = slung::hover_inputs(&sys)[0];
+        let mut cp = Copy {
+            name: "vi",
+            integ: CableIntegrator::Vi,
+            last: s0.clone(),
+            s: s0,
+            cmd: vec![hover],
+            rpm: vec![Vec4::zeros()],
+            alive: true,
+            failed: None,
+            vw: ViWorkspace::new(&sys),
+            rw: Rk4Workspace::new(&sys),
+            iters_max: 0,
+            iters_sum: 0,
+            steps: 0,
+            step_secs: 0.0,
+        };
+        for _ in 0..100 {
+            vi_step(
+                &sys,
+                &mut cp.s,
+                &cp.cmd,
+                &cp.cmd,
+                1e-3,
+                &ViSettings::default(),
+                &mut cp.vw,
+            )
+            .unwrap();
+        }
+        let v = sys.vehicle_sense(&cp.s, 0);
+        assert!((v.attachment_relative.norm() - 1.0).abs() < 0.2);
+        assert!(
+            v.cable_direction.dot(&Vec3::z()) > 0.0,
+            "load below the vehicle"
+        );
+        assert!(sys.diagnostics(&cp.s, &cp.cmd).q_norm_err < 1e-12);
     }
 }
