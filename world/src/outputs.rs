@@ -556,7 +556,7 @@ impl Outputs {
         }
         // The formation metrics mean nothing when nobody flies a formation (a lone airship,
         // open-loop cable vehicles): they are left out, and a criterion on one fails.
-        if !(0..n).any(|i| world.in_formation(i) && !world.is_airship(i)) {
+        if !world.flies_formation() {
             metrics.retain(|(k, _)| {
                 !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
             });
@@ -586,7 +586,7 @@ impl Outputs {
         // One row per phase: the settle time next to the graph's λ_min(L+G) and Fiedler value
         // (the dissertation's scenario-2 comparison).
         let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
-        let formation = (0..n).any(|i| world.in_formation(i) && !world.is_airship(i));
+        let formation = world.flies_formation();
         for (k, ph) in world.scn.phases.iter().enumerate().filter(|_| formation) {
             let p = format!("phase{k}_{}", ph.formation);
             s.push_str(&format!(

@@ -275,6 +275,10 @@ impl WorldCore {
             || self.is_lumped(i)
             || (self.is_airship(i) && self.multirotors().next().is_some()))
     }
+    /// Some multi-rotor flies a formation (and the leader and the graph mean something).
+    pub fn flies_formation(&self) -> bool {
+        (0..self.n()).any(|i| self.in_formation(i) && !self.is_airship(i))
+    }
     /// The airship's agent index, if one flies.
     pub fn airship_index(&self) -> Option<usize> {
         (0..self.n()).find(|&i| self.is_airship(i))

@@ -107,11 +107,11 @@ impl Viz {
                 // One blueprint composed from the kinds present.
                 let mut plots: Vec<(&str, &str)> = Vec::new();
                 let swarm = world.multirotors().next().is_some();
-                if swarm {
+                if world.flies_formation() {
                     plots.push(("formation error [m]", "/plots/formation_error"));
                 }
                 plots.push(("altitude [m]", "/plots/altitude"));
-                if swarm {
+                if world.multirotors().any(|i| !world.is_lumped(i)) {
                     plots.push(("mean rotor speed [rpm]", "/plots/rotor_rpm"));
                 }
                 if world.airship.is_some() {
@@ -126,7 +126,8 @@ impl Viz {
                 let title = match (swarm, world.airship.is_some()) {
                     (true, true) => "airship and swarm (NED)",
                     (false, true) => "airship (NED)",
-                    _ => "swarm (NED)",
+                    _ if world.flies_formation() => "swarm (NED)",
+                    _ => "cable team (NED)",
                 };
                 blueprint(title, &plots)
             });
@@ -398,10 +399,7 @@ impl Viz {
                 )?;
             }
         }
-        if let Some(l) = world
-            .leader_state()
-            .filter(|_| world.multirotors().next().is_some())
-        {
+        if let Some(l) = world.leader_state().filter(|_| world.flies_formation()) {
             rec.log(
                 "world/leader",
                 &rerun::Points3D::new([[l.pos[0] as f32, l.pos[1] as f32, l.pos[2] as f32]])
@@ -412,6 +410,9 @@ impl Viz {
         }
         // Live graph: edges of the current phase whose two ends are alive and heard last tick.
         self.strips.clear();
+        if !world.flies_formation() {
+            return Ok(());
+        }
         let phase = world.phase().min(self.edges.len() - 1);
         for &(j, i) in &self.edges[phase] {
             let up = |k: usize| world.status[k] != AgentStatus::Lost;
