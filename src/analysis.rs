@@ -1,6 +1,6 @@
 //! `skein run` on an analysis file (`[analysis]`): studies with no vehicles and no clock,
 //! run in this process with a run's outputs (`metrics.csv`, `events.log`, `summary.toml` with
-//! metrics and `[criteria.rules]`, `recording.rrd`, `plots/`).
+//! metrics and `[criteria]`, `recording.rrd`, `plots/`).
 //!
 //! The catenary (dissertation §2.1.1.1, Fig. 2.6): for each case and N the N-link static
 //! equilibrium (each link along the tension at its centre) is compared with eq. 2.6–2.7 at

@@ -132,16 +132,19 @@ fn distributed_and_inproc_cable_runs_are_bit_identical() {
         let d = TempDir::new("cable-short");
         // 2 s; the criteria are for the full run, so keep only one that holds over 2 s.
         let src = std::fs::read_to_string(common::root().join(shipped)).unwrap();
-        let rules = src.find("[criteria.rules]").unwrap();
-        let end = src[rules..].find("\n\n").map_or(src.len(), |k| rules + k);
-        let block = src[rules..end].to_string();
+        // `[criteria]` is the files' last section.
+        let rules = src.find("[criteria]").unwrap();
+        let block = src[rules..].to_string();
         let p = common::scenario_variant(
             &d,
             shipped,
             "short.toml",
             &[
                 ("duration = ", "duration = 2.0 # was "),
-                (&block, "[criteria.rules]\nvi_unit_links = { metric = \"vi_q_norm_err_max\", max = 1e-12 }"),
+                (
+                    &block,
+                    "[criteria]\nvi_unit_links = { metric = \"vi_q_norm_err_max\", max = 1e-12 }",
+                ),
             ],
         );
         let (a, _b, _) = common::distributed_equals_inproc(&p.display().to_string(), "cable");
@@ -285,7 +288,7 @@ fn bad_cable_scenarios_exit_2_naming_file_line_and_field() {
     }
     let cases = [
         ("name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = nan\nmass = 0.1\nlinks = [10]\n", "analysis.catenary[0].length", 6),
-        ("name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria.rules]\nc = { metric = \"m\" }\n", "criteria.rules.c", 11),
+        ("name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria]\nc = { metric = \"m\" }\n", "criteria.c", 11),
     ];
     for (i, (src, field, line)) in cases.iter().enumerate() {
         let p = dir.write(&format!("an{i}.toml"), src);
@@ -309,7 +312,7 @@ fn bad_cable_scenarios_exit_2_naming_file_line_and_field() {
     // A rule on a metric the analysis does not produce fails (no data is no pass).
     let p = dir.write(
         "an_nodata.toml",
-        "name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria.rules]\nc = { metric = \"no_such_metric\", max = 1.0 }\n",
+        "name = \"x\"\n\n[[analysis.catenary]]\nstart = [0.0, 0.0, 0.0]\nend = [1.0, 0.0, 0.0]\nlength = 2.0\nmass = 0.1\nlinks = [10]\n\n[criteria]\nc = { metric = \"no_such_metric\", max = 1.0 }\n",
     );
     let o = dir.join("nodata");
     let out = run(

@@ -193,10 +193,12 @@ fn a_criterion_without_data_fails() {
         "scenarios/demo/hover8.toml",
         "nodata.toml",
         &[(
-            "commands_rejected = 0\n",
-            "commands_rejected = 0\nmax_eso_error = 0.1\nsettle_time_constants = 4.0\n\
-             rules = { nothing = { metric = \"no_such_metric\", max = 1.0 }, \
-             alive = { metric = \"agents_alive\", min = 8.0 } }\n",
+            "[criteria]\n",
+            "[criteria]\neso_tracks_disturbance = { metric = \"eso_rel_error_max\", max = 0.1 }\n\
+             settle_time_constants = 4.0\n\
+             transition_settles = { metric = \"settle_margin_min_s\", min = 0.0 }\n\
+             nothing = { metric = \"no_such_metric\", max = 1.0 }\n\
+             alive = { metric = \"agents_alive\", min = 8.0 }\n",
         )],
     );
     let out = TempDir::new("no-data-run");
@@ -221,11 +223,11 @@ fn a_rule_with_both_limits_is_bad_input() {
         "scenarios/demo/hover8.toml",
         "bad.toml",
         &[(
-            "commands_rejected = 0\n",
-            "commands_rejected = 0\nrules = { r = { metric = \"ticks\", max = 1.0, min = 0.0 } }\n",
+            "[criteria]\n",
+            "[criteria]\nr = { metric = \"ticks\", max = 1.0, min = 0.0 }\n",
         )],
     );
-    common::assert_check_fails(&p, "criteria.rules.r");
+    common::assert_check_fails(&p, "criteria.r");
 }
 
 /// The multi-rotor flight software builds its SE(3) and allocation from its own parameter set

@@ -704,47 +704,23 @@ impl Default for RecordingSpec {
     }
 }
 
-/// Pass criteria; each present entry becomes a `[criteria]` row of `summary.toml`.
+/// `[criteria]`: every criterion in the one generic form, `name = { metric = "…", max = … }`
+/// (or `min`), on any metric of `summary.toml`; a metric that produced no data fails. Beside
+/// them, the parameters of the settle-time metrics.
 #[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct CriteriaSpec {
-    /// Max over agents of the final distance to x0 + Δ_i, m.
-    pub final_formation_error: Option<f64>,
-    /// Every vehicle's final altitude must be at least this, m.
-    pub min_final_altitude: Option<f64>,
-    /// Max number of rejected commands.
-    pub commands_rejected: Option<f64>,
-    /// Max number of dropped messages.
-    pub messages_dropped: Option<f64>,
     /// Band on the worst formation error that counts as settled, m (default 0.5).
     pub settle_band: Option<f64>,
     /// Settling band as a fraction of the transient's peak excursion (0.05 = 5% settling);
     /// the band is the larger of this and `settle_band`.
     pub settle_fraction: Option<f64>,
-    /// Every phase after the first must settle within this many time constants 1/σ of its
-    /// graph's slowest H* mode (eq. 4.10): 4 is the 2% settling time of that mode.
+    /// Each phase after the first has a settle-time limit of this many time constants 1/σ of
+    /// its graph's slowest H* mode (eq. 4.10): 4 is the 2% settling time of that mode.
     pub settle_time_constants: Option<f64>,
-    /// An absolute cap on every phase's settle time, s (with or without the above).
+    /// An absolute cap on every phase's settle-time limit, s.
     pub max_settle_time: Option<f64>,
-    /// Largest steady formation offset allowed in any phase after the first, m.
-    pub max_steady_offset: Option<f64>,
-    /// Largest relative ESO error (Σ‖d̂ − d‖/Σ‖d‖, steady part of each phase).
-    pub max_eso_error: Option<f64>,
-    /// Closest approach between two vehicles must stay above this, m (no collision).
-    pub min_separation: Option<f64>,
-    /// Every released vehicle recovers to a hover (speed < 0.5 m/s, climb rate < 0.2 m/s, for
-    /// 2 s) within this many seconds of its release.
-    pub max_recovery_time: Option<f64>,
-    /// Largest altitude a released vehicle loses below its release altitude, m.
-    pub max_drop_altitude_loss: Option<f64>,
-    /// Largest change of the host's roll or pitch within 10 s of a release, deg.
-    pub max_host_attitude_excursion_deg: Option<f64>,
-    /// Largest payload swing (last cable link from the vertical) of any cable team, deg.
-    pub max_payload_swing_deg: Option<f64>,
-    /// Criteria in the one generic form, on any metric of `summary.toml`:
-    /// `[criteria.rules] name = { metric = "…", max = … }` (or `min`). A metric that produced
-    /// no data fails.
-    #[serde(default)]
+    /// The criteria, by name.
+    #[serde(flatten)]
     pub rules: BTreeMap<String, RuleSpec>,
 }
 
@@ -1030,7 +1006,7 @@ impl Scenario {
             ));
         }
         for (name, r) in &raw.criteria.rules {
-            let f = format!("criteria.rules.{name}");
+            let f = format!("criteria.{name}");
             match (r.max, r.min) {
                 (Some(v), None) | (None, Some(v)) if v.is_finite() => {}
                 (Some(_), Some(_)) | (None, None) => {

@@ -196,31 +196,14 @@ impl Default for AirshipControlSpec {
     }
 }
 
-/// Pass criteria; each present entry becomes a `[criteria]` row of `summary.toml`.
+/// Parameters of the airship mission metrics (the criteria on them are in `[criteria]`).
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AirshipCriteria {
-    /// Largest per-leg cross-track RMS after the turn transient, m.
-    pub max_leg_xtrack_rms: Option<f64>,
     /// Seconds after a waypoint switch excluded from the cross-track RMS (turn transient).
     pub turn_transient: Option<f64>,
-    /// Largest altitude error in waypoint mode after the turn transient, m.
-    pub max_altitude_error: Option<f64>,
-    /// Landing distance from the start, m.
-    pub max_landing_distance: Option<f64>,
-    /// Touch-down speed, m/s.
-    pub max_touchdown_speed: Option<f64>,
-    /// Largest heading error from into-the-wind during take-off climb and landing descent, deg
-    /// (only evaluated when there is wind).
-    pub max_heading_error_deg: Option<f64>,
-    /// Largest airspeed error from the leg's airspeed (raised, as the flight software raises
-    /// it, to keep `min_ground_speed` in the scenario's wind) in waypoint mode after the
-    /// transient (legs that turn, change altitude or change airspeed), m/s.
-    pub max_airspeed_error: Option<f64>,
-    /// `mission.hold`: largest distance of the CG from the hold point from `station_settle`
-    /// s after it first came within 1 m of it, m.
-    pub max_station_error: Option<f64>,
-    /// Seconds after first reaching the hold point left out of the station error (20).
+    /// `mission.hold`: seconds after the CG first came within 1 m of the hold point left out
+    /// of the station error (20).
     pub station_settle: Option<f64>,
 }
 

@@ -91,11 +91,10 @@ fn yes() -> bool {
     true
 }
 
-/// `[criteria.rules]`, as for a run.
+/// `[criteria]`, as for a run: `name = { metric = "…", max | min = … }`.
 #[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct AnalysisCriteria {
-    #[serde(default)]
+    #[serde(flatten)]
     pub rules: BTreeMap<String, RuleSpec>,
 }
 
@@ -171,7 +170,7 @@ impl Analysis {
         for (k, c) in &a.raw.criteria.rules {
             if c.max.is_none() == c.min.is_none() {
                 return Err(a.error(
-                    &format!("criteria.rules.{k}"),
+                    &format!("criteria.{k}"),
                     "give exactly one of `max` or `min`".into(),
                 ));
             }

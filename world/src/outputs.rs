@@ -439,66 +439,43 @@ impl Outputs {
                 .map_or(f64::NAN, |(_, v)| *v)
         };
         let cr = &world.scn.raw.criteria;
-        // (name, value, limit, pass)
-        let mut crit: Vec<(String, f64, f64, bool)> = Vec::new();
-        if let Some(l) = cr.final_formation_error {
-            let v = get("final_formation_error");
-            crit.push(("final_formation_error".into(), v, l, v <= l));
-        }
-        if let Some(l) = cr.min_final_altitude {
-            let v = get("min_final_altitude");
-            crit.push(("all_airborne".into(), v, l, v >= l && live.len() == n));
-        }
-        if let Some(l) = cr.commands_rejected {
-            let v = get("commands_rejected");
-            crit.push(("commands_rejected".into(), v, l, v <= l));
-        }
-        if let Some(l) = cr.messages_dropped {
-            let v = get("messages_dropped");
-            crit.push(("messages_dropped".into(), v, l, v <= l));
-        }
         let over_phases = |suffix: &str| -> f64 {
             // Worst value over the phases after the first (the take-off phase is excluded);
-            // NaN (never settled) wins.
+            // NaN (never settled, no such phase) wins: no data is no pass.
             let vals: Vec<f64> = metrics
                 .iter()
                 .filter(|(k, _)| k.ends_with(suffix) && !k.starts_with("phase0_"))
                 .map(|(_, v)| *v)
                 .collect();
-            // No data is no pass: a criterion whose metric was never measured fails.
             if vals.is_empty() || vals.iter().any(|v| v.is_nan()) {
                 f64::NAN
             } else {
                 vals.iter().copied().fold(0.0, f64::max)
             }
         };
-        // Every transition settles within its own graph's limit (one criterion per phase
-        // after the take-off).
-        let mut settle_crit: Vec<(String, f64, f64)> = Vec::new();
-        if cr.settle_time_constants.is_some() || cr.max_settle_time.is_some() {
-            let n_ph = world.scn.phases.len();
-            for (k, ph) in world.scn.phases.iter().enumerate().skip(1) {
-                let p = format!("phase{k}_{}", ph.formation);
-                settle_crit.push((
-                    format!("{p}_settles"),
-                    get(&format!("{p}_settle_s")),
-                    get(&format!("{p}_settle_limit_s")),
-                ));
-            }
-            if n_ph < 2 {
-                settle_crit.push(("transition_settles".into(), f64::NAN, f64::NAN));
-            }
+        // Every transition settles within its own graph's limit: the smallest margin over the
+        // phases after the take-off (NaN when one never settled or has no limit).
+        let mut margin = f64::NAN;
+        for (k, ph) in world.scn.phases.iter().enumerate().skip(1) {
+            let p = format!("phase{k}_{}", ph.formation);
+            let m = get(&format!("{p}_settle_limit_s")) - get(&format!("{p}_settle_s"));
+            margin = if k == 1 || m.is_nan() {
+                m
+            } else {
+                margin.min(m)
+            };
         }
-        // NaN (never settled, or no limit) fails.
-        crit.extend(settle_crit.into_iter().map(|(k, v, l)| (k, v, l, v <= l)));
-        if let Some(l) = cr.max_steady_offset {
-            let v = over_phases("_steady_offset_m");
-            crit.push(("steady_offset".into(), v, l, v <= l));
-        }
-        if let Some(l) = cr.max_eso_error {
-            let v = over_phases("_eso_rel_error");
-            crit.push(("eso_tracks_disturbance".into(), v, l, v <= l));
-        }
+        let aggregates = [
+            ("settle_margin_min_s", margin),
+            ("steady_offset_max_m", over_phases("_steady_offset_m")),
+            ("eso_rel_error_max", over_phases("_eso_rel_error")),
+            // Every vehicle airborne: a lost one counts as down.
+            (
+                "min_final_altitude_all",
+                if live.len() == n { alt_min } else { 0.0 },
+            ),
+        ];
+        metrics.extend(aggregates.iter().map(|(k, v)| (k.to_string(), *v)));
         if let Some(d) = &self.docking {
             metrics.extend(d.finish(world));
         }
@@ -508,64 +485,41 @@ impl Outputs {
                 self.events.write(t, &e);
             }
         }
+        if let (Some(a), Some(i)) = (&self.airship, world.airship_index()) {
+            metrics.extend(a.finish(&world.wind_at(i)));
+        }
+        // The formation metrics mean nothing when nobody flies a formation (a lone airship,
+        // open-loop cable vehicles): they are left out, and a criterion on one fails.
+        if !world.flies_formation() {
+            metrics.retain(|(k, _)| {
+                !(k.starts_with("phase")
+                    || k.contains("formation")
+                    || k == "min_separation_m"
+                    || k == "settle_margin_min_s"
+                    || k == "steady_offset_max_m"
+                    || k == "eso_rel_error_max")
+            });
+        }
         let get = |k: &str| {
             metrics
                 .iter()
                 .find(|(m, _)| m == k)
                 .map_or(f64::NAN, |(_, v)| *v)
         };
-        for (name, limit, metric) in [
-            (
-                "every_release_recovers",
-                cr.max_recovery_time,
-                "recovery_time_max_s",
-            ),
-            (
-                "drop_altitude_loss",
-                cr.max_drop_altitude_loss,
-                "drop_altitude_loss_max_m",
-            ),
-            (
-                "host_attitude_at_release",
-                cr.max_host_attitude_excursion_deg,
-                "host_attitude_excursion_max_deg",
-            ),
-            (
-                "payload_swing",
-                cr.max_payload_swing_deg,
-                "payload_swing_max_deg",
-            ),
-        ] {
-            if let Some(l) = limit {
-                let v = get(metric);
-                crit.push((name.into(), v, l, v <= l));
-            }
-        }
-        for (name, r) in &cr.rules {
-            let v = get(&r.metric);
-            let (l, pass) = match (r.max, r.min) {
-                (Some(l), _) => (l, v <= l),
-                (_, Some(l)) => (l, v >= l),
-                _ => (f64::NAN, false),
-            };
-            crit.push((name.clone(), v, l, pass));
-        }
-        if let Some(l) = cr.min_separation {
-            let v = get("min_separation_m");
-            crit.push(("no_collision".into(), v, l, v >= l));
-        }
-        // The formation metrics mean nothing when nobody flies a formation (a lone airship,
-        // open-loop cable vehicles): they are left out, and a criterion on one fails.
-        if !world.flies_formation() {
-            metrics.retain(|(k, _)| {
-                !(k.starts_with("phase") || k.contains("formation") || k == "min_separation_m")
-            });
-        }
-        if let (Some(a), Some(i)) = (&self.airship, world.airship_index()) {
-            let (m, c) = a.finish(&world.wind_at(i));
-            metrics.extend(m);
-            crit.extend(c.into_iter().map(|(k, v, l, p)| (k.to_string(), v, l, p)));
-        }
+        // (name, value, limit, pass): every criterion in the one generic form.
+        let crit: Vec<(String, f64, f64, bool)> = cr
+            .rules
+            .iter()
+            .map(|(name, r)| {
+                let v = get(&r.metric);
+                let (l, pass) = match (r.max, r.min) {
+                    (Some(l), _) => (l, v <= l),
+                    (_, Some(l)) => (l, v >= l),
+                    _ => (f64::NAN, false),
+                };
+                (name.clone(), v, l, pass)
+            })
+            .collect();
         let pass = crit.iter().all(|c| c.3);
         let mut s = String::new();
         s.push_str(&format!(

@@ -19,9 +19,6 @@ use crate::sim::WorldCore;
 /// out of the cross-track RMS, rad.
 const TURN: f64 = 0.35;
 
-/// A `[criteria]` row: name, value, limit, pass.
-pub type Criterion = (&'static str, f64, f64, bool);
-
 /// One recorded tick.
 #[derive(Debug, Clone, Copy)]
 struct Row {
@@ -134,12 +131,11 @@ impl AirshipMetrics {
         }
     }
 
-    /// Metrics and criteria rows `(name, value, limit, pass)`.
-    pub fn finish(&self, wind: &Vec3) -> (Vec<(String, f64)>, Vec<Criterion>) {
+    /// The mission metrics (none before the mission started, so a criterion on one fails).
+    pub fn finish(&self, wind: &Vec3) -> Vec<(String, f64)> {
         let mut m = Vec::new();
-        let mut crit = Vec::new();
         let (Some(start), Some(last)) = (self.start, self.rows.last()) else {
-            return (m, crit);
+            return m;
         };
         let c = &self.spec.criteria;
         let transient = c.turn_transient.unwrap_or(20.0);
@@ -218,9 +214,6 @@ impl AirshipMetrics {
                     .fold(f64::NAN, |a: f64, e| if a.is_nan() { e } else { a.max(e) })
             });
             m.push(("max_station_error_m".into(), err));
-            if let Some(l) = c.max_station_error {
-                crit.push(("station_keeping", err, l, err <= l));
-            }
         }
         m.push(("max_leg_xtrack_rms_m".into(), worst_rms));
         m.push(("max_altitude_error_m".into(), alt_err));
@@ -238,7 +231,7 @@ impl AirshipMetrics {
             .iter()
             .skip_while(|r| r.mode < 2)
             .find(|r| r.gear_contact)
-            .map_or(f64::NAN, |r| r.vel.z);
+            .map_or(f64::NAN, |r| r.vel.z.abs());
         m.push(("touchdown_speed_mps".into(), td));
         let td_dist = self
             .rows
@@ -269,20 +262,6 @@ impl AirshipMetrics {
         if windy {
             m.push(("heading_into_wind_error_deg".into(), head_err));
         }
-        let mut push = |name: &'static str, v: f64, lim: Option<f64>, le: bool| {
-            if let Some(l) = lim {
-                let pass = if le { v <= l } else { v >= l };
-                crit.push((name, v, l, pass && v.is_finite()));
-            }
-        };
-        push("leg_cross_track_rms", worst_rms, c.max_leg_xtrack_rms, true);
-        push("altitude_hold", alt_err, c.max_altitude_error, true);
-        push("airspeed_hold", speed_err, c.max_airspeed_error, true);
-        push("landing_distance", land_dist, c.max_landing_distance, true);
-        push("touchdown_speed", td.abs(), c.max_touchdown_speed, true);
-        if windy {
-            push("heading_into_wind", head_err, c.max_heading_error_deg, true);
-        }
-        (m, crit)
+        m
     }
 }
