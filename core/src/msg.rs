@@ -88,11 +88,22 @@ pub struct StateMsg {
 }
 
 /// What a vehicle on a cable senses of it: the unit direction of its last link (toward the
-/// load, world NED) and the payload attachment point relative to itself (world, m).
+/// load, world NED), that link's rate and tension, the payload attachment point relative to
+/// itself (world, m), and the payload's state.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CableObs {
     pub direction: [f64; 3],
+    /// Angular velocity of the last link, world frame, rad/s (the direction's rate is
+    /// `rate × direction`).
+    pub rate: [f64; 3],
+    /// Tension at the last link's centre, N.
+    pub tension: f64,
     pub attachment: [f64; 3],
+    /// The payload: position (its CG), velocity, and attitude (w, x, y, z; identity for a
+    /// point payload), NED.
+    pub payload_pos: [f64; 3],
+    pub payload_vel: [f64; 3],
+    pub payload_quat: [f64; 4],
 }
 
 /// Most vehicles a proximity sensor reports.

@@ -370,13 +370,7 @@ impl WorldCore {
             nearby,
             docked: self.is_docked(i),
             agl: self.model.terrain.height_above(v.pos.x, v.pos.y, v.pos.z),
-            cable: self.team_of(i).map(|(k, c)| {
-                let c = self.teams[k].sense(c);
-                skein_core::msg::CableObs {
-                    direction: c.cable_direction.into(),
-                    attachment: c.attachment_relative.into(),
-                }
-            }),
+            cable: self.team_of(i).map(|(k, c)| self.teams[k].observe(c)),
         }
     }
 
@@ -614,6 +608,9 @@ impl WorldCore {
             }
         }
         ok = ok && self.teams[k].check_blown_up();
+        if ok {
+            self.teams[k].update_tensions();
+        }
         for c in 0..m {
             let i = self.teams[k].agents[c];
             if ok {
@@ -901,6 +898,17 @@ mod tests {
         let c = st.cable.expect("the load vehicle senses its cable");
         assert!((Vec3::from(c.direction) - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
         assert!((Vec3::from(c.attachment) - Vec3::new(0.0, 0.0, 1.0)).norm() < 1e-9);
+        // At rest the last link carries the payload and the 9.5 links below its centre:
+        // (0.5 + 9.5 × 0.01) kg × g.
+        let t = (0.5 + 9.5 * 0.01) * skein_core::math::GRAVITY;
+        assert!(
+            (c.tension - t).abs() < 1e-6 * t,
+            "tension {} vs {t}",
+            c.tension
+        );
+        assert!(Vec3::from(c.rate).norm() < 1e-12);
+        assert!((Vec3::from(c.payload_pos) - Vec3::new(0.0, 40.0, -19.0)).norm() < 1e-9);
+        assert_eq!(c.payload_quat, [1.0, 0.0, 0.0, 0.0]);
         assert!((st.agl - 20.0).abs() < 1e-9, "agl {}", st.agl);
         let uav1 = agent(&w, "uav1").unwrap();
         let st = w.sense(uav1);

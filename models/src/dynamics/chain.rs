@@ -404,6 +404,11 @@ impl CableSystem {
         }
     }
 
+    /// Global index of cable `c`'s last link (the one at its vehicle).
+    pub fn last_link(&self, c: usize) -> usize {
+        self.link_off[c] + self.cables[c].links - 1
+    }
+
     /// The sensed view of vehicle `c` (see [`VehicleSense`]).
     pub fn vehicle_sense(&self, s: &DVector<f64>, c: usize) -> VehicleSense {
         let x = self.base_x(s);

@@ -64,6 +64,11 @@ pub struct CableTeam {
     prop: Propulsion,
     h: f64,
     settings: ViSettings,
+    /// Per vehicle: the tension of its last link in the primary, N, as of the last tick.
+    pub tension: Vec<f64>,
+    ws: crate::dynamics::chain::Workspace,
+    sd: DVector<f64>,
+    tens: Vec<f64>,
 }
 
 fn integrator(name: &str) -> (&'static str, CableIntegrator) {
@@ -99,13 +104,10 @@ impl CableTeam {
                     integ,
                     s: s0.clone(),
                     last: s0.clone(),
-                    // A lumped team starts under its trim (the open-loop law), so the energy
-                    // of the constant thrust is right from the first sample.
-                    cmd: if lumped {
-                        slung::hover_inputs(&sys)
-                    } else {
-                        vec![EndInput::default(); m]
-                    },
+                    // The team starts under its trim (the open-loop law; the rotors' hover), so
+                    // the energy of the constant thrust and the tensions are right from the
+                    // first sample.
+                    cmd: slung::hover_inputs(&sys),
                     rpm: vec![
                         if lumped {
                             Vec4::zeros()
@@ -125,7 +127,11 @@ impl CableTeam {
                 }
             })
             .collect();
-        Self {
+        let mut t = Self {
+            tension: vec![0.0; m],
+            ws: sys.workspace(),
+            sd: DVector::zeros(sys.state_len()),
+            tens: Vec::with_capacity(sys.n_links()),
             agents: team.agents.clone(),
             sys,
             lumped,
@@ -136,6 +142,38 @@ impl CableTeam {
                 tol: spec.vi.tol,
                 max_iter: spec.vi.max_iter,
             },
+        };
+        t.update_tensions();
+        t
+    }
+
+    /// The last links' tensions in the primary under the commands in force (once per tick).
+    pub fn update_tensions(&mut self) {
+        let cp = &self.copies[0];
+        if self
+            .sys
+            .link_tensions(&cp.s, &cp.cmd, &mut self.ws, &mut self.sd, &mut self.tens)
+            .is_ok()
+        {
+            for (c, t) in self.tension.iter_mut().enumerate() {
+                *t = self.tens[self.sys.last_link(c)];
+            }
+        }
+    }
+
+    /// What vehicle `c` observes of its cable and the payload (the primary copy).
+    pub fn observe(&self, c: usize) -> skein_core::msg::CableObs {
+        let v = self.sense(c);
+        let s = &self.copies[0].s;
+        let q = UnitQuat::from_matrix(&self.sys.base_r(s));
+        skein_core::msg::CableObs {
+            direction: v.cable_direction.into(),
+            rate: self.sys.link_w(s, self.sys.last_link(c)).into(),
+            tension: self.tension[c],
+            attachment: v.attachment_relative.into(),
+            payload_pos: self.sys.base_x(s).into(),
+            payload_vel: self.sys.base_v(s).into(),
+            payload_quat: [q.w, q.i, q.j, q.k],
         }
     }
 
