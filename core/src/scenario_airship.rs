@@ -88,6 +88,15 @@ pub struct MissionSpec {
     /// Docked vehicles to release, each at its time: the flight software asks the world.
     #[serde(default)]
     pub release: Vec<ReleaseSpec>,
+    /// Loiter over the last waypoint at the last leg's altitude instead of landing there.
+    #[serde(default)]
+    pub loiter: bool,
+    /// Relay the leader: the airship hears the virtual leader and publishes its leader
+    /// estimate (dead-reckoned while the leader is silent) as its share, so a multi-rotor
+    /// whose only link to the leader goes through the airship is pinned through it (the
+    /// "mobile station" of §4.2.4.5). Its formation offset must then be zero.
+    #[serde(default)]
+    pub relay_leader: bool,
     /// Horizontal distance at which take-off (at altitude) and a waypoint count as reached, m.
     #[serde(default = "acc_radius")]
     pub acceptance_radius: f64,
@@ -167,6 +176,15 @@ pub struct AirshipControlSpec {
     /// alone hold the Munk-unstable pitch.
     #[serde(default)]
     pub fin_bandwidth: f64,
+    /// Schedule on the attached mass: at each release the flight software rebuilds its model
+    /// (mass, inertia, CG, added mass) without the guest. `false` keeps the loaded model, as
+    /// gains tuned for the loaded airship would (the dissertation's case); default true.
+    #[serde(default = "yes")]
+    pub mass_schedule: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for AirshipControlSpec {
@@ -192,6 +210,7 @@ impl Default for AirshipControlSpec {
             k_t: 0.5,
             k_d: 1.0,
             fin_bandwidth: 0.0,
+            mass_schedule: true,
         }
     }
 }
@@ -228,7 +247,13 @@ impl AirshipSpec {
         if !m.hold && m.waypoints.len() < 2 {
             return bad(
                 "mission.waypoints",
-                "need at least two waypoints (the last is the landing spot)".into(),
+                "need at least two waypoints (the last is the landing or loiter spot)".into(),
+            );
+        }
+        if m.hold && m.loiter {
+            return bad(
+                "mission.loiter",
+                "hold and loiter exclude each other".into(),
             );
         }
         if let Some(k) = m.waypoints.iter().position(|w| w[2] <= 0.0) {

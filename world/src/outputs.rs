@@ -113,7 +113,9 @@ pub struct Outputs {
     docking: Option<crate::metrics::docking::DockMetrics>,
     /// Cable-team metrics (scenarios with cable teams).
     cable: Option<crate::metrics::cable::CableMetrics>,
-    cable_events: Vec<(f64, String)>,
+    plugin_events: Vec<(f64, String)>,
+    connectivity: crate::metrics::connectivity::Connectivity,
+    safety: crate::metrics::safety::Safety,
 }
 
 impl Outputs {
@@ -158,6 +160,8 @@ impl Outputs {
                 &world.scn.topology.nodes[*i],
             ));
         }
+        header.push_str(crate::metrics::connectivity::Connectivity::header());
+        header.push_str(&crate::metrics::safety::Safety::header(world));
         let cable =
             (!world.teams.is_empty()).then(|| crate::metrics::cable::CableMetrics::new(world));
         if let Some(c) = &cable {
@@ -181,7 +185,9 @@ impl Outputs {
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
             cable,
-            cable_events: Vec::new(),
+            plugin_events: Vec::new(),
+            connectivity: crate::metrics::connectivity::Connectivity::new(world),
+            safety: crate::metrics::safety::Safety::new(world),
             docking: (!world.docks.is_empty())
                 .then(|| crate::metrics::docking::DockMetrics::new(world)),
             airship: airship.map(|(a, _)| {
@@ -313,13 +319,33 @@ impl Outputs {
         if let Some(a) = &mut self.airship {
             a.record(world, due.then_some(&mut self.line));
         }
+        self.connectivity.record(world, &mut self.plugin_events);
+        if due {
+            self.connectivity.columns(&mut self.line);
+        }
+        self.safety.record(
+            world,
+            due.then_some(&mut self.line),
+            &mut self.plugin_events,
+        );
+        if let Some(v) = &self.viz {
+            v.connectivity(
+                world,
+                self.connectivity.lambda2,
+                self.connectivity.lambda_min_lg,
+            );
+        }
         if let Some(c) = &mut self.cable {
-            c.record(world, due.then_some(&mut self.line), &mut self.cable_events);
-            for (t, e) in self.cable_events.drain(..) {
-                self.events.write(t, &e);
-                if let Some(v) = &self.viz {
-                    v.event(t, &e);
-                }
+            c.record(
+                world,
+                due.then_some(&mut self.line),
+                &mut self.plugin_events,
+            );
+        }
+        for (t, e) in self.plugin_events.drain(..) {
+            self.events.write(t, &e);
+            if let Some(v) = &self.viz {
+                v.event(t, &e);
             }
         }
         if due {
@@ -479,9 +505,11 @@ impl Outputs {
         if let Some(d) = &self.docking {
             metrics.extend(d.finish(world));
         }
+        metrics.extend(self.connectivity.finish());
+        metrics.extend(self.safety.finish(world));
         if let Some(c) = &mut self.cable {
-            metrics.extend(c.finish(world, &mut self.cable_events));
-            for (t, e) in self.cable_events.drain(..) {
+            metrics.extend(c.finish(world, &mut self.plugin_events));
+            for (t, e) in self.plugin_events.drain(..) {
                 self.events.write(t, &e);
             }
         }

@@ -202,6 +202,46 @@ impl Viz {
     fn log_static(&self, world: &WorldCore) -> rerun::RecordingStreamResult<()> {
         let rec = &self.rec;
         rec.log_static("world", &rerun::ViewCoordinates::FRD())?;
+        if let Some(g) = &world.scn.terrain {
+            // The height field as a mesh, NED (up is −z), shaded by height.
+            let (nx, ny) = (g.heights.len(), g.heights[0].len());
+            let (lo, hi) = g
+                .heights
+                .iter()
+                .flatten()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &h| {
+                    (a.0.min(h), a.1.max(h))
+                });
+            let mut pos = Vec::with_capacity(nx * ny);
+            let mut col = Vec::with_capacity(nx * ny);
+            for (i, row) in g.heights.iter().enumerate() {
+                for (j, &h) in row.iter().enumerate() {
+                    let x = g.origin[0] + i as f64 * g.spacing;
+                    let y = g.origin[1] + j as f64 * g.spacing;
+                    pos.push([x as f32, y as f32, -h as f32]);
+                    let f = ((h - lo) / (hi - lo).max(1e-9)) as f32;
+                    col.push(rerun::Color::from_rgb(
+                        (70.0 + 110.0 * f) as u8,
+                        (110.0 + 60.0 * f) as u8,
+                        (60.0 + 40.0 * f) as u8,
+                    ));
+                }
+            }
+            let mut tri = Vec::with_capacity(2 * (nx - 1) * (ny - 1));
+            for i in 0..nx - 1 {
+                for j in 0..ny - 1 {
+                    let k = |a: usize, b: usize| (a * ny + b) as u32;
+                    tri.push([k(i, j), k(i + 1, j), k(i + 1, j + 1)]);
+                    tri.push([k(i, j), k(i + 1, j + 1), k(i, j + 1)]);
+                }
+            }
+            rec.log_static(
+                "world/terrain",
+                &rerun::Mesh3D::new(pos)
+                    .with_triangle_indices(tri)
+                    .with_vertex_colors(col),
+            )?;
+        }
         if let Some(a) = &world.airship {
             self.log_static_airship(&a.model.p, world)?;
             if world.multirotors().next().is_none() {
@@ -427,6 +467,28 @@ impl Viz {
                 .with_radii([0.02]),
         )?;
         Ok(())
+    }
+
+    /// λ₂ and λ_min(L + G) of the graph in force, at the logging rate.
+    pub fn connectivity(&self, world: &WorldCore, lambda2: f64, lambda_lg: f64) {
+        if !world.tick.is_multiple_of(self.every) || !world.flies_formation() {
+            return;
+        }
+        let r = self
+            .rec
+            .log(
+                "plots/connectivity/lambda2",
+                &rerun::Scalars::single(lambda2),
+            )
+            .and_then(|()| {
+                self.rec.log(
+                    "plots/connectivity/lambda_min_lg",
+                    &rerun::Scalars::single(lambda_lg),
+                )
+            });
+        if let Err(e) = r {
+            tracing::warn!("rerun log failed: {e}");
+        }
     }
 
     pub fn event(&self, t: f64, text: &str) {

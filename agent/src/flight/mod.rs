@@ -52,14 +52,15 @@ impl Flight for MultirotorFlight {
 
 impl Flight for AirshipFlight {
     /// The airship flies its own mission: it publishes its share, so it can be a node that
-    /// others follow, and hears its in-neighbours and the leader without steering by them.
+    /// others follow, and hears its in-neighbours and the leader without steering by them
+    /// (as a relay, it passes the leader on).
     fn update(
         &mut self,
         st: &StateMsg,
         _shares: &[ShareMsg],
-        _leader: Option<&LeaderMsg>,
+        leader: Option<&LeaderMsg>,
     ) -> (CmdMsg, ShareMsg) {
-        AirshipFlight::update(self, st)
+        AirshipFlight::update(self, st, leader)
     }
 }
 

@@ -156,6 +156,12 @@ pub struct ConsensusGuidance {
     e_x_max: Option<f64>,
     avoid_radius: f64,
     k_avoid: f64,
+    /// The relay node (an airship passing the leader on), if any, and its last share: a
+    /// relay's share is its slot by its leader estimate, dead-reckoned here while it is
+    /// silent, so a follower keeps formation on its last leader estimate.
+    relay: Option<usize>,
+    last_relay: Option<ShareMsg>,
+    dt: f64,
 }
 
 impl ConsensusGuidance {
@@ -177,6 +183,17 @@ impl ConsensusGuidance {
             e_x_max: c.e_x_max,
             avoid_radius: c.avoid_radius,
             k_avoid: c.k_avoid,
+            relay: scn
+                .raw
+                .airship
+                .as_ref()
+                .filter(|a| a.mission.relay_leader)
+                .and_then(|_| {
+                    (0..scn.n_agents())
+                        .find(|&i| scn.kinds[i] == skein_core::scenario::VehicleKind::Airship)
+                }),
+            last_relay: None,
+            dt: scn.raw.time.control_dt,
         }
     }
 
@@ -204,7 +221,23 @@ impl ConsensusGuidance {
         let mut count = 0;
         let mut extra = Vec::new();
         for &(j, a) in self.nbhd.in_neighbours(phase) {
-            if let Some(sh) = shares.iter().find(|m| m.agent as usize == j) {
+            let heard = shares.iter().find(|m| m.agent as usize == j).copied();
+            let sh = if self.relay == Some(j) {
+                if heard.is_some() {
+                    self.last_relay = heard;
+                }
+                // Dead-reckoned from the share's tick to this one's.
+                self.last_relay.map(|mut r| {
+                    let dt = (st.tick as f64 - r.tick as f64 - 1.0).max(0.0) * self.dt;
+                    for k in 0..3 {
+                        r.pos[k] += r.vel[k] * dt;
+                    }
+                    r
+                })
+            } else {
+                heard
+            };
+            if let Some(sh) = sh {
                 let n = Neighbour {
                     a,
                     pos: Vec3::from(sh.pos),

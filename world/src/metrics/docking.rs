@@ -1,6 +1,8 @@
 //! Docking metrics: per release, the released vehicle's recovery time and the altitude it
-//! loses in the drop, and the host's attitude excursion (issue 10, `airdrop2.toml`). A release
-//! is seen as a dock turning inactive between two recorded ticks.
+//! loses in the drop, and the host's attitude excursion and oscillation (the RMS of its body
+//! rate over the 10 s after the release: the high-frequency oscillation the dissertation saw
+//! after its releases, §4.2.4.5). A release is seen as a dock turning inactive between two
+//! recorded ticks.
 
 use crate::dynamics::Multirotor;
 use crate::sim::WorldCore;
@@ -25,6 +27,9 @@ struct Drop {
     recovered: Option<f64>,
     host_att0: (f64, f64),
     host_excursion: f64,
+    /// Σ‖ω_host‖² and the tick count over the window.
+    host_rate_sq: f64,
+    host_n: u64,
 }
 
 #[derive(Debug, Default)]
@@ -61,6 +66,8 @@ impl DockMetrics {
                     recovered: None,
                     host_att0: Self::host_attitude(world, d.host),
                     host_excursion: 0.0,
+                    host_rate_sq: 0.0,
+                    host_n: 0,
                 });
             }
             self.active[k] = d.active;
@@ -87,6 +94,8 @@ impl DockMetrics {
                     let (r, p) = Self::host_attitude(world, h);
                     let e = (r - dr.host_att0.0).abs().max((p - dr.host_att0.1).abs());
                     dr.host_excursion = dr.host_excursion.max(e.to_degrees());
+                    dr.host_rate_sq += Multirotor::view(&world.bodies[h]).omega.norm_squared();
+                    dr.host_n += 1;
                 }
             }
         }
@@ -96,6 +105,11 @@ impl DockMetrics {
     /// a criterion on it then fails).
     pub fn finish(&self, world: &WorldCore) -> Vec<(String, f64)> {
         let mut m = Vec::new();
+        let rms = |d: &Drop| {
+            (d.host_rate_sq / d.host_n.max(1) as f64)
+                .sqrt()
+                .to_degrees()
+        };
         let worst = |f: &dyn Fn(&Drop) -> f64| {
             if self.drops.is_empty() {
                 f64::NAN
@@ -118,7 +132,9 @@ impl DockMetrics {
             ));
             m.push((format!("release_{id}_altitude_loss_m"), d.alt0 - d.alt_min));
             m.push((format!("release_{id}_host_attitude_deg"), d.host_excursion));
+            m.push((format!("release_{id}_host_rate_rms_deg_s"), rms(d)));
         }
+        m.push(("host_rate_rms_max_deg_s".into(), worst(&rms)));
         m.push((
             "recovery_time_max_s".into(),
             worst(&|d| d.recovered.unwrap_or(f64::NAN)),

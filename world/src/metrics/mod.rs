@@ -1,6 +1,8 @@
-//! Metrics plug-ins per concern, fed by the outputs every tick (docking and cable teams for now; formation,
-//! mission and cable metrics still live in `outputs.rs`, `airship/metrics.rs` and the cable
-//! runner).
+//! Metrics plug-ins per concern, fed by the outputs every tick: cable teams, docking, the
+//! live connectivity of the graph in force, terrain safety. (The formation metrics live in `outputs.rs`,
+//! the airship's mission metrics in `airship/metrics.rs`.)
 
 pub mod cable;
+pub mod connectivity;
 pub mod docking;
+pub mod safety;

@@ -48,6 +48,8 @@ pub enum Mode {
     Waypoints = 1,
     Landing = 2,
     Landed = 3,
+    /// Holding over the last waypoint (`mission.loiter`).
+    Loiter = 4,
 }
 
 /// Time constant of the wind estimate's low-pass filter, s.
@@ -100,6 +102,10 @@ pub struct AirshipFlight {
     act: [f64; 12],
     cmd: [f64; 12],
     pub signals: AirshipSignals,
+    /// The last leader state heard (relay).
+    last_leader: Option<skein_core::msg::LeaderMsg>,
+    /// Per phase: its own formation slot offset Δ_0i (relay: its share is x0 + Δ_0i).
+    offsets: Vec<Vec3>,
 }
 
 impl AirshipFlight {
@@ -168,6 +174,10 @@ impl AirshipFlight {
             act: [0.0; 12],
             cmd: [0.0; 12],
             signals: AirshipSignals::default(),
+            last_leader: None,
+            offsets: (0..scn.phases.len())
+                .map(|k| scn.offsets_ned(k)[index])
+                .collect(),
         }))
     }
 
@@ -177,6 +187,10 @@ impl AirshipFlight {
             return Ok(skein_core::msg::Request::None);
         };
         let (g, _) = self.releases.remove(k);
+        if !self.spec.control.mass_schedule {
+            // The loaded model flies on.
+            return Ok(skein_core::msg::Request::Release(g as u16));
+        }
         for d in self.guests.iter_mut().filter(|d| d.0 == g) {
             d.2 = false;
         }
@@ -203,8 +217,16 @@ impl AirshipFlight {
         Vector2::new(w[0], w[1])
     }
 
-    /// One control tick.
-    pub fn update(&mut self, st: &StateMsg) -> (CmdMsg, ShareMsg) {
+    /// One control tick; `leader` is the virtual leader when this node is pinned and heard it
+    /// (used only as a relay).
+    pub fn update(
+        &mut self,
+        st: &StateMsg,
+        leader: Option<&skein_core::msg::LeaderMsg>,
+    ) -> (CmdMsg, ShareMsg) {
+        if let Some(l) = leader {
+            self.last_leader = Some(*l);
+        }
         // The model without a guest always builds (it did with it), so this cannot fail.
         let request = self
             .release_due(st.t)
@@ -291,7 +313,9 @@ impl AirshipFlight {
                     m.acceptance_radius
                 };
                 if o.along >= o.length - switch {
-                    if last {
+                    if last && m.loiter {
+                        self.mode = Mode::Loiter;
+                    } else if last {
                         self.mode = Mode::Landing;
                     } else {
                         self.leg += 1;
@@ -332,6 +356,11 @@ impl AirshipFlight {
                     tecs_fx = Some(out.fx);
                 }
                 (speed, w, o.yaw_rate.clamp(-c.yaw_rate_max, c.yaw_rate_max))
+            }
+            Mode::Loiter => {
+                let b = self.waypoint(n_wp - 1);
+                let h = hover_to(self, Vec3::new(b.x, b.y, cruise_z));
+                (h.u, h.w, h.yaw_rate)
             }
             Mode::Landing | Mode::Landed => {
                 let b = self.waypoint(n_wp - 1);
@@ -414,8 +443,19 @@ impl AirshipFlight {
             *a += (o.clamp(-lim, lim) - *a) * g;
         }
         self.cmd = out;
-        // Its share is the CG, the point it flies and that neighbours can follow.
-        let share = ShareMsg::new(st.tick, self.index as u16, pos.into(), vel.into());
+        // Its share is the CG, the point it flies and that neighbours can follow; as a relay,
+        // its slot by its leader estimate, x0 + Δ_0i, dead-reckoned while the leader is
+        // silent (the CG until it first heard the leader).
+        let (sp, sv) = match (self.spec.mission.relay_leader, self.last_leader) {
+            (true, Some(l)) => {
+                let dt = st.t - l.t;
+                let v = Vec3::from(l.vel);
+                let off = self.offsets[(st.phase as usize).min(self.offsets.len() - 1)];
+                (Vec3::from(l.pos) + v * dt + off, v)
+            }
+            _ => (pos, vel),
+        };
+        let share = ShareMsg::new(st.tick, self.index as u16, sp.into(), sv.into());
         let cmd = CmdMsg {
             version: WIRE_VERSION,
             tick: st.tick,
