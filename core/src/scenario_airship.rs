@@ -324,6 +324,8 @@ mod tests {
             altitudes,
             hold: false,
             release: Vec::new(),
+            loiter: false,
+            relay_leader: false,
             acceptance_radius: acc_radius(),
             descent_radius: descent_radius(),
         }
