@@ -108,16 +108,16 @@ impl Connectivity {
             reach[i] = true;
         }
         while let Some(j) = stack.pop() {
-            for i in 0..n {
-                if !reach[i] && self.key[i * n + j] {
-                    reach[i] = true;
+            for (i, r) in reach.iter_mut().enumerate() {
+                if !*r && self.key[i * n + j] {
+                    *r = true;
                     stack.push(i);
                 }
             }
         }
         let t = world.t();
-        for i in 0..n {
-            let has = reach[i] || !live(i);
+        for (i, &r) in reach.iter().enumerate() {
+            let has = r || !live(i);
             if has != self.path[i] && self.changes > 1 {
                 let id = &world.scn.topology.nodes[i];
                 let what = if has { "restored" } else { "lost" };
