@@ -10,7 +10,8 @@ use plotters::prelude::*;
 
 use crate::plot::{register_font, Metrics, COLORS};
 
-/// Plot a run: airship runs get the airship figures, others the generic ones.
+/// Plot a run: airship runs get the airship figures, others (and mixed worlds) the generic
+/// ones.
 pub fn run_any(run_dir: &Path, other: Option<&Path>) -> Result<usize> {
     let m = Metrics::load(&run_dir.join("metrics.csv"))?;
     let Some(id) = airship_id(&m) else {
@@ -30,7 +31,19 @@ pub fn run_any(run_dir: &Path, other: Option<&Path>) -> Result<usize> {
     };
     trajectory(&runs, &id, &dir.join(name))?;
     states_inputs(&runs[0].1, &id, &dir.join("states_inputs.png"))?;
-    Ok(2)
+    // A world with multi-rotors as well gets their figures too.
+    let vehicles = runs[0]
+        .1
+        .columns
+        .iter()
+        .filter(|c| c.ends_with(".x"))
+        .count();
+    let more = if vehicles > 1 {
+        crate::plot::run(run_dir)?
+    } else {
+        0
+    };
+    Ok(2 + more)
 }
 
 fn label(p: &Path) -> String {

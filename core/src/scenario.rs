@@ -382,8 +382,12 @@ pub struct NoiseSpec {
 #[serde(deny_unknown_fields)]
 pub struct LeaderSpec {
     /// `climb_forward`: climb at `climb_rate` to `altitude`, hold `hold` s, then fly at `speed`
-    /// along `heading_deg`.
+    /// along `heading_deg`; `path`: through timed `points`.
     pub trajectory: String,
+    /// `path`: `[t, north, east, altitude]` (s, m, m, m above ground), times increasing;
+    /// constant velocity between two points, a hover after the last.
+    #[serde(default)]
+    pub points: Vec<[f64; 4]>,
     /// NED start, m.
     #[serde(default)]
     pub start: [f64; 3],
@@ -928,14 +932,23 @@ impl Scenario {
                 ))
             }
         }
-        if raw.leader.trajectory != "climb_forward" {
-            return Err(err(
-                "leader.trajectory",
-                format!(
-                    "unknown trajectory {:?}; known: climb_forward",
-                    raw.leader.trajectory
-                ),
-            ));
+        match raw.leader.trajectory.as_str() {
+            "climb_forward" => {}
+            "path" => {
+                let p = &raw.leader.points;
+                if p.is_empty() || p.windows(2).any(|w| w[1][0] <= w[0][0]) {
+                    return Err(err(
+                        "leader.points",
+                        "a path needs points with strictly increasing times".into(),
+                    ));
+                }
+            }
+            other => {
+                return Err(err(
+                    "leader.trajectory",
+                    format!("unknown trajectory {other:?}; known: climb_forward, path"),
+                ))
+            }
         }
         pos("leader.climb_rate", raw.leader.climb_rate)?;
         if let Some(f) = raw.leader.forward_time {
@@ -1164,13 +1177,30 @@ impl Scenario {
         raw.phases = phases.clone();
         let n = topology.len();
         let yaw = raw.leader.heading_deg.to_radians();
+        // A relaying airship's slot is the leader's point (its share is its leader estimate);
+        // the shape is laid out over the other nodes.
+        let relay = raw
+            .airship
+            .as_ref()
+            .filter(|a| a.mission.relay_leader)
+            .and_then(|_| {
+                topology.nodes.iter().position(|id| {
+                    raw.nodes.get(id).map_or(raw.vehicle.kind, |n| n.kind) == VehicleKind::Airship
+                })
+            });
         let slot_offsets: Vec<Vec<crate::math::Vec3>> = phases
             .iter()
             .map(|p| {
-                crate::formation::offsets(&p.formation, n, raw.formation.spacing)
-                    .iter()
-                    .map(|o| crate::formation::to_ned(o, yaw))
-                    .collect()
+                let m = n - usize::from(relay.is_some());
+                let mut o: Vec<crate::math::Vec3> =
+                    crate::formation::offsets(&p.formation, m, raw.formation.spacing)
+                        .iter()
+                        .map(|o| crate::formation::to_ned(o, yaw))
+                        .collect();
+                if let Some(k) = relay {
+                    o.insert(k, crate::math::Vec3::zeros());
+                }
+                o
             })
             .collect();
         let mut slots: Vec<Vec<usize>> = vec![(0..n).collect()];

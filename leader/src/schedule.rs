@@ -4,7 +4,7 @@
 use skein_core::msg::{LeaderMsg, WIRE_VERSION};
 use skein_core::scenario::Scenario;
 
-use crate::trajectory::{ClimbForward, Trajectory};
+use crate::trajectory::{ClimbForward, Path, Trajectory};
 
 pub struct LeaderCore {
     traj: Box<dyn Trajectory>,
@@ -16,7 +16,11 @@ pub struct LeaderCore {
 impl LeaderCore {
     pub fn new(scn: &Scenario) -> Self {
         Self {
-            traj: Box::new(ClimbForward::new(&scn.raw.leader)),
+            traj: if scn.raw.leader.trajectory == "path" {
+                Box::new(Path::new(&scn.raw.leader.points))
+            } else {
+                Box::new(ClimbForward::new(&scn.raw.leader))
+            },
             dt: scn.raw.time.control_dt,
             yaw: scn.raw.leader.heading_deg.to_radians(),
             phase_times: scn.phases.iter().map(|p| p.at).collect(),

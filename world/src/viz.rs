@@ -107,7 +107,9 @@ impl Viz {
                 // One blueprint composed from the kinds present.
                 let mut plots: Vec<(&str, &str)> = Vec::new();
                 let swarm = world.multirotors().next().is_some();
-                if world.flies_formation() {
+                // Multi-rotors that can fly a formation (docked ones too: they will).
+                let formation = world.multirotors().any(|i| !world.is_lumped(i));
+                if formation {
                     plots.push(("formation error [m]", "/plots/formation_error"));
                 }
                 plots.push(("altitude [m]", "/plots/altitude"));
@@ -126,7 +128,7 @@ impl Viz {
                 let title = match (swarm, world.airship.is_some()) {
                     (true, true) => "airship and swarm (NED)",
                     (false, true) => "airship (NED)",
-                    _ if world.flies_formation() => "swarm (NED)",
+                    _ if formation => "swarm (NED)",
                     _ => "cable team (NED)",
                 };
                 blueprint(title, &plots)

@@ -1,8 +1,10 @@
 //! Virtual-leader trajectories: `sample(t)` gives position, velocity and acceleration (NED).
 
 mod climb_forward;
+mod path;
 
 pub use climb_forward::ClimbForward;
+pub use path::Path;
 
 use skein_core::math::Vec3;
 

@@ -200,10 +200,22 @@ impl AirshipMetrics {
                 }
             }
         }
-        if mission.hold {
+        let station = if mission.hold {
+            Some(Vec3::new(start.x, start.y, start.z - cruise_alt))
+        } else if mission.loiter {
+            // The loiter point: the last waypoint at the last leg's altitude.
+            let w = mission.waypoints[n_legs - 1];
+            Some(Vec3::new(
+                w[0],
+                w[1],
+                start.z - mission.leg_altitude(n_legs - 1),
+            ))
+        } else {
+            None
+        };
+        if let Some(hold) = station {
             // Station keeping: from `station_settle` s after the CG first came within 1 m of
-            // the hold point (the approach's tail is the take-off's, not the hold's).
-            let hold = Vec3::new(start.x, start.y, start.z - cruise_alt);
+            // the hold (or loiter) point (the approach's tail is not the hold's).
             let settle = c.station_settle.unwrap_or(20.0);
             let reached = self.rows.iter().find(|r| (r.pos - hold).norm() <= 1.0);
             let err = reached.map_or(f64::NAN, |r0| {

@@ -74,8 +74,9 @@ impl DockMetrics {
         }
         for dr in self.drops.iter_mut() {
             let v = Multirotor::view(&world.bodies[dr.guest]);
-            dr.alt_min = dr.alt_min.min(-v.pos.z);
             if dr.recovered.is_none() {
+                // The drop's loss, until it recovered (a planned descent later is not one).
+                dr.alt_min = dr.alt_min.min(-v.pos.z);
                 let hover = v.vel.norm() < HOVER_SPEED && v.vel.z.abs() < HOVER_CLIMB;
                 match (hover, dr.hover_since) {
                     (true, None) => dr.hover_since = Some(t),

@@ -79,6 +79,9 @@ impl Safety {
                 let _ = write!(l, ",{agl}");
             }
             if world.is_docked(i) || world.status[i] == AgentStatus::Lost {
+                // A restarted vehicle takes off again from where it lies.
+                self.airborne[i] = false;
+                self.touching[i] = false;
                 continue;
             }
             if agl >= AIRBORNE {
