@@ -56,7 +56,8 @@ fn search_and_rescue_passes_and_the_mass_schedule_steadies_the_airship() {
         &[("k_d = 1.0\n", "k_d = 1.0\nmass_schedule = false\n")],
     );
     let u = TempDir::new("sar-unscheduled");
-    let _ = common::run_inproc(&p, u.path(), None);
+    let ou = common::run_inproc(&p, u.path(), None);
+    assert!(matches!(ou.code, Some(0 | 1)), "{}", ou.describe());
     let su = read_summary(u.path());
     let unsched = metric(&su, "host_rate_rms_max_deg_s");
     let tilt_u = metric(&su, "host_attitude_excursion_max_deg");

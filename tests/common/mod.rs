@@ -728,6 +728,16 @@ pub fn scenario_variant(
         &format!("file = {:?}", topo.display().to_string()),
         1,
     );
+    // Every other file the scenario names (phase topologies, terrain) relative to it.
+    let here = path.parent().unwrap().display().to_string();
+    src = src.replace("= \"../../", &format!("= \"{here}/../../"));
+    if let Some(l) = src.lines().find(|l| l.starts_with("terrain = \"")) {
+        let rel = l.trim_start_matches("terrain = \"").trim_end_matches('"');
+        if !rel.starts_with('/') {
+            let abs = format!("terrain = {:?}", format!("{here}/{rel}"));
+            src = src.replacen(&l.to_string(), &abs, 1);
+        }
+    }
     for (from, to) in edits {
         assert!(src.contains(from), "{shipped}: no {from:?} to edit");
         src = src.replacen(from, to, 1);

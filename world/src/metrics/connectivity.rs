@@ -29,8 +29,9 @@ impl Connectivity {
         Self {
             key: Vec::new(),
             scratch: Vec::new(),
-            lambda2: f64::NAN,
-            lambda_min_lg: f64::NAN,
+            // Tick 0: nobody heard yet, no edge in force.
+            lambda2: 0.0,
+            lambda_min_lg: 0.0,
             path: vec![false; world.n()],
             min_lambda2: f64::INFINITY,
             min_lambda_lg: f64::INFINITY,
