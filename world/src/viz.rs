@@ -30,6 +30,7 @@ pub struct Viz {
     /// Per phase: undirected edge list (i, j), i < j, or directed (j → i).
     edges: Vec<Vec<(usize, usize)>>,
     strips: Vec<[[f32; 3]; 2]>,
+    strip_colors: Vec<rerun::Color>,
     /// Per agent, built once: transform, formation-error, altitude and rotor-speed paths.
     paths: Vec<[rerun::EntityPath; 4]>,
     /// Scratch: positions this tick.
@@ -177,6 +178,7 @@ impl Viz {
             ids,
             edges,
             strips: Vec::new(),
+            strip_colors: Vec::new(),
             paths: ids_paths(&scn.topology.nodes),
             pos: Vec::with_capacity(scn.n_agents()),
             cable: Default::default(),
@@ -265,6 +267,32 @@ impl Viz {
             rec.log_static(
                 format!("world/vehicles/{id}/nose"),
                 &rerun::Arrows3D::from_vectors([(l * 1.5, 0.0, 0.0)]).with_colors([color(i)]),
+            )?;
+        }
+        // A preview of the leader's path.
+        let l = &world.scn.raw.leader;
+        let path: Vec<[f32; 3]> = if l.trajectory == "path" {
+            l.points
+                .iter()
+                .map(|p| [p[1] as f32, p[2] as f32, -p[3] as f32])
+                .collect()
+        } else {
+            let s = l.start;
+            let top = [s[0], s[1], -l.altitude];
+            let h = l.heading_deg.to_radians();
+            let d = l.speed * l.forward_time.unwrap_or(100.0);
+            let end = [top[0] + d * h.cos(), top[1] + d * h.sin(), top[2]];
+            [s, top, end]
+                .iter()
+                .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
+                .collect()
+        };
+        if world.multirotors().any(|i| !world.is_lumped(i)) && path.len() > 1 {
+            rec.log_static(
+                "world/leader_path",
+                &rerun::LineStrips3D::new([path])
+                    .with_colors([rerun::Color::from_rgb(255, 255, 255)])
+                    .with_radii([0.05]),
             )?;
         }
         let w = world.wind_at(0);
@@ -450,22 +478,35 @@ impl Viz {
                     .with_labels(["leader"]),
             )?;
         }
-        // Live graph: edges of the current phase whose two ends are alive and heard last tick.
+        // Live graph, coloured by link state: green while both ends are alive and were heard
+        // last tick, orange when a share went missing (a lossy or late link), red once an
+        // end's agent is lost. Edges to a docked vehicle are not drawn.
         self.strips.clear();
+        self.strip_colors.clear();
         if !world.flies_formation() {
             return Ok(());
         }
         let phase = world.phase().min(self.edges.len() - 1);
         for &(j, i) in &self.edges[phase] {
-            let up = |k: usize| world.status[k] != AgentStatus::Lost;
-            if up(i) && up(j) {
-                self.strips.push([self.pos[j], self.pos[i]]);
+            if world.is_docked(i) || world.is_docked(j) {
+                continue;
             }
+            let lost = |k: usize| world.status[k] == AgentStatus::Lost;
+            let heard = |k: usize| world.contributed.contains(k);
+            let c = if lost(i) || lost(j) {
+                rerun::Color::from_rgb(200, 40, 40)
+            } else if heard(j) && heard(i) {
+                rerun::Color::from_rgb(120, 210, 120)
+            } else {
+                rerun::Color::from_rgb(240, 160, 40)
+            };
+            self.strips.push([self.pos[j], self.pos[i]]);
+            self.strip_colors.push(c);
         }
         rec.log(
             "world/graph",
             &rerun::LineStrips3D::new(self.strips.iter().map(|s| s.to_vec()))
-                .with_colors([rerun::Color::from_rgb(200, 200, 200)])
+                .with_colors(self.strip_colors.iter().copied())
                 .with_radii([0.02]),
         )?;
         Ok(())
