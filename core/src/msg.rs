@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Wire protocol version; bump on any layout change.
-pub const WIRE_VERSION: u8 = 5;
+pub const WIRE_VERSION: u8 = 6;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
 pub const MAX_MSG: usize = 16 * 1024;
@@ -85,6 +85,30 @@ pub struct StateMsg {
     pub agl: f64,
     /// Its cable, when it carries a payload on one.
     pub cable: Option<CableObs>,
+    /// Its on-board sensors (`[sensing] model = "sensors"`): then `sensed` is left empty and
+    /// the flight software flies on its own estimate.
+    pub sensors: Option<SensorObs>,
+}
+
+/// One tick of on-board sensor data.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SensorObs {
+    /// IMU over the last tick: specific force (m/s²) and angular rate (rad/s), body FRD.
+    pub accel: [f64; 3],
+    pub gyro: [f64; 3],
+    /// Barometric altitude above the start datum, m.
+    pub baro_alt: f64,
+    /// Magnetic heading, rad.
+    pub heading: f64,
+    /// A GNSS fix arrived this tick: position and velocity NED, valid `gnss_age` s ago.
+    pub gnss: Option<GnssFix>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct GnssFix {
+    pub pos: [f64; 3],
+    pub vel: [f64; 3],
+    pub age: f64,
 }
 
 /// What a vehicle on a cable senses of it: the unit direction of its last link (toward the
@@ -195,6 +219,10 @@ pub struct Report {
     /// Local neighbourhood errors e_x (m) and e_v (m/s) of eq. 4.6, NED.
     pub e_x: [f64; 3],
     pub e_v: [f64; 3],
+    /// The on-board estimate of position and velocity (NED) and its variances (diagonal of
+    /// its covariance), for the world's consistency check (NEES); zero without an estimator.
+    pub est: [f64; 6],
+    pub est_var: [f64; 6],
 }
 
 /// Agent `i` → its out-neighbours: the state it shares for consensus.
@@ -397,6 +425,7 @@ mod tests {
             docked: false,
             agl: 10.0,
             cable: None,
+            sensors: None,
         };
         let mut buf = [0u8; MAX_MSG];
         let n = encode(&m, &mut buf).unwrap().len();

@@ -32,6 +32,9 @@ pub struct RawScenario {
     pub wind: WindSpec,
     #[serde(default)]
     pub noise: NoiseSpec,
+    /// `[sensing]`: what the vehicles sense (default: the truth plus `[noise]`).
+    #[serde(default)]
+    pub sensing: SensingSpec,
     pub leader: LeaderSpec,
     #[serde(default)]
     pub formation: FormationSpec,
@@ -375,6 +378,59 @@ pub struct NoiseSpec {
     /// rad/s.
     #[serde(default)]
     pub rate: f64,
+}
+
+/// `[sensing]`: `model = "truth+white"` (the default: the sensed state is the truth plus the
+/// white `[noise]` of Table 4.4) or `"sensors"`: each multi-rotor carries an IMU, a GNSS
+/// receiver of the given `gnss` grade, a barometer and a heading sensor, with correlated
+/// errors (world/src/sensing.rs), and flies on its own estimate of its state
+/// (agent/src/estimation/eskf.rs). Rates: the IMU, barometer and heading every tick, the GNSS
+/// at `gnss_rate` with `gnss_latency`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensingSpec {
+    #[serde(default = "truth_white")]
+    pub model: String,
+    /// `rtk` (≈2 cm), `sbas` (≈0.5 m horizontal, 1 m vertical), `standard` (≈1.5 m, 3 m).
+    #[serde(default = "rtk")]
+    pub gnss: String,
+    /// Hz.
+    #[serde(default = "five")]
+    pub gnss_rate: f64,
+    /// s, a whole number of control ticks.
+    #[serde(default = "latency")]
+    pub gnss_latency: f64,
+}
+
+impl Default for SensingSpec {
+    fn default() -> Self {
+        Self {
+            model: truth_white(),
+            gnss: rtk(),
+            gnss_rate: five(),
+            gnss_latency: latency(),
+        }
+    }
+}
+
+impl SensingSpec {
+    /// The vehicles carry sensors and fly on their own estimate.
+    pub fn sensors(&self) -> bool {
+        self.model == "sensors"
+    }
+}
+
+fn truth_white() -> String {
+    "truth+white".into()
+}
+fn rtk() -> String {
+    "rtk".into()
+}
+fn five() -> f64 {
+    5.0
+}
+fn latency() -> f64 {
+    0.1
 }
 
 /// Virtual leader trajectory.
@@ -1038,6 +1094,32 @@ impl Scenario {
             if let Some(v) = v.filter(|v| *v <= 0.0) {
                 return Err(err(f, format!("must be > 0, got {v}")));
             }
+        }
+        let sn = &raw.sensing;
+        if sn.model != "truth+white" && sn.model != "sensors" {
+            return Err(err(
+                "sensing.model",
+                format!("unknown model {:?}; known: truth+white, sensors", sn.model),
+            ));
+        }
+        if !["rtk", "sbas", "standard"].contains(&sn.gnss.as_str()) {
+            return Err(err(
+                "sensing.gnss",
+                format!("unknown grade {:?}; known: rtk, sbas, standard", sn.gnss),
+            ));
+        }
+        if !(sn.gnss_rate > 0.0 && sn.gnss_rate <= 1.0 / raw.time.control_dt) {
+            return Err(err(
+                "sensing.gnss_rate",
+                format!(
+                    "must be in (0, {}] Hz, got {}",
+                    1.0 / raw.time.control_dt,
+                    sn.gnss_rate
+                ),
+            ));
+        }
+        if !(sn.gnss_latency >= 0.0 && sn.gnss_latency < 2.0) {
+            return Err(err("sensing.gnss_latency", "must be in [0, 2) s".into()));
         }
         for (f, v) in [
             ("noise.position", raw.noise.position),

@@ -9,10 +9,12 @@
 //!   and cable teams built from a scenario (`team.rs`);
 //! - `airship/`: the §2.1.4 airship (geometry, hull aerodynamics, fins, motors, 6-DOF model);
 //! - `integrators/`: RK4 and the Lie-group variational integrator (Algorithm 1);
-//! - `wind.rs`, `terrain.rs`: the environment.
+//! - `wind.rs`, `terrain.rs`: the environment;
+//! - `sensors.rs`: the on-board sensors' error model.
 
 pub mod airship;
 pub mod dynamics;
 pub mod integrators;
+pub mod sensors;
 pub mod terrain;
 pub mod wind;

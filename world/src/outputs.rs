@@ -116,6 +116,7 @@ pub struct Outputs {
     plugin_events: Vec<(f64, String)>,
     connectivity: crate::metrics::connectivity::Connectivity,
     safety: crate::metrics::safety::Safety,
+    estimation: Option<crate::metrics::estimation::Estimation>,
 }
 
 impl Outputs {
@@ -188,6 +189,12 @@ impl Outputs {
             plugin_events: Vec::new(),
             connectivity: crate::metrics::connectivity::Connectivity::new(world),
             safety: crate::metrics::safety::Safety::new(world),
+            estimation: world
+                .scn
+                .raw
+                .sensing
+                .sensors()
+                .then(crate::metrics::estimation::Estimation::new),
             docking: (!world.docks.is_empty())
                 .then(|| crate::metrics::docking::DockMetrics::new(world)),
             airship: airship.map(|(a, _)| {
@@ -320,6 +327,9 @@ impl Outputs {
             a.record(world, due.then_some(&mut self.line));
         }
         self.connectivity.record(world, &mut self.plugin_events);
+        if let Some(e) = &mut self.estimation {
+            e.record(world);
+        }
         if due {
             self.connectivity.columns(&mut self.line);
         }
@@ -507,6 +517,9 @@ impl Outputs {
         }
         metrics.extend(self.connectivity.finish());
         metrics.extend(self.safety.finish(world));
+        if let Some(e) = &self.estimation {
+            metrics.extend(e.finish());
+        }
         if let Some(c) = &mut self.cable {
             metrics.extend(c.finish(world, &mut self.plugin_events));
             for (t, e) in self.plugin_events.drain(..) {

@@ -73,6 +73,8 @@ pub struct WorldCore {
     /// Links the shares travel through (world route).
     pub links: crate::links::Links,
     sensors: Vec<Sensor>,
+    /// On-board sensors per agent (`[sensing] model = "sensors"`, multi-rotors).
+    suites: Vec<Option<crate::sensing::SensorSuite>>,
     pub tick: u64,
     pub status: Vec<AgentStatus>,
     /// Commands received for the current tick.
@@ -217,7 +219,20 @@ impl WorldCore {
                 bodies[i] = t.vehicle_state(c);
             }
         }
+        let suites = (0..n)
+            .map(|i| {
+                (scn.raw.sensing.sensors() && !is_airship(i)).then(|| {
+                    crate::sensing::SensorSuite::new(
+                        seed,
+                        i,
+                        &scn.raw.sensing,
+                        scn.raw.time.control_dt,
+                    )
+                })
+            })
+            .collect();
         let mut w = Self {
+            suites,
             teams,
             airship,
             model,
@@ -349,7 +364,16 @@ impl WorldCore {
     /// Sensed state message for agent `i` at the current tick.
     pub fn sense(&mut self, i: usize) -> StateMsg {
         let v = Multirotor::view(&self.bodies[i]);
-        let mut sensed = self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega);
+        let tick = self.tick;
+        let sensors = self.suites[i]
+            .as_mut()
+            .map(|s| s.sense(tick, &v.pos, &v.vel, &v.q, &v.omega));
+        // With on-board sensors the agent gets measurements, never the truth.
+        let mut sensed = if sensors.is_some() {
+            Default::default()
+        } else {
+            self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega)
+        };
         if let Some(a) = self.airship.as_ref().filter(|_| self.is_airship(i)) {
             // Air-data probe: the true air-relative body velocity plus the velocity noise.
             let vr = crate::airship::Airship::view(&a.states[i]).v_rel;
@@ -371,6 +395,7 @@ impl WorldCore {
             docked: self.is_docked(i),
             agl: self.model.terrain.height_above(v.pos.x, v.pos.y, v.pos.z),
             cable: self.team_of(i).map(|(k, c)| self.teams[k].observe(c)),
+            sensors,
         }
     }
 

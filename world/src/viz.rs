@@ -453,6 +453,24 @@ impl Viz {
             }
         }
         self.log_airship(world)?;
+        // On-board estimators: each one's position error against the truth beside its own 3σ.
+        for (i, id) in self.ids.iter().enumerate() {
+            let r = &world.reports[i];
+            if r.est_var.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            let v = Multirotor::view(&world.bodies[i]);
+            let e = (skein_core::math::Vec3::new(r.est[0], r.est[1], r.est[2]) - v.pos).norm();
+            let s3 = 3.0 * (r.est_var[0] + r.est_var[1] + r.est_var[2]).sqrt();
+            rec.log(
+                format!("plots/estimation/{id}/pos_error"),
+                &rerun::Scalars::single(e),
+            )?;
+            rec.log(
+                format!("plots/estimation/{id}/pos_3sigma"),
+                &rerun::Scalars::single(s3),
+            )?;
+        }
         for (k, t) in world.teams.iter().enumerate() {
             let cp = &t.copies[0];
             if let Err(e) =

@@ -1,3 +1,4 @@
 //! State and disturbance estimators run by the flight software.
 
+pub mod eskf;
 pub mod eso;

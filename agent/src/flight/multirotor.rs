@@ -36,6 +36,8 @@ pub struct MultirotorFlight {
     /// Known acceleration applied over the last tick, g e3 − u (the ESO's input), m/s².
     applied: Vec3,
     pub signals: Signals,
+    /// Its navigation filter, when it flies on on-board sensors.
+    eskf: Option<crate::estimation::eskf::Eskf>,
 }
 
 impl MultirotorFlight {
@@ -63,6 +65,12 @@ impl MultirotorFlight {
             yaw: c.yaw_deg.to_radians(),
             applied: Vec3::zeros(),
             signals: Signals::default(),
+            eskf: scn.raw.sensing.sensors().then(|| {
+                crate::estimation::eskf::Eskf::new(
+                    skein_models::sensors::SensorModel::for_grade(&scn.raw.sensing.gnss),
+                    scn.raw.time.control_dt,
+                )
+            }),
         }
     }
 
@@ -83,6 +91,28 @@ impl MultirotorFlight {
         shares: &[ShareMsg],
         leader: Option<&LeaderMsg>,
     ) -> (CmdMsg, ShareMsg) {
+        // On on-board sensors it flies on its own estimate: the rest of the flight software
+        // sees the estimate where the sensed state would be.
+        let est;
+        let st = match (&mut self.eskf, &st.sensors) {
+            (Some(f), Some(o)) => {
+                est = StateMsg {
+                    sensed: f.step(o),
+                    ..*st
+                };
+                &est
+            }
+            _ => st,
+        };
+        let (est_pv, est_var) = match &self.eskf {
+            Some(f) => {
+                let mut pv = [0.0; 6];
+                pv[..3].copy_from_slice(&st.sensed.pos);
+                pv[3..].copy_from_slice(&st.sensed.vel);
+                (pv, f.pv_var())
+            }
+            None => ([0.0; 6], [0.0; 6]),
+        };
         let s = &st.sensed;
         if st.docked {
             // Riding on a host: motors stopped, guidance not running; it starts at release.
@@ -134,6 +164,8 @@ impl MultirotorFlight {
                 d_hat: d_hat.into(),
                 e_x: ex.into(),
                 e_v: ev.into(),
+                est: est_pv,
+                est_var,
             },
             request: skein_core::msg::Request::None,
             tag: 0,
@@ -178,6 +210,7 @@ mod tests {
             docked: false,
             agl: 10.0,
             cable: None,
+            sensors: None,
         }
     }
 

@@ -477,6 +477,7 @@ impl AirshipFlight {
                 d_hat: wind.into(),
                 e_x: [self.signals.cross_track, 0.0, 0.0],
                 e_v: [0.0; 3],
+                ..Default::default()
             },
             request,
             tag: 0,
