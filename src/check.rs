@@ -82,6 +82,28 @@ pub fn run(path: &Path, json: bool) -> Result<u8> {
         }
         .into());
     }
+    let is_terrain = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|s| s.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("heights"));
+    if is_terrain {
+        let g = skein_core::scenario::TerrainGrid::load(path)?;
+        let (lo, hi) = g
+            .heights
+            .iter()
+            .flatten()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &h| {
+                (a.0.min(h), a.1.max(h))
+            });
+        println!(
+            "terrain {}: valid, {} x {} points every {} m, heights {lo:.2} … {hi:.2} m",
+            path.display(),
+            g.heights.len(),
+            g.heights[0].len(),
+            g.spacing
+        );
+        return Ok(0);
+    }
     if !is_scenario(path) {
         let t = Topology::load(path)?;
         print_topology(&t, json);

@@ -1,6 +1,8 @@
 //! Golden trajectories: hover8 and ndi-mission-calm, run in lockstep (in-process), must stay
-//! bit-identical to the trajectories recorded before the one-world redesign (issue 10), on the
-//! columns both versions write. The golden files hold every `DECIMATE`-th row in full precision
+//! bit-identical to the recorded trajectories, on the columns both versions write. Both were
+//! recorded before the one-world redesign (issue 10), which kept them; hover8 was re-recorded
+//! once, on purpose, for the acceleration command's low-pass (`control.acc_filter_tau`,
+//! issue 19), which removes the sag zero-mean noise caused. The golden files hold every `DECIMATE`-th row in full precision
 //! (Rust's shortest round-trip formatting, so equal text is equal bits) and an FNV-1a checksum
 //! over the same columns of every row, so a change anywhere in the run is caught and the
 //! sampled rows show where it starts.

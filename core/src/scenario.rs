@@ -578,6 +578,17 @@ pub struct ControlSpec {
     /// authority stays (an upward disturbance estimate can otherwise cancel most of g).
     #[serde(default = "thrust_min")]
     pub thrust_min_g: f64,
+    /// Time constant of the first-order low-pass on the commanded acceleration before the
+    /// attitude loop, s (0: none). Zero-mean sensor noise passed through the consensus sums
+    /// becomes rotor-speed jitter, and through ω = √(f/k_F) and the motor lag a steady loss
+    /// of thrust (E[√f] < √E[f]): hover8 sagged 14 cm on its shipped noise. 0.05 s (20 rad/s,
+    /// under the 30 rad/s attitude loop, over the formation modes) removes it (0.6 cm).
+    #[serde(default = "acc_filter")]
+    pub acc_filter_tau: f64,
+}
+
+fn acc_filter() -> f64 {
+    0.05
 }
 
 fn tilt_max() -> f64 {

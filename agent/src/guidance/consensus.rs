@@ -162,6 +162,9 @@ pub struct ConsensusGuidance {
     relay: Option<usize>,
     last_relay: Option<ShareMsg>,
     dt: f64,
+    /// The acceleration command's low-pass: gain per tick (0: off) and state.
+    acc_alpha: f64,
+    acc_filtered: Option<Vec3>,
 }
 
 impl ConsensusGuidance {
@@ -193,6 +196,12 @@ impl ConsensusGuidance {
                         .find(|&i| scn.kinds[i] == skein_core::scenario::VehicleKind::Airship)
                 }),
             last_relay: None,
+            acc_alpha: if c.acc_filter_tau > 0.0 {
+                1.0 - (-scn.raw.time.control_dt / c.acc_filter_tau).exp()
+            } else {
+                0.0
+            },
+            acc_filtered: None,
             dt: scn.raw.time.control_dt,
         }
     }
@@ -297,6 +306,16 @@ impl ConsensusGuidance {
         // vehicle (that component is removed) and a barrier push k_avoid (R/r − 1) (k_avoid at
         // r = R/2, capped at 3 k_avoid) drives away from it.
         let (mut u, mut acc) = control(&ex, &ev, &d_hat, &self.gains);
+        // The command to the attitude loop, low-passed (`control.acc_filter_tau`): the
+        // consensus sums pass every neighbour's zero-mean noise straight into it, and its
+        // jitter, turned into rotor speeds through ω = √(f/k_F) and the motor lag, loses
+        // thrust on average (Jensen: E[√f] < √E[f]) — a steady sag, not noise.
+        if self.acc_alpha > 0.0 {
+            let f = self.acc_filtered.get_or_insert(acc);
+            *f += (acc - *f) * self.acc_alpha;
+            acc = *f;
+            u = Vec3::new(0.0, 0.0, GRAVITY) + d_hat - acc;
+        }
         if self.avoid_radius > 0.0 {
             let mut push = Vec3::zeros();
             // Closing speed is damped too, at 2√(k_avoid/R): the barrier alone lets a fast
