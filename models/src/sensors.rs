@@ -29,6 +29,8 @@ pub struct SensorModel {
     pub gnss_v: f64,
     pub gnss_tau: f64,
     pub gnss_vel: f64,
+    /// Air-data probe white noise per axis (the airship), m/s.
+    pub air_noise: f64,
 }
 
 impl SensorModel {
@@ -55,6 +57,7 @@ impl SensorModel {
             gnss_v: v,
             gnss_tau: 60.0,
             gnss_vel: vel,
+            air_noise: 0.05,
         }
     }
 }

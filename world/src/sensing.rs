@@ -130,6 +130,11 @@ impl SensorSuite {
         a * x + sd * (1.0 - a * a).sqrt() * self.gauss(1.0)
     }
 
+    /// The air-data probe's error this tick (white, per axis), m/s.
+    pub fn air_noise(&mut self) -> Vec3 {
+        self.gauss3(self.m.air_noise)
+    }
+
     /// This tick's measurements from the truth (position, velocity, attitude, body rate).
     pub fn sense(
         &mut self,

@@ -221,7 +221,7 @@ impl WorldCore {
         }
         let suites = (0..n)
             .map(|i| {
-                (scn.raw.sensing.sensors() && !is_airship(i)).then(|| {
+                scn.raw.sensing.sensors().then(|| {
                     crate::sensing::SensorSuite::new(
                         seed,
                         i,
@@ -375,10 +375,16 @@ impl WorldCore {
             self.sensors[i].sense(&v.pos, &v.vel, &v.q, &v.omega)
         };
         if let Some(a) = self.airship.as_ref().filter(|_| self.is_airship(i)) {
-            // Air-data probe: the true air-relative body velocity plus the velocity noise.
+            // Air-data probe: the true air-relative body velocity plus the velocity noise (its
+            // own white noise with on-board sensors).
             let vr = crate::airship::Airship::view(&a.states[i]).v_rel;
-            let e = Vec3::from(sensed.vel) - v.vel;
-            sensed.air_vel = (vr + v.q.inverse_transform_vector(&e)).into();
+            sensed.air_vel = match (&mut self.suites[i], &sensors) {
+                (Some(s), Some(_)) => (vr + s.air_noise()).into(),
+                _ => {
+                    let e = Vec3::from(sensed.vel) - v.vel;
+                    (vr + v.q.inverse_transform_vector(&e)).into()
+                }
+            };
         }
         let nearby = self.proximity(i, &v.pos, &v.vel);
         StateMsg {

@@ -106,6 +106,9 @@ pub struct AirshipFlight {
     last_leader: Option<skein_core::msg::LeaderMsg>,
     /// Per phase: its own formation slot offset Δ_0i (relay: its share is x0 + Δ_0i).
     offsets: Vec<Vec3>,
+    /// Its navigation filter, when it flies on on-board sensors (the air data stays the
+    /// probe's).
+    eskf: Option<crate::estimation::eskf::Eskf>,
 }
 
 impl AirshipFlight {
@@ -178,6 +181,12 @@ impl AirshipFlight {
             offsets: (0..scn.phases.len())
                 .map(|k| scn.offsets_ned(k)[index])
                 .collect(),
+            eskf: scn.raw.sensing.sensors().then(|| {
+                crate::estimation::eskf::Eskf::new(
+                    skein_models::sensors::SensorModel::for_grade(&scn.raw.sensing.gnss),
+                    scn.raw.time.control_dt,
+                )
+            }),
         }))
     }
 
@@ -227,6 +236,16 @@ impl AirshipFlight {
         if let Some(l) = leader {
             self.last_leader = Some(*l);
         }
+        let est;
+        let st = match (&mut self.eskf, &st.sensors) {
+            (Some(f), Some(o)) => {
+                let mut sensed = f.step(o);
+                sensed.air_vel = st.sensed.air_vel;
+                est = StateMsg { sensed, ..*st };
+                &est
+            }
+            _ => st,
+        };
         // The model without a guest always builds (it did with it), so this cannot fail.
         let request = self
             .release_due(st.t)
@@ -477,7 +496,13 @@ impl AirshipFlight {
                 d_hat: wind.into(),
                 e_x: [self.signals.cross_track, 0.0, 0.0],
                 e_v: [0.0; 3],
-                ..Default::default()
+                est: match &self.eskf {
+                    Some(_) => [
+                        s.pos[0], s.pos[1], s.pos[2], vel_nose.x, vel_nose.y, vel_nose.z,
+                    ],
+                    None => [0.0; 6],
+                },
+                est_var: self.eskf.as_ref().map_or([0.0; 6], |f| f.pv_var()),
             },
             request,
             tag: 0,
