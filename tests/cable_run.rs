@@ -327,3 +327,39 @@ fn bad_cable_scenarios_exit_2_naming_file_line_and_field() {
     );
     assert_eq!(out.code, Some(1), "{}", out.describe());
 }
+
+/// A failed integrator fails the run: vi-single with no criteria at all, its VI made to fail
+/// (one Newton iteration allowed), exits 1; the failed copy's metrics are absent, not 0, and
+/// the summary says when it failed.
+#[test]
+fn a_failed_integrator_fails_the_run() {
+    let d = TempDir::new("cable-vi-fails");
+    let shipped = "scenarios/cable/vi-single.toml";
+    let src = std::fs::read_to_string(common::root().join(shipped)).unwrap();
+    let criteria = src[src.find("[criteria]").unwrap()..].to_string();
+    let p = common::scenario_variant(
+        &d,
+        shipped,
+        "fails.toml",
+        &[
+            (
+                "vi = { tol = 1e-12, max_iter = 25 }",
+                "vi = { tol = 1e-12, max_iter = 1 }",
+            ),
+            (&criteria, "[criteria]\n"),
+        ],
+    );
+    let out = common::run_inproc(&p, d.path(), Some("1"));
+    assert_eq!(out.code, Some(1), "{}", out.describe());
+    let t = read_summary(d.path());
+    assert_eq!(metric(&t, "vi_failed"), 1.0);
+    assert!(metric(&t, "vi_failed_at_s") < 0.1);
+    assert!(
+        t["metrics"].get("vi_energy_drift_rel").is_none(),
+        "absent, not 0"
+    );
+    assert_eq!(
+        t["criteria"]["vi_integrator_ok"]["pass"].as_bool(),
+        Some(false)
+    );
+}

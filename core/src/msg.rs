@@ -120,7 +120,7 @@ pub struct CableObs {
     /// Angular velocity of the last link, world frame, rad/s (the direction's rate is
     /// `rate × direction`).
     pub rate: [f64; 3],
-    /// Tension at the last link's centre, N.
+    /// Axial tension at the last link's centre, N.
     pub tension: f64,
     pub attachment: [f64; 3],
     /// The payload: position (its CG), velocity, and attitude (w, x, y, z; identity for a

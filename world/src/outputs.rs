@@ -561,6 +561,14 @@ impl Outputs {
                 (name.clone(), v, l, pass)
             })
             .collect();
+        let mut crit = crit;
+        // A failed integrator fails the run, whatever the criteria say.
+        if let Some(c) = &self.cable {
+            // (`<copy>_integrator_ok`: value = the failure time.)
+            for (name, at) in &c.failures {
+                crit.push((name.clone(), *at, 0.0, false));
+            }
+        }
         let pass = crit.iter().all(|c| c.3);
         let mut s = String::new();
         s.push_str(&format!(

@@ -757,9 +757,9 @@ impl CableSystem {
         Ok(())
     }
 
-    /// Tension at every link centre (global link order), N, from the accelerations of the
-    /// continuous model: walking each cable from its end mass back to the base, the force
-    /// carried across a joint is what the part beyond it needs, `F_j = F_{j+1} + m (a − g e3)`.
+    /// Magnitude of the force a link carries at its centre (global link order), N: the mean
+    /// of its two joint forces' norms. On ball joints with the link mass at the centre it
+    /// includes the transverse shear; [`Self::link_axial_tensions`] is the tension.
     pub fn link_tensions(
         &self,
         s: &DVector<f64>,
@@ -767,6 +767,34 @@ impl CableSystem {
         ws: &mut Workspace,
         sd: &mut DVector<f64>,
         out: &mut Vec<f64>,
+    ) -> Result<(), ChainError> {
+        self.link_forces(s, u, ws, sd, out, false)
+    }
+
+    /// Axial tension at every link centre (global link order), N: the joint forces' mean
+    /// component along the link, positive when it pulls its ends together.
+    pub fn link_axial_tensions(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        ws: &mut Workspace,
+        sd: &mut DVector<f64>,
+        out: &mut Vec<f64>,
+    ) -> Result<(), ChainError> {
+        self.link_forces(s, u, ws, sd, out, true)
+    }
+
+    /// The link forces from the accelerations of the continuous model: walking each cable
+    /// from its end mass back to the base, the force carried across a joint is what the part
+    /// beyond it needs, `F_j = F_{j+1} + m (a − g e3)`.
+    fn link_forces(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        ws: &mut Workspace,
+        sd: &mut DVector<f64>,
+        out: &mut Vec<f64>,
+        axial: bool,
     ) -> Result<(), ChainError> {
         self.deriv(s, u, ws, sd)?;
         out.clear();
@@ -805,7 +833,13 @@ impl CableSystem {
             for j in (0..spec.links).rev() {
                 let g = self.link_off[c] + j;
                 let f_lo = f + (ws.acc[g] - ge3) * spec.link_mass;
-                out[g] = 0.5 * (f.norm() + f_lo.norm());
+                out[g] = if axial {
+                    // q points from the base's end of the link to the vehicle's: the force on
+                    // the part beyond pulls it back along −q.
+                    -0.5 * (f + f_lo).dot(&self.link_q(s, g))
+                } else {
+                    0.5 * (f.norm() + f_lo.norm())
+                };
                 f = f_lo;
             }
         }

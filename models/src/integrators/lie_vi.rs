@@ -96,6 +96,8 @@ pub struct ViWorkspace {
     pub last_iters: usize,
     /// Largest iteration count seen.
     pub max_iters_seen: usize,
+    /// Steps accepted at the residual's rounding floor (Newton stagnated there).
+    pub floor_accepts: u64,
 }
 
 impl ViWorkspace {
@@ -117,6 +119,7 @@ impl ViWorkspace {
             ready: false,
             last_iters: 0,
             max_iters_seen: 0,
+            floor_accepts: 0,
         }
     }
 
@@ -400,6 +403,17 @@ fn amax(v: &DVector<f64>) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
 
+/// Size of the momentum terms for the rounding floor: the total mass times the larger of a
+/// link's length and its square (link angular momenta go as m ℓ², the base's as m ℓ).
+fn rounding_scale(sys: &CableSystem) -> f64 {
+    let l = sys
+        .cables
+        .iter()
+        .map(|c| c.link_length)
+        .fold(0.0f64, f64::max);
+    sys.total_mass() * l.max(l * l).max(1e-3)
+}
+
 /// Writes the generalised velocity `u` into the state's velocity slots.
 fn write_velocity(sys: &CableSystem, s: &mut DVector<f64>, u: &DVector<f64>) {
     let tb = 3 * sys.n_links;
@@ -434,7 +448,11 @@ pub fn vi_step(
     }
     vw.b.copy_from(&vw.p);
     applied(sys, s, u_k, 0.5 * h, &mut vw.b);
-    let tol = set.tol * amax(&vw.b).max(1.0);
+    // Stop relative to the momenta, but never below the residual's rounding floor: the
+    // discrete momenta are built from (q_{k+1} − q_k)/h, so their rounding error grows like
+    // ε·Σ|M Δq|/h ~ ε m ℓ²/h (a fixed 1e-12 is out of reach at h ≲ 2e-5 s).
+    let floor = 4.0 * f64::EPSILON * rounding_scale(sys) / h;
+    let tol = (set.tol * amax(&vw.b).max(1.0)).max(floor);
     vw.z.fill(0.0);
     let mut iters = 0;
     let rk = sys.base_r(s);
@@ -451,6 +469,11 @@ pub fn vi_step(
         let res = amax(&vw.r);
         tracing::trace!(iters, res, tol, exact, alpha, "vi newton");
         if res <= tol {
+            break;
+        }
+        // Stagnation at the rounding floor: accept, and count it.
+        if iters >= 3 && res >= 0.9 * prev && res <= 10.0 * floor {
+            vw.floor_accepts += 1;
             break;
         }
         if iters >= set.max_iter {

@@ -609,3 +609,34 @@ fn damped_fixed_end_cable_settles_onto_the_static_shape() {
         "end constraint"
     );
 }
+
+/// The Newton stopping rule scales with the step: vi-single (10 links, 1 m, 30° at rest) runs
+/// at h = 1e-3, 1e-4, 2e-5 and 1e-5 s (a fixed 1e-12 tolerance failed on the first step at
+/// 1e-5 s, below the residual's rounding floor); the error against a fine RK4 falls as h², and
+/// the momentum stays conserved to the Newton
+/// tolerance summed over the steps (under 1e-7 kg m/s, 2e-8 of m √(gL), over up to 20,000
+/// steps).
+#[test]
+fn vi_runs_at_small_steps_and_stays_second_order() {
+    let (sys, s0) = slung::dissertation_single(10, GRAVITY);
+    let t = 0.2;
+    let fine = run(&sys, &s0, CableIntegrator::Rk4, 1e-5, t, |_, _| {});
+    let u = slung::hover_inputs(&sys);
+    let p0 = sys.diagnostics(&s0, &u).momentum;
+    let mut errs = Vec::new();
+    for h in [1e-3, 1e-4, 2e-5, 1e-5] {
+        let mut drift: f64 = 0.0;
+        let end = run(&sys, &s0, CableIntegrator::Vi, h, t, |_, s| {
+            drift = drift.max((sys.diagnostics(s, &u).momentum - p0).norm());
+        });
+        assert!(drift < 1e-7, "h = {h}: momentum drift {drift:.3e}");
+        errs.push(state_error(&sys, &end, &fine));
+    }
+    // Second order once h is small enough for the chain's fast modes (at 1 ms it is not yet
+    // asymptotic: ×30 to 1e-4): ×25 from 1e-4 to 2e-5, ×4 from 2e-5 to 1e-5.
+    let (r1, r2) = (errs[1] / errs[2], errs[2] / errs[3]);
+    assert!(
+        (18.0..32.0).contains(&r1) && (3.2..4.8).contains(&r2),
+        "second order: ratios {r1:.1} (×25) and {r2:.2} (×4), errors {errs:?}"
+    );
+}

@@ -64,11 +64,12 @@ pub struct CableTeam {
     prop: Propulsion,
     h: f64,
     settings: ViSettings,
-    /// Per vehicle: the tension of its last link in the primary, N, as of the last tick.
+    /// Per vehicle: the axial tension of its last link in the primary, N, as of the last tick.
     pub tension: Vec<f64>,
     ws: crate::dynamics::chain::Workspace,
     sd: DVector<f64>,
-    tens: Vec<f64>,
+    /// Every link's axial tension (global link order), N.
+    pub tens: Vec<f64>,
 }
 
 fn integrator(name: &str) -> (&'static str, CableIntegrator) {
@@ -147,12 +148,12 @@ impl CableTeam {
         t
     }
 
-    /// The last links' tensions in the primary under the commands in force (once per tick).
+    /// The links' axial tensions in the primary under the commands in force (once per tick).
     pub fn update_tensions(&mut self) {
         let cp = &self.copies[0];
         if self
             .sys
-            .link_tensions(&cp.s, &cp.cmd, &mut self.ws, &mut self.sd, &mut self.tens)
+            .link_axial_tensions(&cp.s, &cp.cmd, &mut self.ws, &mut self.sd, &mut self.tens)
             .is_ok()
         {
             for (c, t) in self.tension.iter_mut().enumerate() {

@@ -47,6 +47,8 @@ struct TeamStats {
 
 pub struct CableMetrics {
     teams: Vec<TeamStats>,
+    /// Integrator copies that failed: (criterion name, time), filled by `finish`.
+    pub failures: Vec<(String, f64)>,
     n: u64,
     duration: f64,
 }
@@ -83,6 +85,7 @@ impl CableMetrics {
             .collect();
         Self {
             teams,
+            failures: Vec::new(),
             n: 0,
             duration: world.scn.raw.duration,
         }
@@ -108,6 +111,12 @@ impl CableMetrics {
                 }
                 for c in cols {
                     let _ = write!(h, ",{}{}_{c}", ts.pre, cp.name);
+                }
+            }
+            // Axial tension of every link (primary), cable c, link j from the payload.
+            for (c, spec) in t.sys.cables.iter().enumerate() {
+                for j in 0..spec.links {
+                    let _ = write!(h, ",{}axial_{}_{}", ts.pre, c + 1, j + 1);
                 }
             }
         }
@@ -200,6 +209,11 @@ impl CableMetrics {
                     st.diverged_at.get_or_insert(t);
                 }
             }
+            if let Some(l) = line.as_deref_mut() {
+                for x in &team.tens {
+                    let _ = write!(l, ",{x:.6}");
+                }
+            }
         }
     }
 
@@ -223,6 +237,14 @@ impl CableMetrics {
             for (st, cp) in ts.copies.iter().zip(&team.copies) {
                 let k = |q: &str| format!("{}{}_{q}", ts.pre, cp.name);
                 let flag = |b: bool| if b { 1.0 } else { 0.0 };
+                if let Some(at) = st.failed_at {
+                    // A failed copy's metrics would be garbage: they are absent (a criterion
+                    // on one fails), and the failure itself fails the run.
+                    m.push((k("failed"), 1.0));
+                    m.push((k("failed_at_s"), at));
+                    self.failures.push((k("integrator_ok"), at));
+                    continue;
+                }
                 m.push((k("q_norm_err_max"), st.q_max));
                 m.push((k("orth_err_max"), st.orth_max));
                 m.push((k("twist_err_max"), st.twist_max));
