@@ -20,6 +20,7 @@ mod plot;
 mod plot_airship;
 mod plot_cable;
 mod procs;
+mod validate;
 
 #[derive(Parser)]
 #[command(
@@ -81,6 +82,9 @@ enum Cmd {
     Bench(bench::BenchArgs),
     #[command(hide = true)]
     BenchFloorAgent(bench::FloorArgs),
+    /// A cable cross-check case through Skein's chain (validation/mujoco_chain.py).
+    #[command(hide = true)]
+    Chain(validate::ChainArgs),
 }
 
 fn main() -> ExitCode {
@@ -112,6 +116,7 @@ fn main() -> ExitCode {
         Cmd::Bench(a) => bench::run(a),
         Cmd::Inject(a) => inject::run(a),
         Cmd::BenchFloorAgent(a) => bench::floor_agent(a),
+        Cmd::Chain(a) => validate::run(a),
     };
     match r {
         Ok(code) => ExitCode::from(code),

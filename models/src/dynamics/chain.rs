@@ -323,6 +323,13 @@ impl CableSystem {
         s
     }
 
+    /// Set link `g`'s angular velocity (world frame; its component along the link is dropped:
+    /// the links carry no twist).
+    pub fn set_link_rate(&self, s: &mut DVector<f64>, g: usize, w: &Vec3) {
+        let q = self.link_q(s, g);
+        put3(s, BASE_SLOTS + 6 * g + 3, &(w - q * w.dot(&q)));
+    }
+
     /// World force at cable `c`'s end.
     pub fn end_force(&self, s: &DVector<f64>, c: usize, u: &EndInput) -> Vec3 {
         let f = u.force;
