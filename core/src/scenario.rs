@@ -75,8 +75,9 @@ pub struct RawScenario {
 /// `[[cable_teams]]`: `vehicles` (one, or m spread 360°/m apart) carry a payload on N-link
 /// cables of `links` links, total `length` m, `link_mass` kg each (dissertation §2.1.2–2.1.3),
 /// integrated as one coupled system by the Lie-group VI (`integrator = "vi"`, default) or
-/// RK4. `compare` lists integrators run as shadow worlds on the same commands (the VI vs RK4
-/// studies of §2.2.3). A vehicle flying the multi-rotor flight software has real rotors; one
+/// RK4 (`rk4`, plain, the dissertation's baseline; `rk4p` projects onto the manifold each
+/// step). `compare` lists integrators run as shadow worlds on the same commands (the VI vs
+/// RK4 studies of §2.2.3). A vehicle flying the multi-rotor flight software has real rotors; one
 /// flying `flight = "open_loop"` is a lumped mass under a thrust and moment.
 ///
 /// Placement: with `payload_position` the team is laid out from it, every cable straight at
@@ -1468,22 +1469,26 @@ impl Scenario {
                 ));
             }
             for n in std::iter::once(&t.integrator).chain(&t.compare) {
-                if n != "vi" && n != "rk4" {
+                if !["vi", "rk4", "rk4p"].contains(&n.as_str()) {
+                    let field = if *n == t.integrator {
+                        "integrator"
+                    } else {
+                        "compare"
+                    };
                     return Err(err(
-                        &f(if *n == t.integrator {
-                            "integrator"
-                        } else {
-                            "compare"
-                        }),
-                        format!("unknown integrator {n:?}; known: vi, rk4"),
+                        &f(field),
+                        format!(
+                            "unknown integrator {n:?}; known: vi, rk4 (plain, the \
+                             dissertation's), rk4p (projected onto the manifold)"
+                        ),
                     ));
                 }
             }
-            if t.compare.contains(&t.integrator) || t.compare.len() > 1 {
-                return Err(err(
-                    &f("compare"),
-                    "the other integrator, once (vi or rk4)".into(),
-                ));
+            let mut all: Vec<&String> = std::iter::once(&t.integrator).chain(&t.compare).collect();
+            all.sort();
+            all.dedup();
+            if all.len() != 1 + t.compare.len() {
+                return Err(err(&f("compare"), "each integrator once".into()));
             }
             if !(t.elevation_deg > 0.0 && t.elevation_deg <= 90.0) {
                 return Err(err(

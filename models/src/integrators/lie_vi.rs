@@ -36,8 +36,11 @@ use crate::dynamics::chain::{
 pub enum CableIntegrator {
     /// Lie-group variational integrator.
     Vi,
-    /// Classical RK4 on the continuous model (no projection).
+    /// Classical RK4 on the continuous model (no projection), the dissertation's baseline.
     Rk4,
+    /// RK4 followed by a projection back onto the configuration manifold each step: unit
+    /// links, no twist, orthonormal attitudes ([`project_onto_manifold`]).
+    Rk4Projected,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -613,6 +616,37 @@ impl Rk4Workspace {
 
 /// One classical RK4 step on `A u̇ = d` with the inputs held (the baseline; no projection
 /// back onto S² or SO(3), as in the dissertation's comparison).
+/// Project a state back onto the manifold: each link direction normalised and its angular
+/// velocity made perpendicular to it, and the payload's and vehicles' attitudes replaced by
+/// their nearest rotations (polar decomposition, via SVD).
+pub fn project_onto_manifold(sys: &CableSystem, s: &mut DVector<f64>) {
+    let nearest = |m: Mat3| -> Mat3 {
+        let svd = m.svd(true, true);
+        match (svd.u, svd.v_t) {
+            (Some(u), Some(vt)) => u * vt,
+            _ => m,
+        }
+    };
+    for g in 0..sys.n_links {
+        let o = BASE_SLOTS + 6 * g;
+        let q = v3(s, o).normalize();
+        let w = v3(s, o + 3);
+        put3(s, o, &q);
+        put3(s, o + 3, &(w - q * w.dot(&q)));
+    }
+    if sys.nb == 6 {
+        let r = nearest(m3(s, 6));
+        put_m3(s, 6, &r);
+    }
+    for (c, spec) in sys.cables.iter().enumerate() {
+        if spec.end_inertia.is_some() {
+            let o = sys.quad_off(c);
+            let r = nearest(m3(s, o));
+            put_m3(s, o, &r);
+        }
+    }
+}
+
 pub fn rk4_cable_step(
     sys: &CableSystem,
     s: &mut DVector<f64>,

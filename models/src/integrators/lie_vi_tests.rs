@@ -35,6 +35,10 @@ fn run(
                 vi_step(sys, &mut s, &u, &u, h, &ViSettings::default(), &mut vw).unwrap();
             }
             CableIntegrator::Rk4 => rk4_cable_step(sys, &mut s, &u, h, &mut rw).unwrap(),
+            CableIntegrator::Rk4Projected => {
+                rk4_cable_step(sys, &mut s, &u, h, &mut rw).unwrap();
+                project_onto_manifold(sys, &mut s);
+            }
         }
         each((k + 1) as f64 * h, &s);
     }
@@ -210,6 +214,10 @@ fn run_free(
                 vi_step(sys, &mut s, &u, &u, h, &ViSettings::default(), &mut vw).unwrap();
             }
             CableIntegrator::Rk4 => rk4_cable_step(sys, &mut s, &u, h, &mut rw).unwrap(),
+            CableIntegrator::Rk4Projected => {
+                rk4_cable_step(sys, &mut s, &u, h, &mut rw).unwrap();
+                project_onto_manifold(sys, &mut s);
+            }
         }
         each((k + 1) as f64 * h, &s);
     }
@@ -638,5 +646,34 @@ fn vi_runs_at_small_steps_and_stays_second_order() {
     assert!(
         (18.0..32.0).contains(&r1) && (3.2..4.8).contains(&r2),
         "second order: ratios {r1:.1} (×25) and {r2:.2} (×4), errors {errs:?}"
+    );
+}
+
+/// RK4 projected onto the manifold keeps the links unit length, untwisted and the attitudes
+/// orthonormal where plain RK4 drifts off (Table 4.1's rigid-payload team, 2 s, busy start).
+#[test]
+fn projected_rk4_stays_on_the_manifold() {
+    let (sys, s0) = coop_rigid::table_4_1(GRAVITY);
+    let s0 = busy_state(&sys, &s0);
+    let u = slung::hover_inputs(&sys);
+    let (mut a, mut b) = (s0.clone(), s0.clone());
+    let mut rw = Rk4Workspace::new(&sys);
+    for _ in 0..2000 {
+        rk4_cable_step(&sys, &mut a, &u, 1e-3, &mut rw).unwrap();
+        rk4_cable_step(&sys, &mut b, &u, 1e-3, &mut rw).unwrap();
+        project_onto_manifold(&sys, &mut b);
+    }
+    let (da, db) = (sys.diagnostics(&a, &u), sys.diagnostics(&b, &u));
+    assert!(
+        db.q_norm_err < 1e-14 && db.orth_err < 1e-13,
+        "{:.3e} {:.3e}",
+        db.q_norm_err,
+        db.orth_err
+    );
+    assert!(db.twist_err < 1e-12, "twist {:.3e}", db.twist_err);
+    assert!(
+        da.q_norm_err > 1e3 * db.q_norm_err.max(1e-16),
+        "plain RK4 drifts: {:.3e}",
+        da.q_norm_err
     );
 }

@@ -20,7 +20,8 @@ use crate::dynamics::chain::{CableSystem, EndInput, VehicleSense};
 use crate::dynamics::slung::{self, VehicleMass};
 use crate::dynamics::{MrState, Propulsion};
 use crate::integrators::lie_vi::{
-    rk4_cable_step, vi_step, CableIntegrator, Rk4Workspace, ViSettings, ViWorkspace,
+    project_onto_manifold, rk4_cable_step, vi_step, CableIntegrator, Rk4Workspace, ViSettings,
+    ViWorkspace,
 };
 use crate::wind::Wind;
 
@@ -73,10 +74,10 @@ pub struct CableTeam {
 }
 
 fn integrator(name: &str) -> (&'static str, CableIntegrator) {
-    if name == "rk4" {
-        ("rk4", CableIntegrator::Rk4)
-    } else {
-        ("vi", CableIntegrator::Vi)
+    match name {
+        "rk4" => ("rk4", CableIntegrator::Rk4),
+        "rk4p" => ("rk4p", CableIntegrator::Rk4Projected),
+        _ => ("vi", CableIntegrator::Vi),
     }
 }
 
@@ -219,6 +220,12 @@ impl CableTeam {
                 }
                 CableIntegrator::Rk4 => {
                     rk4_cable_step(sys, &mut cp.s, &cp.cmd, h, &mut cp.rw).map(|()| 0)
+                }
+                CableIntegrator::Rk4Projected => {
+                    rk4_cable_step(sys, &mut cp.s, &cp.cmd, h, &mut cp.rw).map(|()| {
+                        project_onto_manifold(sys, &mut cp.s);
+                        0
+                    })
                 }
             };
             cp.step_secs += t0.elapsed().as_secs_f64();
