@@ -88,13 +88,7 @@ pub fn run(path: &Path, json: bool) -> Result<u8> {
         .is_some_and(|t| t.contains_key("heights"));
     if is_terrain {
         let g = skein_core::scenario::TerrainGrid::load(path)?;
-        let (lo, hi) = g
-            .heights
-            .iter()
-            .flatten()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &h| {
-                (a.0.min(h), a.1.max(h))
-            });
+        let (lo, hi) = g.height_range();
         println!(
             "terrain {}: valid, {} x {} points every {} m, heights {lo:.2} … {hi:.2} m",
             path.display(),

@@ -658,6 +658,16 @@ pub struct TerrainGrid {
 }
 
 impl TerrainGrid {
+    /// Lowest and highest height, m.
+    pub fn height_range(&self) -> (f64, f64) {
+        self.heights
+            .iter()
+            .flatten()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &h| {
+                (a.0.min(h), a.1.max(h))
+            })
+    }
+
     /// Read and validate a height-field file; errors name the file, line and field.
     pub fn load(path: &Path) -> Result<Self, FileError> {
         let src = crate::locate::read_source(path)?;

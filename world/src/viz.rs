@@ -209,13 +209,7 @@ impl Viz {
         if let Some(g) = &world.scn.terrain {
             // The height field as a mesh, NED (up is −z), shaded by height.
             let (nx, ny) = (g.heights.len(), g.heights[0].len());
-            let (lo, hi) = g
-                .heights
-                .iter()
-                .flatten()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, &h| {
-                    (a.0.min(h), a.1.max(h))
-                });
+            let (lo, hi) = g.height_range();
             let mut pos = Vec::with_capacity(nx * ny);
             let mut col = Vec::with_capacity(nx * ny);
             for (i, row) in g.heights.iter().enumerate() {
