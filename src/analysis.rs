@@ -14,7 +14,7 @@ use skein_core::math::GRAVITY;
 use skein_core::scenario_analysis::Analysis;
 use skein_world::dynamics::cable;
 use skein_world::dynamics::catenary::Catenary;
-use skein_world::outputs::EventLog;
+use skein_world::outputs::{toml_f64, EventLog};
 use skein_world::viz_cable::StaticRecording;
 
 use crate::launcher::RunArgs;
@@ -56,18 +56,15 @@ pub fn run(an: &Analysis, a: &RunArgs) -> Result<u8> {
             .iter()
             .find(|(m, _)| *m == r.metric)
             .map_or(f64::NAN, |(_, v)| *v);
-        let (l, ok, op) = match (r.max, r.min) {
-            (Some(l), _) => (l, v <= l, "<="),
-            (_, Some(l)) => (l, v >= l, ">="),
-            _ => (f64::NAN, false, "?"),
-        };
+        let (l, ok) = r.judge(v);
+        let op = if r.max.is_some() { "<=" } else { ">=" };
         pass &= ok;
         writeln!(
             crit,
             "{k} = {{ metric = {:?}, value = {}, limit = {}, pass = {ok} }}",
             r.metric,
-            toml_f(v),
-            toml_f(l)
+            toml_f64(v),
+            toml_f64(l)
         )?;
         println!(
             "  [{}] {k:<24} {:<30} {v:.4e} {op} {l:.4e}",
@@ -77,7 +74,7 @@ pub fn run(an: &Analysis, a: &RunArgs) -> Result<u8> {
     }
     writeln!(s, "pass = {pass}\n\n[metrics]")?;
     for (k, v) in &metrics {
-        writeln!(s, "{k} = {}", toml_f(*v))?;
+        writeln!(s, "{k} = {}", toml_f64(*v))?;
     }
     s.push_str(&crit);
     std::fs::write(out.join("summary.toml"), s)?;
@@ -89,18 +86,6 @@ pub fn run(an: &Analysis, a: &RunArgs) -> Result<u8> {
     }
     println!("result: {}", if pass { "PASS" } else { "FAIL" });
     Ok(if pass { 0 } else { 1 })
-}
-
-fn toml_f(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:e}")
-    } else if v.is_nan() {
-        "nan".into()
-    } else if v > 0.0 {
-        "inf".into()
-    } else {
-        "-inf".into()
-    }
 }
 
 /// Every case and N: the CSV rows (one per joint) and the metrics.

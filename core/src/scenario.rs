@@ -815,6 +815,17 @@ pub struct RuleSpec {
     pub min: Option<f64>,
 }
 
+impl RuleSpec {
+    /// Judge a metric's value: `(limit, pass)`. NaN (no data) fails.
+    pub fn judge(&self, v: f64) -> (f64, bool) {
+        match (self.max, self.min) {
+            (Some(l), _) => (l, v <= l),
+            (_, Some(l)) => (l, v >= l),
+            _ => (f64::NAN, false),
+        }
+    }
+}
+
 /// A validated scenario with its topologies loaded.
 #[derive(Debug, Clone)]
 pub struct Scenario {

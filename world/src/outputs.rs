@@ -553,11 +553,7 @@ impl Outputs {
             .iter()
             .map(|(name, r)| {
                 let v = get(&r.metric);
-                let (l, pass) = match (r.max, r.min) {
-                    (Some(l), _) => (l, v <= l),
-                    (_, Some(l)) => (l, v >= l),
-                    _ => (f64::NAN, false),
-                };
+                let (l, pass) = r.judge(v);
                 (name.clone(), v, l, pass)
             })
             .collect();
@@ -702,7 +698,8 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
 }
 
 /// TOML float literal (TOML has `nan` and `inf`).
-fn toml_f64(v: f64) -> String {
+/// A float as TOML writes it (nan, ±inf, integral values with a `.0`).
+pub fn toml_f64(v: f64) -> String {
     if v.is_nan() {
         "nan".into()
     } else if v.is_infinite() {

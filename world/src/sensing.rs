@@ -9,6 +9,12 @@ use skein_core::math::{UnitQuat, Vec3};
 use skein_core::msg::RigidSensed;
 use skein_core::scenario::NoiseSpec;
 
+/// Three independent N(0, s²) draws.
+fn gauss3(rng: &mut ChaCha8Rng, s: f64) -> Vec3 {
+    let mut n = || -> f64 { StandardNormal.sample(rng) };
+    Vec3::new(n(), n(), n()) * s
+}
+
 /// Noise source of one agent.
 pub struct Sensor {
     rng: ChaCha8Rng,
@@ -26,8 +32,7 @@ impl Sensor {
         if s == 0.0 {
             return Vec3::zeros();
         }
-        let mut n = || -> f64 { StandardNormal.sample(&mut self.rng) };
-        Vec3::new(n(), n(), n()) * s
+        gauss3(&mut self.rng, s)
     }
 
     /// Sensed rigid-body state from truth.
@@ -121,7 +126,7 @@ impl SensorSuite {
     }
 
     fn gauss3(&mut self, sd: f64) -> Vec3 {
-        Vec3::new(self.gauss(sd), self.gauss(sd), self.gauss(sd))
+        gauss3(&mut self.rng, sd)
     }
 
     /// One step of a Gauss–Markov process of steady deviation `sd` and correlation time `tau`.

@@ -48,6 +48,32 @@ pub struct Copy {
 }
 
 impl Copy {
+    /// A copy of `sys` at `s0`, at rest under its trim, every rotor at `rpm`.
+    fn new(
+        name: &'static str,
+        integ: CableIntegrator,
+        sys: &CableSystem,
+        s0: &DVector<f64>,
+        rpm: Vec4,
+    ) -> Self {
+        Self {
+            name,
+            integ,
+            s: s0.clone(),
+            last: s0.clone(),
+            cmd: slung::hover_inputs(sys),
+            rpm: vec![rpm; sys.cables.len()],
+            alive: true,
+            failed: None,
+            vw: ViWorkspace::new(sys),
+            rw: Rk4Workspace::new(sys),
+            iters_max: 0,
+            iters_sum: 0,
+            steps: 0,
+            step_secs: 0.0,
+        }
+    }
+
     /// Steps that needed the VI's exact-Jacobian Newton iteration.
     pub fn exact_newton_steps(&self) -> u64 {
         self.vw.exact_steps
@@ -101,32 +127,14 @@ impl CableTeam {
             .chain(&spec.compare)
             .map(|n| {
                 let (name, integ) = integrator(n);
-                Copy {
-                    name,
-                    integ,
-                    s: s0.clone(),
-                    last: s0.clone(),
-                    // The team starts under its trim (the open-loop law; the rotors' hover), so
-                    // the energy of the constant thrust and the tensions are right from the
-                    // first sample.
-                    cmd: slung::hover_inputs(&sys),
-                    rpm: vec![
-                        if lumped {
-                            Vec4::zeros()
-                        } else {
-                            Vec4::repeat(hover)
-                        };
-                        m
-                    ],
-                    alive: true,
-                    failed: None,
-                    vw: ViWorkspace::new(&sys),
-                    rw: Rk4Workspace::new(&sys),
-                    iters_max: 0,
-                    iters_sum: 0,
-                    steps: 0,
-                    step_secs: 0.0,
-                }
+                // The team starts under its trim (the open-loop law; the rotors' hover), so the
+                // energy of the constant thrust and the tensions are right from the first sample.
+                let rpm = if lumped {
+                    Vec4::zeros()
+                } else {
+                    Vec4::repeat(hover)
+                };
+                Copy::new(name, integ, &sys, &s0, rpm)
             })
             .collect();
         let mut t = Self {
@@ -254,7 +262,10 @@ impl CableTeam {
     /// (a VI copy never gets there; RK4 may). `false` when the primary did.
     pub fn check_blown_up(&mut self) -> bool {
         for cp in self.copies.iter_mut().filter(|c| c.alive) {
-            let q = self.sys.diagnostics(&cp.s, &cp.cmd).q_norm_err;
+            // Only the links' lengths: the full diagnostics are the metrics' job.
+            let q = (0..self.sys.n_links())
+                .map(|g| (self.sys.link_q(&cp.s, g).norm() - 1.0).abs())
+                .fold(0.0, f64::max);
             if q.is_nan() || q > 0.1 {
                 cp.alive = false;
                 cp.failed = Some(format!("blown up: |q|-1 = {q:.3e}"));
@@ -307,23 +318,7 @@ mod tests {
     #[test]
     fn open_loop_team_steps_and_keeps_unit_links() {
         let (sys, s0) = slung::dissertation_single(4, GRAVITY);
-        let hover = slung::hover_inputs(&sys)[0];
-        let mut cp = Copy {
-            name: "vi",
-            integ: CableIntegrator::Vi,
-            last: s0.clone(),
-            s: s0,
-            cmd: vec![hover],
-            rpm: vec![Vec4::zeros()],
-            alive: true,
-            failed: None,
-            vw: ViWorkspace::new(&sys),
-            rw: Rk4Workspace::new(&sys),
-            iters_max: 0,
-            iters_sum: 0,
-            steps: 0,
-            step_secs: 0.0,
-        };
+        let mut cp = Copy::new("vi", CableIntegrator::Vi, &sys, &s0, Vec4::zeros());
         for _ in 0..100 {
             vi_step(
                 &sys,
