@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Wire protocol version; bump on any layout change.
-pub const WIRE_VERSION: u8 = 6;
+pub const WIRE_VERSION: u8 = 7;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
 pub const MAX_MSG: usize = 16 * 1024;
@@ -128,6 +128,8 @@ pub struct CableObs {
     pub payload_pos: [f64; 3],
     pub payload_vel: [f64; 3],
     pub payload_quat: [f64; 4],
+    /// The payload's body rate, FRD, rad/s (zero for a point payload).
+    pub payload_rate: [f64; 3],
 }
 
 /// Most vehicles a proximity sensor reports.
@@ -223,6 +225,8 @@ pub struct Report {
     /// its covariance), for the world's consistency check (NEES); zero without an estimator.
     pub est: [f64; 6],
     pub est_var: [f64; 6],
+    /// Attitude error e_R of its own attitude loop (½ vee(R_cᵀR − RᵀR_c)), body frame.
+    pub e_r: [f64; 3],
 }
 
 /// Agent `i` → its out-neighbours: the state it shares for consensus.

@@ -70,6 +70,8 @@ pub struct RawScenario {
     /// vehicle). Set it to fly with a model mismatch.
     #[serde(default)]
     pub flight_vehicle: crate::params::MultirotorOverrides,
+    /// The carriers' suspended-payload control (nodes with `flight = "carrier"`).
+    pub payload_control: Option<crate::scenario_payload::PayloadControlSpec>,
 }
 
 /// `[[cable_teams]]`: `vehicles` (one, or m spread 360°/m apart) carry a payload on N-link
@@ -222,6 +224,10 @@ pub enum FlightKind {
     /// A cable-team vehicle under constant vertical thrust equal to its share of the team's
     /// weight and no moment (the open-loop law of §2.2.3): a lumped mass, no rotors.
     OpenLoop,
+    /// A closed-loop cable-team vehicle under the suspended-payload control of
+    /// `[payload_control]` (§3.1.2, §4.1.2): payload wrench, tension distribution, catenary
+    /// guidance, cable attitude and geometric control.
+    Carrier,
 }
 
 /// One scheduled fault: exactly one of `kill`, `restart`, `stop` (with `for`).
@@ -379,6 +385,16 @@ pub struct NoiseSpec {
     /// rad/s.
     #[serde(default)]
     pub rate: f64,
+    /// What a carrier senses of its payload (Table 4.4): position m, velocity m/s,
+    /// attitude rad, body rate rad/s; each carrier draws its own.
+    #[serde(default)]
+    pub payload_position: f64,
+    #[serde(default)]
+    pub payload_velocity: f64,
+    #[serde(default)]
+    pub payload_attitude: f64,
+    #[serde(default)]
+    pub payload_rate: f64,
 }
 
 /// `[sensing]`: `model = "truth+white"` (the default: the sensed state is the truth plus the
@@ -910,10 +926,10 @@ impl Scenario {
         // `[control]` needs no consensus gains.
         let no_consensus = airship
             || (!raw.nodes.is_empty()
-                && raw
-                    .nodes
-                    .values()
-                    .all(|n| n.kind == VehicleKind::Airship || n.flight == FlightKind::OpenLoop));
+                && raw.nodes.values().all(|n| {
+                    n.kind == VehicleKind::Airship
+                        || matches!(n.flight, FlightKind::OpenLoop | FlightKind::Carrier)
+                }));
         if airship {
             let Some(a) = &raw.airship else {
                 return Err(err(
@@ -1545,6 +1561,32 @@ impl Scenario {
                 return Err(err(
                     &format!("nodes.{}.flight", topology.nodes[i]),
                     "open_loop flies a cable-team vehicle; this node is in no team".into(),
+                ));
+            }
+        }
+        let carriers: Vec<usize> = (0..flights.len())
+            .filter(|&i| flights[i] == FlightKind::Carrier)
+            .collect();
+        if let Some(&i) = carriers.first() {
+            let field = format!("nodes.{}.flight", topology.nodes[i]);
+            let Some(pc) = &raw.payload_control else {
+                return Err(err(
+                    &field,
+                    "a carrier flies the [payload_control] section; there is none".into(),
+                ));
+            };
+            pc.check().map_err(|(f, m)| err(&f, m))?;
+            // One payload, one desired trajectory: every carrier is in the same team, and
+            // the whole team carries.
+            let team = cable_teams.iter().find(|c| c.agents.contains(&i));
+            let ok = team.is_some_and(|t| {
+                t.agents.len() == carriers.len() && carriers.iter().all(|c| t.agents.contains(c))
+            });
+            if !ok {
+                return Err(err(
+                    &field,
+                    "every carrier is in one cable team, and every vehicle of that team is a carrier"
+                        .into(),
                 ));
             }
         }

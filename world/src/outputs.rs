@@ -113,6 +113,8 @@ pub struct Outputs {
     docking: Option<crate::metrics::docking::DockMetrics>,
     /// Cable-team metrics (scenarios with cable teams).
     cable: Option<crate::metrics::cable::CableMetrics>,
+    /// Suspended-payload tracking (`[payload_control]` runs).
+    payload: Option<crate::metrics::payload::PayloadMetrics>,
     plugin_events: Vec<(f64, String)>,
     connectivity: crate::metrics::connectivity::Connectivity,
     safety: crate::metrics::safety::Safety,
@@ -168,6 +170,10 @@ impl Outputs {
         if let Some(c) = &cable {
             header.push_str(&c.header(world));
         }
+        let payload = crate::metrics::payload::PayloadMetrics::new(world);
+        if let Some(p) = &payload {
+            header.push_str(&p.header(world));
+        }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
         let events = EventLog::create(&dir.join("events.log"))?;
         Ok(Self {
@@ -186,6 +192,7 @@ impl Outputs {
             live: Vec::with_capacity(world.n()),
             started: Instant::now(),
             cable,
+            payload,
             plugin_events: Vec::new(),
             connectivity: crate::metrics::connectivity::Connectivity::new(world),
             safety: crate::metrics::safety::Safety::new(world),
@@ -351,6 +358,9 @@ impl Outputs {
                 due.then_some(&mut self.line),
                 &mut self.plugin_events,
             );
+        }
+        if let Some(p) = &mut self.payload {
+            p.record(world, due.then_some(&mut self.line));
         }
         for (t, e) in self.plugin_events.drain(..) {
             self.events.write(t, &e);
@@ -519,6 +529,9 @@ impl Outputs {
         metrics.extend(self.safety.finish(world));
         if let Some(e) = &self.estimation {
             metrics.extend(e.finish());
+        }
+        if let Some(p) = &mut self.payload {
+            metrics.extend(p.finish(world));
         }
         if let Some(c) = &mut self.cable {
             metrics.extend(c.finish(world, &mut self.plugin_events));

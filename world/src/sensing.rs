@@ -6,7 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use skein_core::math::{UnitQuat, Vec3};
-use skein_core::msg::RigidSensed;
+use skein_core::msg::{CableObs, RigidSensed};
 use skein_core::scenario::NoiseSpec;
 
 /// Three independent N(0, s²) draws.
@@ -53,6 +53,28 @@ impl Sensor {
             omega: [w.x, w.y, w.z],
             air_vel: [0.0; 3],
         }
+    }
+
+    /// What a carrier senses of its payload: the truth plus its own white noise (Table 4.4),
+    /// drawn after its own state's so a run without payload noise keeps its draws.
+    pub fn sense_payload(&mut self, c: &mut CableObs) {
+        let n = &self.std;
+        let (sp, sv, sa, sr) = (
+            n.payload_position,
+            n.payload_velocity,
+            n.payload_attitude,
+            n.payload_rate,
+        );
+        c.payload_pos = (Vec3::from(c.payload_pos) + self.gauss3(sp)).into();
+        c.payload_vel = (Vec3::from(c.payload_vel) + self.gauss3(sv)).into();
+        let dq = self.gauss3(sa);
+        if dq != Vec3::zeros() {
+            let [w, x, y, z] = c.payload_quat;
+            let q = UnitQuat::new_normalize(skein_core::math::Quat::new(w, x, y, z))
+                * UnitQuat::from_scaled_axis(dq);
+            c.payload_quat = [q.w, q.i, q.j, q.k];
+        }
+        c.payload_rate = (Vec3::from(c.payload_rate) + self.gauss3(sr)).into();
     }
 }
 

@@ -387,6 +387,11 @@ impl WorldCore {
             };
         }
         let nearby = self.proximity(i, &v.pos, &v.vel);
+        let cable = self.team_of(i).map(|(k, c)| {
+            let mut o = self.teams[k].observe(c);
+            self.sensors[i].sense_payload(&mut o);
+            o
+        });
         StateMsg {
             version: WIRE_VERSION,
             tick: self.tick,
@@ -400,7 +405,7 @@ impl WorldCore {
             nearby,
             docked: self.is_docked(i),
             agl: self.model.terrain.height_above(v.pos.x, v.pos.y, v.pos.z),
-            cable: self.team_of(i).map(|(k, c)| self.teams[k].observe(c)),
+            cable,
             sensors,
         }
     }

@@ -1,4 +1,5 @@
 //! Control laws: plain structs and functions, inputs in, commands out.
 
 pub mod allocation;
+pub mod payload;
 pub mod se3;

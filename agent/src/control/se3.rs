@@ -36,6 +36,8 @@ pub struct Wrench {
     pub moment: Vec3,
     /// Commanded attitude.
     pub r_c: Mat3,
+    /// Attitude error e_R, body frame.
+    pub e_r: Vec3,
 }
 
 /// Geometric controller for one vehicle.
@@ -89,6 +91,7 @@ impl Se3Controller {
             thrust,
             moment,
             r_c,
+            e_r,
         }
     }
 }

@@ -2,3 +2,4 @@
 
 pub mod eskf;
 pub mod eso;
+pub mod virtual_link;

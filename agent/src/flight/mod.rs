@@ -6,9 +6,11 @@
 //!
 //! - `multirotor.rs`: guidance (consensus) → SE(3) attitude control → rotor allocation;
 //! - `airship/`: take-off/landing guidance and L1 → NDI → allocation, with TECS;
-//! - `open_loop.rs`: the constant-thrust law of the §2.2.3 cable studies.
+//! - `open_loop.rs`: the constant-thrust law of the §2.2.3 cable studies;
+//! - `carrier.rs`: suspended-payload control of a cable-team vehicle (§3.1.2, §4.1.2).
 
 pub mod airship;
+pub mod carrier;
 pub mod multirotor;
 pub mod open_loop;
 
@@ -68,8 +70,10 @@ impl Flight for AirshipFlight {
 /// vehicle kind: consensus-guided SE(3) control for a multi-rotor, the NDI autopilot for the
 /// airship.
 pub fn build(scn: &Scenario, index: usize) -> Result<Box<dyn Flight>, SkeinError> {
-    if scn.flights[index] == FlightKind::OpenLoop {
-        return Ok(Box::new(open_loop::OpenLoopFlight::new(scn, index)?));
+    match scn.flights[index] {
+        FlightKind::OpenLoop => return Ok(Box::new(open_loop::OpenLoopFlight::new(scn, index)?)),
+        FlightKind::Carrier => return Ok(Box::new(carrier::CarrierFlight::new(scn, index)?)),
+        FlightKind::Default => {}
     }
     Ok(match scn.kinds[index] {
         VehicleKind::Airship => match AirshipFlight::new(scn, index)? {

@@ -166,6 +166,7 @@ impl MultirotorFlight {
                 e_v: ev.into(),
                 est: est_pv,
                 est_var,
+                e_r: w.e_r.into(),
             },
             request: skein_core::msg::Request::None,
             tag: 0,

@@ -205,6 +205,18 @@ impl Catenary {
         Self::from_end_slopes(p1, hf, t1.atan(), t2.atan(), length, w0)
     }
 
+    /// Where the far end of a cable of `length` m and `w0` N/m sits relative to end 1 when
+    /// it pulls end 1 with force `f` (world, N): the catenary end condition of §4.1.2.3 (the
+    /// carrier's place for a desired tension at the payload). A force with no horizontal part
+    /// leaves the cable straight along it.
+    pub fn far_end_offset(f: Vec3, length: f64, w0: f64) -> Vec3 {
+        match Self::from_end_force(Vec3::zeros(), f, length, w0) {
+            Ok(c) => c.point_at_arc(length),
+            Err(_) if f.norm() > 0.0 => f.normalize() * length,
+            Err(_) => -e3() * length,
+        }
+    }
+
     /// Height `y` at horizontal coordinate `h`.
     pub fn height(&self, h: f64) -> f64 {
         self.y0 + self.a * ((h - self.x0) / self.a).cosh()

@@ -184,6 +184,7 @@ impl CableTeam {
             payload_pos: self.sys.base_x(s).into(),
             payload_vel: self.sys.base_v(s).into(),
             payload_quat: [q.w, q.i, q.j, q.k],
+            payload_rate: self.sys.base_w(s).into(),
         }
     }
 

@@ -496,6 +496,7 @@ impl AirshipFlight {
                 d_hat: wind.into(),
                 e_x: [self.signals.cross_track, 0.0, 0.0],
                 e_v: [0.0; 3],
+                e_r: [0.0; 3],
                 est: match &self.eskf {
                     Some(_) => [
                         s.pos[0], s.pos[1], s.pos[2], vel_nose.x, vel_nose.y, vel_nose.z,
