@@ -62,7 +62,8 @@ mod tests {
             (y, dy) = f.update(&Vec3::new(0.5 * t, 0.0, 0.0), dt);
         }
         let t = 1999.0 * dt;
-        assert!((dy.x - 0.5).abs() < 1e-9, "rate {}", dy.x);
+        // The input is a staircase (held over each tick): the rate settles within 1e-4 of the slope.
+        assert!((dy.x - 0.5).abs() < 1e-4, "rate {}", dy.x);
         // Lag of a critically damped filter on a ramp: 2/ω of the slope (plus the held sample).
         assert!(
             (0.5 * t - y.x - 0.5 * 2.0 / w).abs() < 1e-3,
