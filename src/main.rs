@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 
 mod analysis;
+mod batch;
 mod bench;
 mod bench_cable;
 mod check;
@@ -78,6 +79,9 @@ enum Cmd {
     /// Misbehave on purpose: forged, malformed or eavesdropping traffic (for testing defences).
     #[command(hide = true)]
     Inject(inject::InjectArgs),
+    /// A Monte Carlo over seeds, in-process and parallel (`--shard i/n` for a scheduler's
+    /// array job), or `skein batch merge <dirs> --out DIR` to combine shards.
+    Batch(batch::BatchArgs),
     /// Measure lockstep tick cost: distributed vs in-process vs the raw zenoh floor.
     Bench(bench::BenchArgs),
     #[command(hide = true)]
@@ -114,6 +118,7 @@ fn main() -> ExitCode {
             })
         }
         Cmd::Bench(a) => bench::run(a),
+        Cmd::Batch(a) => batch::run(a),
         Cmd::Inject(a) => inject::run(a),
         Cmd::BenchFloorAgent(a) => bench::floor_agent(a),
         Cmd::Chain(a) => validate::run(a),

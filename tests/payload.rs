@@ -5,7 +5,11 @@
 
 mod common;
 
-use common::{assert_check_fails, metric, read_summary, run_inproc, scenario_variant, TempDir};
+use std::time::Duration;
+
+use common::{
+    assert_check_fails, metric, read_summary, run, run_inproc, scenario_variant, TempDir,
+};
 
 const INF: &str = "scenarios/slung/catenary-infinity.toml";
 
@@ -84,4 +88,119 @@ fn bad_payload_control_is_a_file_error() {
     let b = src.find("[leader]").unwrap();
     let none = dir.write("none.toml", &format!("{}{}", &src[..a], &src[b..]));
     assert_check_fails(&none, "nodes.uav1.flight");
+}
+
+/// `skein batch` over 4 runs of 3 s on one machine, and as two shards merged: the envelopes
+/// and the summary are byte-identical; a run re-run alone with its seed flies the same
+/// trajectory.
+#[test]
+fn batch_shards_merge_bit_identical_and_runs_rerun_alone() {
+    let dir = TempDir::new("payload-batch");
+    let scn = scenario_variant(
+        &dir,
+        "scenarios/payload/coop4-montecarlo.toml",
+        "mc.toml",
+        &[("catch_up = 10.0", "catch_up = 1.0")],
+    );
+    let s = scn.display().to_string();
+    let b = |extra: &[&str], out: &str| {
+        let o = dir.join(out).display().to_string();
+        let mut a = vec![
+            "batch",
+            &s,
+            "--runs",
+            "4",
+            "--duration",
+            "3",
+            "--jobs",
+            "2",
+            "--out",
+            &o,
+        ];
+        a.extend_from_slice(extra);
+        let r = run(&a, Duration::from_secs(300));
+        assert!(r.code.is_some(), "{}", r.describe());
+        r
+    };
+    b(&[], "one");
+    b(&["--shard", "0/2"], "s0");
+    b(&["--shard", "1/2"], "s1");
+    let (s0, s1, m) = (
+        dir.join("s0").display().to_string(),
+        dir.join("s1").display().to_string(),
+        dir.join("merged").display().to_string(),
+    );
+    let r = run(
+        &["batch", "merge", &s0, &s1, "--out", &m],
+        Duration::from_secs(60),
+    );
+    assert!(r.code.is_some(), "{}", r.describe());
+    for f in ["envelopes.csv", "summary.toml"] {
+        let a = std::fs::read_to_string(dir.join("one").join(f)).unwrap();
+        let c = std::fs::read_to_string(dir.join("merged").join(f)).unwrap();
+        assert!(
+            a == c,
+            "{f}: merged shards differ from the one-machine batch"
+        );
+    }
+    // Run 2 alone, from the seed its file records: the payload's path agrees with the batch's
+    // samples to the precision metrics.csv prints (1e-6 m).
+    let run2 = std::fs::read_to_string(dir.join("one/runs/run-00002.csv")).unwrap();
+    let seed = run2
+        .lines()
+        .next()
+        .unwrap()
+        .split("seed=")
+        .nth(1)
+        .unwrap()
+        .trim()
+        .to_string();
+    let out = dir.join("alone");
+    let o = out.display().to_string();
+    let r = run(
+        &[
+            "run",
+            &s,
+            "--inproc",
+            "--no-plots",
+            "--no-recording",
+            "--duration",
+            "3",
+            "--seed",
+            &seed,
+            "--out",
+            &o,
+        ],
+        Duration::from_secs(120),
+    );
+    assert!(r.code.is_some(), "{}", r.describe());
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let (ct, cx, cxd) = (col("t"), col("vi_payload_x"), col("payload_xd"));
+    let row = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
+                .collect::<Vec<_>>()
+        })
+        .find(|r| (r[ct] - 2.0).abs() < 1e-9)
+        .expect("a row at t = 2 s");
+    let sample = run2
+        .lines()
+        .skip(2)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse::<f64>().unwrap())
+                .collect::<Vec<_>>()
+        })
+        .find(|r| (r[0] - 2.0).abs() < 1e-9)
+        .expect("a sample at t = 2 s");
+    let ex_alone = row[cx] - row[cxd];
+    assert!(
+        (ex_alone - sample[1]).abs() < 2e-6,
+        "{ex_alone} vs {}",
+        sample[1]
+    );
 }

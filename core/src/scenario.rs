@@ -72,6 +72,30 @@ pub struct RawScenario {
     pub flight_vehicle: crate::params::MultirotorOverrides,
     /// The carriers' suspended-payload control (nodes with `flight = "carrier"`).
     pub payload_control: Option<crate::scenario_payload::PayloadControlSpec>,
+    /// `skein batch`: the Monte Carlo over seeds and its criteria on the envelopes.
+    pub batch: Option<BatchSpec>,
+}
+
+/// `[batch]`: how `skein batch` samples each run and what it judges on the envelopes.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BatchSpec {
+    /// Runs when `--runs` is not given.
+    #[serde(default = "thousand")]
+    pub runs: usize,
+    /// Sampling period of each run's series, s.
+    #[serde(default = "tenth")]
+    pub sample_dt: f64,
+    /// Criteria on the batch's metrics, by name (`{ metric, max | min }`).
+    #[serde(default)]
+    pub criteria: BTreeMap<String, RuleSpec>,
+}
+
+fn thousand() -> usize {
+    1000
+}
+fn tenth() -> f64 {
+    0.1
 }
 
 /// `[[cable_teams]]`: `vehicles` (one, or m spread 360°/m apart) carry a payload on N-link

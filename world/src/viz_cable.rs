@@ -151,7 +151,9 @@ impl CableDraw {
         let (half, rot) = match sys.base {
             Base::Rigid { .. } => {
                 let side = 2.0 * sys.cables[0].attach.xy().norm() / std::f64::consts::SQRT_2;
-                let q = nalgebra::UnitQuaternion::from_matrix(&sys.base_r(s));
+                let q = nalgebra::UnitQuaternion::from_rotation_matrix(
+                    &nalgebra::Rotation3::from_matrix_unchecked(sys.base_r(s)),
+                );
                 ([0.5 * side as f32, 0.5 * side as f32, 0.02], q)
             }
             _ => ([0.06f32, 0.06, 0.06], nalgebra::UnitQuaternion::identity()),
