@@ -6,8 +6,11 @@
 //! - `dynamics/`: multi-rotor rigid body (`multirotor.rs`), its rotors as a separate wrench
 //!   source (`propulsion.rs`), ground contact, N-link cables with point or rigid payloads
 //!   (`chain.rs`, `cable.rs`, `slung.rs`, `coop_point.rs`, `coop_rigid.rs`), the catenary,
-//!   and cable teams built from a scenario (`team.rs`);
+//!   cable teams built from a scenario (`team.rs`), and the hover linearisations of the
+//!   §3.1.1 LQ game (`slung_linear.rs`);
 //! - `airship/`: the §2.1.4 airship (geometry, hull aerodynamics, fins, motors, 6-DOF model);
+//! - `linear/`: linear-systems tools for model-based controllers (finite-horizon game Riccati
+//!   equation, eq. 3.10, and its gain schedule);
 //! - `integrators/`: RK4 and the Lie-group variational integrator (Algorithm 1);
 //! - `wind.rs`, `terrain.rs`: the environment;
 //! - `sensors.rs`: the on-board sensors' error model.
@@ -15,6 +18,7 @@
 pub mod airship;
 pub mod dynamics;
 pub mod integrators;
+pub mod linear;
 pub mod sensors;
 pub mod terrain;
 pub mod wind;

@@ -1,4 +1,5 @@
-//! Vehicle and environment dynamics (continuous equations of motion).
+//! Vehicle and environment dynamics (continuous equations of motion), plus their hover
+//! linearisations for model-based control (`slung_linear.rs`, §3.1.1).
 
 pub mod cable;
 pub mod catenary;
@@ -9,6 +10,7 @@ pub mod ground;
 pub mod multirotor;
 pub mod propulsion;
 pub mod slung;
+pub mod slung_linear;
 pub mod team;
 
 pub use multirotor::{MrInput, MrState, Multirotor, MR_DIM};
