@@ -9,7 +9,7 @@
 
 pub mod riccati;
 
-pub use riccati::{solve_dre, DreSchedule, GainSchedule};
+pub use riccati::{solve_dre, solve_dre_gains, DreSchedule, GainSchedule};
 
 /// Why a linear-systems computation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
