@@ -416,7 +416,7 @@ fn summarise(scn: &Scenario, out: &Path, runs: usize, wall: Option<f64>) -> Resu
         }
     }
     std::fs::write(out.join("envelopes.csv"), env)?;
-    let mut metrics: Vec<(String, f64)> = vec![
+    let metrics: Vec<(String, f64)> = vec![
         ("runs".into(), runs as f64),
         ("runs_failed".into(), failed as f64),
         ("payload_err_h_3sigma_max_m".into(), h3),

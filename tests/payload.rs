@@ -204,3 +204,40 @@ fn batch_shards_merge_bit_identical_and_runs_rerun_alone() {
         sample[1]
     );
 }
+
+/// The LQ differential game's three feedback cases (§3.1.1.3.3), in-process: every case
+/// attenuates the 30° swing and passes its criteria; at t_f the swing left orders as the
+/// dissertation's Fig. 3.3 does (none > virtual > full); over the run, knowing nothing of the
+/// cable costs the most. (The integral does not order virtual above full here: see the
+/// scenario files.)
+#[test]
+fn lq_game_cases_order_by_what_they_know() {
+    let dir = TempDir::new("payload-lq");
+    let mut final_xi = Vec::new();
+    let mut int_xi = Vec::new();
+    for fb in ["none", "virtual", "full"] {
+        let scn = scenario_variant(
+            &dir,
+            &format!("scenarios/slung/lq-game-{fb}.toml"),
+            &format!("{fb}.toml"),
+            &[],
+        );
+        let out = dir.join(fb);
+        let r = run_inproc(&scn, &out, None);
+        assert_eq!(r.code, Some(0), "{fb}: {}", r.describe());
+        let t = read_summary(&out);
+        final_xi.push(metric(&t, "c_xi_final"));
+        int_xi.push(metric(&t, "c_xi_integral_s"));
+        println!(
+            "{fb:8} C_xi(tf) {:.4}  ∫C_xi {:.4} s  ∫|Ω̄−C_Ω| {:.1} rpm s",
+            final_xi.last().unwrap(),
+            int_xi.last().unwrap(),
+            metric(&t, "c_omega_extra_integral_rpm_s")
+        );
+    }
+    assert!(
+        final_xi[0] > final_xi[1] && final_xi[1] > final_xi[2],
+        "{final_xi:?}"
+    );
+    assert!(int_xi[0] > int_xi[1].max(int_xi[2]), "{int_xi:?}");
+}

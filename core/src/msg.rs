@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Wire protocol version; bump on any layout change.
-pub const WIRE_VERSION: u8 = 7;
+pub const WIRE_VERSION: u8 = 8;
 
 /// Largest encoded message, bytes. Fixed buffers on the hot path use it.
 pub const MAX_MSG: usize = 16 * 1024;
@@ -88,6 +88,21 @@ pub struct StateMsg {
     /// Its on-board sensors (`[sensing] model = "sensors"`): then `sensed` is left empty and
     /// the flight software flies on its own estimate.
     pub sensors: Option<SensorObs>,
+    /// Its whole cable, link by link (only for flight software that feeds it back: the LQ
+    /// game's `full` case).
+    pub chain: Option<ChainObs>,
+}
+
+/// Most links a [`ChainObs`] carries.
+pub const MAX_LINKS: usize = 16;
+
+/// Every link of a carrier's cable, in the chain's order (from the payload up), each with its
+/// unit vector (towards the vehicle) and angular velocity, world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ChainObs {
+    pub n: u8,
+    pub q: [[f64; 3]; MAX_LINKS],
+    pub w: [[f64; 3]; MAX_LINKS],
 }
 
 /// One tick of on-board sensor data.
@@ -430,6 +445,7 @@ mod tests {
             agl: 10.0,
             cable: None,
             sensors: None,
+            chain: None,
         };
         let mut buf = [0u8; MAX_MSG];
         let n = encode(&m, &mut buf).unwrap().len();

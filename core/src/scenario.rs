@@ -74,6 +74,28 @@ pub struct RawScenario {
     pub payload_control: Option<crate::scenario_payload::PayloadControlSpec>,
     /// `skein batch`: the Monte Carlo over seeds and its criteria on the envelopes.
     pub batch: Option<BatchSpec>,
+    /// The LQ differential game's hover stabiliser (nodes with `flight = "lq_game"`).
+    pub lq_game: Option<LqGameSpec>,
+}
+
+/// `[lq_game]`: the finite-horizon LQ differential game of §3.1.1, for one multi-rotor with a
+/// slung point payload: what it feeds back of the cable, the game's γ, the horizon.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LqGameSpec {
+    /// `none` (s ∈ R¹²), `virtual` (the payload direction as one link, R¹⁸) or `full` (every
+    /// link, R¹²⁺⁶ⁿ; the world then sends the carrier its whole cable).
+    pub feedback: String,
+    /// The disturbance player's weight ratio γ (§3.1.1.3.1 prints 1.5).
+    #[serde(default = "gamma")]
+    pub gamma: f64,
+    /// Horizon t_f, s (the Riccati equation is integrated back from it).
+    #[serde(default = "five")]
+    pub tf: f64,
+}
+
+fn gamma() -> f64 {
+    1.5
 }
 
 /// `[batch]`: how `skein batch` samples each run and what it judges on the envelopes.
@@ -252,6 +274,9 @@ pub enum FlightKind {
     /// `[payload_control]` (§3.1.2, §4.1.2): payload wrench, tension distribution, catenary
     /// guidance, cable attitude and geometric control.
     Carrier,
+    /// One multi-rotor with a slung point payload under the LQ differential game of
+    /// `[lq_game]` (§3.1.1): a gain schedule from the Riccati equation (3.10), law (3.11).
+    LqGame,
 }
 
 /// One scheduled fault: exactly one of `kill`, `restart`, `stop` (with `for`).
@@ -952,7 +977,10 @@ impl Scenario {
             || (!raw.nodes.is_empty()
                 && raw.nodes.values().all(|n| {
                     n.kind == VehicleKind::Airship
-                        || matches!(n.flight, FlightKind::OpenLoop | FlightKind::Carrier)
+                        || matches!(
+                            n.flight,
+                            FlightKind::OpenLoop | FlightKind::Carrier | FlightKind::LqGame
+                        )
                 }));
         if airship {
             let Some(a) = &raw.airship else {
@@ -1611,6 +1639,44 @@ impl Scenario {
                     &field,
                     "every carrier is in one cable team, and every vehicle of that team is a carrier"
                         .into(),
+                ));
+            }
+        }
+        if let Some(i) = (0..flights.len()).find(|&i| flights[i] == FlightKind::LqGame) {
+            let field = format!("nodes.{}.flight", topology.nodes[i]);
+            let Some(lq) = &raw.lq_game else {
+                return Err(err(
+                    &field,
+                    "lq_game flies the [lq_game] section; there is none".into(),
+                ));
+            };
+            if !["none", "virtual", "full"].contains(&lq.feedback.as_str()) {
+                return Err(err(
+                    "lq_game.feedback",
+                    format!(
+                        "unknown feedback {:?}; known: none, virtual, full",
+                        lq.feedback
+                    ),
+                ));
+            }
+            if !(lq.gamma > 0.0) || !(lq.tf > 0.0) {
+                return Err(err("lq_game.gamma", "gamma and tf must be > 0".into()));
+            }
+            let single = cable_teams
+                .iter()
+                .find(|c| c.agents.contains(&i))
+                .is_some_and(|t| {
+                    t.agents.len() == 1
+                        && t.spec.payload.inertia.is_none()
+                        && t.spec.links <= crate::msg::MAX_LINKS
+                });
+            if !single {
+                return Err(err(
+                    &field,
+                    format!(
+                        "lq_game flies one vehicle with a point payload on at most {} links",
+                        crate::msg::MAX_LINKS
+                    ),
                 ));
             }
         }

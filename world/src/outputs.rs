@@ -115,6 +115,8 @@ pub struct Outputs {
     cable: Option<crate::metrics::cable::CableMetrics>,
     /// Suspended-payload tracking (`[payload_control]` runs).
     payload: Option<crate::metrics::payload::PayloadMetrics>,
+    /// Swing attenuation (`[lq_game]` runs).
+    swing: Option<crate::metrics::swing::SwingMetrics>,
     plugin_events: Vec<(f64, String)>,
     connectivity: crate::metrics::connectivity::Connectivity,
     safety: crate::metrics::safety::Safety,
@@ -174,6 +176,10 @@ impl Outputs {
         if let Some(p) = &payload {
             header.push_str(&p.header(world));
         }
+        let swing = crate::metrics::swing::SwingMetrics::new(world);
+        if swing.is_some() {
+            header.push_str(crate::metrics::swing::SwingMetrics::header());
+        }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
         let events = EventLog::create(&dir.join("events.log"))?;
         Ok(Self {
@@ -193,6 +199,7 @@ impl Outputs {
             started: Instant::now(),
             cable,
             payload,
+            swing,
             plugin_events: Vec::new(),
             connectivity: crate::metrics::connectivity::Connectivity::new(world),
             safety: crate::metrics::safety::Safety::new(world),
@@ -360,6 +367,9 @@ impl Outputs {
             );
         }
         if let Some(p) = &mut self.payload {
+            p.record(world, due.then_some(&mut self.line));
+        }
+        if let Some(p) = &mut self.swing {
             p.record(world, due.then_some(&mut self.line));
         }
         for (t, e) in self.plugin_events.drain(..) {
@@ -532,6 +542,9 @@ impl Outputs {
         }
         if let Some(p) = &mut self.payload {
             metrics.extend(p.finish(world));
+        }
+        if let Some(p) = &self.swing {
+            metrics.extend(p.finish());
         }
         if let Some(c) = &mut self.cable {
             metrics.extend(c.finish(world, &mut self.plugin_events));

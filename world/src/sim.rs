@@ -407,7 +407,38 @@ impl WorldCore {
             agl: self.model.terrain.height_above(v.pos.x, v.pos.y, v.pos.z),
             cable,
             sensors,
+            chain: self.chain_obs(i),
         }
+    }
+
+    /// Agent `i`'s whole cable, for flight software that feeds it back (the LQ game's `full`).
+    fn chain_obs(&self, i: usize) -> Option<skein_core::msg::ChainObs> {
+        use skein_core::msg::{ChainObs, MAX_LINKS};
+        let full = self.scn.flights[i] == skein_core::scenario::FlightKind::LqGame
+            && self
+                .scn
+                .raw
+                .lq_game
+                .as_ref()
+                .is_some_and(|l| l.feedback == "full");
+        if !full {
+            return None;
+        }
+        let (k, c) = self.team_of(i)?;
+        let t = &self.teams[k];
+        let s = &t.copies[0].s;
+        let n = t.sys.cables[c].links.min(MAX_LINKS);
+        let first = t.sys.last_link(c) + 1 - t.sys.cables[c].links;
+        let mut o = ChainObs {
+            n: n as u8,
+            q: [[0.0; 3]; MAX_LINKS],
+            w: [[0.0; 3]; MAX_LINKS],
+        };
+        for j in 0..n {
+            o.q[j] = t.sys.link_q(s, first + j).into();
+            o.w[j] = t.sys.link_w(s, first + j).into();
+        }
+        Some(o)
     }
 
     /// The proximity sensor: the nearest vehicles within twice the avoidance radius, nearest

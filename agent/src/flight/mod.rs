@@ -7,10 +7,12 @@
 //! - `multirotor.rs`: guidance (consensus) → SE(3) attitude control → rotor allocation;
 //! - `airship/`: take-off/landing guidance and L1 → NDI → allocation, with TECS;
 //! - `open_loop.rs`: the constant-thrust law of the §2.2.3 cable studies;
-//! - `carrier.rs`: suspended-payload control of a cable-team vehicle (§3.1.2, §4.1.2).
+//! - `carrier.rs`: suspended-payload control of a cable-team vehicle (§3.1.2, §4.1.2);
+//! - `lq_game.rs`: the LQ differential game's hover stabiliser of a slung load (§3.1.1).
 
 pub mod airship;
 pub mod carrier;
+pub mod lq_game;
 pub mod multirotor;
 pub mod open_loop;
 
@@ -73,6 +75,7 @@ pub fn build(scn: &Scenario, index: usize) -> Result<Box<dyn Flight>, SkeinError
     match scn.flights[index] {
         FlightKind::OpenLoop => return Ok(Box::new(open_loop::OpenLoopFlight::new(scn, index)?)),
         FlightKind::Carrier => return Ok(Box::new(carrier::CarrierFlight::new(scn, index)?)),
+        FlightKind::LqGame => return Ok(Box::new(lq_game::LqGameFlight::new(scn, index)?)),
         FlightKind::Default => {}
     }
     Ok(match scn.kinds[index] {

@@ -212,6 +212,7 @@ mod tests {
             agl: 10.0,
             cable: None,
             sensors: None,
+            chain: None,
         }
     }
 

@@ -8,3 +8,4 @@ pub mod docking;
 pub mod estimation;
 pub mod payload;
 pub mod safety;
+pub mod swing;
