@@ -330,7 +330,7 @@ fn trajectories_3d(m: &Metrics, path: &Path) -> Result<bool> {
     });
     c.configure_axes().label_style(("sans-serif", 13)).draw()?;
     for (k, (name, x, y, z)) in paths.iter().enumerate() {
-        let col = if name == "leader" {
+        let col = if name == "leader" || name == "payload desired" {
             BLACK
         } else {
             COLORS[k % COLORS.len()]
@@ -456,6 +456,23 @@ pub fn run(run_dir: &Path) -> Result<usize> {
         count += 1;
     }
     count += crate::plot_cable::team_plots(&m, &dir)?;
+    // A suspended payload against its desired trajectory, per axis (Fig. 4.6).
+    for ax in ["x", "y", "z"] {
+        if let (Some(a), Some(d)) = (
+            m.col(&format!("vi_payload_{ax}")),
+            m.col(&format!("payload_{ax}d")),
+        ) {
+            chart(
+                &dir.join(format!("payload_tracking_{ax}.png")),
+                &format!("payload {ax} and its desired trajectory (NED)"),
+                "m",
+                t,
+                &[("payload".into(), a), ("desired".into(), d)],
+                &phases,
+            )?;
+            count += 1;
+        }
+    }
     Ok(count)
 }
 
@@ -468,6 +485,15 @@ fn trajectories(m: &Metrics, path: &Path) -> Result<bool> {
             if let (Some(x), Some(y)) = (m.col(c), m.col(&format!("{id}.y"))) {
                 paths.push((id.to_string(), x, y));
             }
+        }
+    }
+    // A suspended payload: its path and the desired one (Fig. 3.9, 4.5).
+    for (name, xc, yc) in [
+        ("payload", "vi_payload_x", "vi_payload_y"),
+        ("payload desired", "payload_xd", "payload_yd"),
+    ] {
+        if let (Some(x), Some(y)) = (m.col(xc), m.col(yc)) {
+            paths.push((name.to_string(), x, y));
         }
     }
     if paths.is_empty() {
@@ -509,7 +535,7 @@ fn trajectories(m: &Metrics, path: &Path) -> Result<bool> {
         .label_style(("sans-serif", 14))
         .draw()?;
     for (k, (name, x, y)) in paths.iter().enumerate() {
-        let col = if name == "leader" {
+        let col = if name == "leader" || name == "payload desired" {
             BLACK
         } else {
             COLORS[k % COLORS.len()]

@@ -473,6 +473,28 @@ impl Viz {
             {
                 tracing::warn!("rerun: {e}");
             }
+            if let Some(pc) = &world.scn.raw.payload_control {
+                let xd = pc.trajectory.sample(world.t()).x;
+                let xqd: Vec<_> = t
+                    .agents
+                    .iter()
+                    .enumerate()
+                    .map(|(c, &i)| {
+                        t.sense(c).position - skein_core::math::Vec3::from(world.reports[i].e_x)
+                    })
+                    .collect();
+                if let Err(e) = self.cable.log_intent(
+                    rec,
+                    &format!("world/teams/{k}"),
+                    &t.sys,
+                    &cp.s,
+                    xd,
+                    &xqd,
+                    &t.tens,
+                ) {
+                    tracing::warn!("rerun: {e}");
+                }
+            }
             for cp in t.copies.iter().filter(|c| c.alive) {
                 let q = t.sys.diagnostics(&cp.s, &cp.cmd).q_norm_err;
                 rec.log(

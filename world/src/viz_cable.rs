@@ -172,4 +172,66 @@ impl CableDraw {
         .map_err(rr_err)?;
         Ok(())
     }
+
+    /// The payload controller's intent beside the truth (`[payload_control]` runs): the
+    /// desired payload position, each carrier's desired catenary from its attachment point to
+    /// its desired place (x_Qd = x_Q − e_x, as the carrier reports its error), and the tension
+    /// each cable pulls its attachment point with (the axial force of its payload-end link,
+    /// as an arrow, 0.1 m per N).
+    #[allow(clippy::too_many_arguments)]
+    pub fn log_intent(
+        &mut self,
+        rec: &rerun::RecordingStream,
+        base: &str,
+        sys: &CableSystem,
+        s: &DVector<f64>,
+        x_pd: skein_core::math::Vec3,
+        x_qd: &[skein_core::math::Vec3],
+        axial: &[f64],
+    ) -> Result<(), SkeinError> {
+        let p = |v: &skein_core::math::Vec3| [v.x as f32, v.y as f32, v.z as f32];
+        rec.log(
+            format!("{base}/payload_desired"),
+            &rerun::Points3D::new([p(&x_pd)])
+                .with_radii([0.04])
+                .with_colors([rerun::Color::from_rgb(255, 255, 255)]),
+        )
+        .map_err(rr_err)?;
+        let x = sys.base_x(s);
+        let r = sys.base_r(s);
+        let mut curves = Vec::with_capacity(sys.cables.len());
+        let (mut origins, mut vectors) = (Vec::new(), Vec::new());
+        for (c, spec) in sys.cables.iter().enumerate() {
+            let att = x + r * spec.attach;
+            let l = spec.links as f64 * spec.link_length;
+            let w0 = spec.link_mass / spec.link_length * sys.gravity;
+            if let Some(xq) = x_qd.get(c) {
+                if let Ok(cat) = Catenary::between(att, *xq, l, w0) {
+                    curves.push(cat.shape(40).iter().map(|(v, _)| p(v)).collect::<Vec<_>>());
+                } else {
+                    curves.push(vec![p(&att), p(xq)]);
+                }
+            }
+            let first = sys.last_link(c) + 1 - spec.links;
+            if let Some(t) = axial.get(first) {
+                origins.push(p(&att));
+                vectors.push(p(&(sys.link_q(s, first) * (0.1 * t))));
+            }
+        }
+        rec.log(
+            format!("{base}/desired_catenaries"),
+            &rerun::LineStrips3D::new(curves)
+                .with_radii([0.003])
+                .with_colors([rerun::Color::from_rgb(255, 255, 255)]),
+        )
+        .map_err(rr_err)?;
+        rec.log(
+            format!("{base}/tensions"),
+            &rerun::Arrows3D::from_vectors(vectors)
+                .with_origins(origins)
+                .with_colors([rerun::Color::from_rgb(255, 80, 80)]),
+        )
+        .map_err(rr_err)?;
+        Ok(())
+    }
 }
