@@ -1659,7 +1659,7 @@ impl Scenario {
                     ),
                 ));
             }
-            if !(lq.gamma > 0.0) || !(lq.tf > 0.0) {
+            if lq.gamma.is_nan() || lq.gamma <= 0.0 || lq.tf.is_nan() || lq.tf <= 0.0 {
                 return Err(err("lq_game.gamma", "gamma and tf must be > 0".into()));
             }
             let single = cable_teams
