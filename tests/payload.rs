@@ -241,3 +241,48 @@ fn lq_game_cases_order_by_what_they_know() {
     );
     assert!(int_xi[0] > int_xi[1].max(int_xi[2]), "{int_xi:?}");
 }
+
+/// A carrier's process is killed mid-trajectory (coop4-fault.toml, shortened): the world
+/// drops it within 50 ms, its cable comes off it, the three others re-solve the tensions and
+/// keep the plate aloft within a bounded error.
+#[test]
+fn carrier_killed_mid_flight_the_others_keep_the_payload() {
+    let dir = TempDir::new("payload-fault");
+    let scn = scenario_variant(
+        &dir,
+        "scenarios/payload/coop4-fault.toml",
+        "fault.toml",
+        &[
+            ("duration = 40.0", "duration = 14.0"),
+            ("catch_up = 10.0", "catch_up = 4.0"),
+            ("at = 20.0", "at = 8.0"),
+            ("max = 20.05", "max = 8.05"),
+        ],
+    );
+    let o = dir.join("out").display().to_string();
+    let r = run(
+        &[
+            "run",
+            scn.to_str().unwrap(),
+            "--no-plots",
+            "--no-recording",
+            "--out",
+            &o,
+        ],
+        Duration::from_secs(300),
+    );
+    assert!(r.code.is_some(), "{}", r.describe());
+    let t = read_summary(&dir.join("out"));
+    let lost = metric(&t, "carrier_lost_at_s");
+    let peak = metric(&t, "fault_peak_err_m");
+    println!(
+        "lost at {lost:.3} s, peak {peak:.3} m, recovery {:.2} s",
+        metric(&t, "fault_recovery_s")
+    );
+    assert!((8.0..8.05).contains(&lost), "{lost}");
+    assert_eq!(metric(&t, "agents_alive"), 3.0);
+    assert!(peak.is_finite() && peak < 2.0, "{peak}");
+    let events = std::fs::read_to_string(dir.join("out/events.log")).unwrap();
+    assert!(events.contains("cable_released uav2"), "{events}");
+    assert!(!events.contains("integrator_failed"), "{events}");
+}

@@ -151,6 +151,10 @@ pub struct CableTeamSpec {
     pub vi: ViSpec,
     #[serde(default)]
     pub divergence: DivergenceSpec,
+    /// A breakaway at each carrier's end of its cable: when a carrier is lost (and its motors
+    /// stop), its cable comes off it and hangs from the payload; the vehicle falls free.
+    #[serde(default)]
+    pub release_on_loss: bool,
 }
 
 fn straight_down() -> f64 {

@@ -321,6 +321,15 @@ impl WorldCore {
                 self.event(format!("agent_lost {id}"));
                 if self.scn.raw.world.on_agent_loss == LossPolicy::MotorsOff {
                     self.applied[i] = [0.0; 4];
+                    if let Some((k, c)) = self.team_of(i) {
+                        let spec = &self.scn.cable_teams[k].spec;
+                        if spec.release_on_loss && !self.teams[k].released[c] {
+                            match self.teams[k].release(c) {
+                                Ok(()) => self.event(format!("cable_released {id}")),
+                                Err(e) => self.event(format!("cable_release_failed {id} {e}")),
+                            }
+                        }
+                    }
                     let ship = self.is_airship(i);
                     if let Some(a) = self.airship.as_mut().filter(|_| ship) {
                         a.cmds[i] = [0.0; 12];
@@ -605,7 +614,7 @@ impl WorldCore {
             if self.is_docked(i) {
                 continue;
             }
-            if self.team_of(i).is_some() {
+            if self.on_cable(i) {
                 continue;
             }
             let cmd = self.applied[i].map(|w| w.clamp(0.0, max));
@@ -680,6 +689,9 @@ impl WorldCore {
         }
         for c in 0..m {
             let i = self.teams[k].agents[c];
+            if self.teams[k].released[c] {
+                continue;
+            }
             if ok {
                 self.bodies[i] = self.teams[k].vehicle_state(c);
             } else {
@@ -701,6 +713,12 @@ impl WorldCore {
             .iter()
             .enumerate()
             .find_map(|(k, t)| t.agents.iter().position(|&a| a == i).map(|c| (k, c)))
+    }
+
+    /// Agent `i` hangs on a cable of a team now (not released from it).
+    pub fn on_cable(&self, i: usize) -> bool {
+        self.team_of(i)
+            .is_some_and(|(k, c)| !self.teams[k].released[c])
     }
 
     /// Agent `i` is a lumped open-loop vehicle (commands are thrust and moment).

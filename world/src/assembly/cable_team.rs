@@ -97,6 +97,8 @@ pub struct CableTeam {
     sd: DVector<f64>,
     /// Every link's axial tension (global link order), N.
     pub tens: Vec<f64>,
+    /// Per vehicle: its cable came off it (`release_on_loss`); it flies free of the team.
+    pub released: Vec<bool>,
 }
 
 fn integrator(name: &str) -> (&'static str, CableIntegrator) {
@@ -139,6 +141,7 @@ impl CableTeam {
             .collect();
         let mut t = Self {
             tension: vec![0.0; m],
+            released: vec![false; m],
             ws: sys.workspace(),
             sd: DVector::zeros(sys.state_len()),
             tens: Vec::with_capacity(sys.n_links()),
@@ -155,6 +158,25 @@ impl CableTeam {
         };
         t.update_tensions();
         t
+    }
+
+    /// Vehicle `c`'s cable comes off it (a breakaway at the carrier's end): the cable's end
+    /// becomes bare and hangs from the payload, the vehicle leaves the team. The state keeps
+    /// its layout (the bare end's attitude slots are no longer integrated); each integrator
+    /// re-derives its momenta from the velocities under the new mass terms.
+    pub fn release(&mut self, c: usize) -> Result<(), crate::dynamics::chain::ChainError> {
+        let mut cables = self.sys.cables.clone();
+        cables[c].end_mass = 0.0;
+        cables[c].end_inertia = None;
+        self.sys = CableSystem::new(self.sys.base.clone(), cables, self.sys.gravity)?;
+        self.ws = self.sys.workspace();
+        for cp in &mut self.copies {
+            cp.vw.reset();
+            cp.cmd[c] = EndInput::default();
+            cp.rpm[c] = Vec4::zeros();
+        }
+        self.released[c] = true;
+        Ok(())
     }
 
     /// The links' axial tensions in the primary under the commands in force (once per tick).
@@ -202,6 +224,9 @@ impl CableTeam {
                 continue;
             }
             for (c, cmd) in cmds.iter().enumerate() {
+                if self.released[c] {
+                    continue;
+                }
                 cp.cmd[c] = if self.lumped {
                     EndInput {
                         thrust: cmd[0],
