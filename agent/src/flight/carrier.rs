@@ -7,7 +7,7 @@
 //! when its liveliness token goes) is out, and the tensions are re-solved without it.
 
 use skein_core::math::{Mat3, Quat, UnitQuat, Vec3, GRAVITY};
-use skein_core::msg::{Actuation, CmdMsg, LeaderMsg, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::msg::{Actuation, CmdMsg, ShareMsg, StateMsg, WIRE_VERSION};
 use skein_core::scenario::Scenario;
 use skein_core::scenario_payload::PayloadTrajectory;
 use skein_core::SkeinError;
@@ -40,11 +40,7 @@ impl CarrierFlight {
             .payload_control
             .as_ref()
             .ok_or_else(|| SkeinError::Other("a carrier needs [payload_control]".into()))?;
-        let t = scn
-            .cable_teams
-            .iter()
-            .find(|t| t.agents.contains(&index))
-            .ok_or_else(|| SkeinError::Other("a carrier outside a cable team".into()))?;
+        let t = super::cable_team(scn, index, "a carrier")?;
         let me = t
             .agents
             .iter()
@@ -168,13 +164,4 @@ impl CarrierFlight {
     }
 }
 
-impl super::Flight for CarrierFlight {
-    fn update(
-        &mut self,
-        st: &StateMsg,
-        _shares: &[ShareMsg],
-        _leader: Option<&LeaderMsg>,
-    ) -> (CmdMsg, ShareMsg) {
-        CarrierFlight::update(self, st)
-    }
-}
+super::state_only_flight!(CarrierFlight);

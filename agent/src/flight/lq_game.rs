@@ -9,7 +9,7 @@
 
 use nalgebra::DVector;
 use skein_core::math::{Mat3, Quat, UnitQuat, Vec3, GRAVITY};
-use skein_core::msg::{Actuation, CmdMsg, LeaderMsg, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::msg::{Actuation, CmdMsg, ShareMsg, StateMsg, WIRE_VERSION};
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 use skein_models::dynamics::slung_linear::{
@@ -38,11 +38,7 @@ impl LqGameFlight {
             .lq_game
             .as_ref()
             .ok_or_else(|| SkeinError::Other("lq_game needs [lq_game]".into()))?;
-        let team = scn
-            .cable_teams
-            .iter()
-            .find(|t| t.agents.contains(&index))
-            .ok_or_else(|| SkeinError::Other("lq_game flies a cable-team vehicle".into()))?;
+        let team = super::cable_team(scn, index, "lq_game")?;
         let fb = match spec.feedback.as_str() {
             "none" => Feedback::None,
             "virtual" => Feedback::Virtual,
@@ -150,13 +146,4 @@ impl LqGameFlight {
     }
 }
 
-impl super::Flight for LqGameFlight {
-    fn update(
-        &mut self,
-        st: &StateMsg,
-        _shares: &[ShareMsg],
-        _leader: Option<&LeaderMsg>,
-    ) -> (CmdMsg, ShareMsg) {
-        LqGameFlight::update(self, st)
-    }
-}
+super::state_only_flight!(LqGameFlight);

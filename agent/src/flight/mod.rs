@@ -10,6 +10,8 @@
 //! - `carrier.rs`: suspended-payload control of a cable-team vehicle (§3.1.2, §4.1.2);
 //! - `lq_game.rs`: the LQ differential game's hover stabiliser of a slung load (§3.1.1).
 
+#[macro_use]
+mod macros {}
 pub mod airship;
 pub mod carrier;
 pub mod lq_game;
@@ -67,6 +69,39 @@ impl Flight for AirshipFlight {
         AirshipFlight::update(self, st, leader)
     }
 }
+
+/// The cable team vehicle `index` flies in (for flight software that only flies on a cable).
+pub(crate) fn cable_team<'a>(
+    scn: &'a Scenario,
+    index: usize,
+    who: &str,
+) -> Result<&'a skein_core::scenario::CableTeam, SkeinError> {
+    scn.cable_teams
+        .iter()
+        .find(|t| t.agents.contains(&index))
+        .ok_or_else(|| {
+            SkeinError::Other(format!(
+                "{who} flies a cable-team vehicle; this one is in none"
+            ))
+        })
+}
+
+/// `Flight` for flight software that needs only its own sensed state (no shares, no leader).
+macro_rules! state_only_flight {
+    ($t:ty) => {
+        impl $crate::flight::Flight for $t {
+            fn update(
+                &mut self,
+                st: &skein_core::msg::StateMsg,
+                _shares: &[skein_core::msg::ShareMsg],
+                _leader: Option<&skein_core::msg::LeaderMsg>,
+            ) -> (skein_core::msg::CmdMsg, skein_core::msg::ShareMsg) {
+                <$t>::update(self, st)
+            }
+        }
+    };
+}
+pub(crate) use state_only_flight;
 
 /// The flight software agent `index` runs, chosen by its node's `flight` and else by its
 /// vehicle kind: consensus-guided SE(3) control for a multi-rotor, the NDI autopilot for the

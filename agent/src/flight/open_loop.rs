@@ -5,7 +5,7 @@
 //! so a mass mismatch with the world shows up as drift.
 
 use skein_core::math::{Mat3, Vec3, GRAVITY};
-use skein_core::msg::{Actuation, CmdMsg, LeaderMsg, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::msg::{Actuation, CmdMsg, ShareMsg, StateMsg, WIRE_VERSION};
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 use skein_models::dynamics::{slung, team};
@@ -19,11 +19,7 @@ pub struct OpenLoopFlight {
 
 impl OpenLoopFlight {
     pub fn new(scn: &Scenario, index: usize) -> Result<Self, SkeinError> {
-        let t = scn
-            .cable_teams
-            .iter()
-            .find(|t| t.agents.contains(&index))
-            .ok_or_else(|| SkeinError::Other("open-loop flight outside a cable team".into()))?;
+        let t = super::cable_team(scn, index, "open_loop")?;
         let p = &scn.flight_vehicle;
         let vm = slung::VehicleMass {
             mass: p.mass,
@@ -59,13 +55,4 @@ impl OpenLoopFlight {
     }
 }
 
-impl super::Flight for OpenLoopFlight {
-    fn update(
-        &mut self,
-        st: &StateMsg,
-        _shares: &[ShareMsg],
-        _leader: Option<&LeaderMsg>,
-    ) -> (CmdMsg, ShareMsg) {
-        OpenLoopFlight::update(self, st)
-    }
-}
+super::state_only_flight!(OpenLoopFlight);
