@@ -228,7 +228,7 @@ pub fn run(a: RunArgs) -> Result<u8> {
         let _ = v.try_wait();
     }
     if !a.no_plots {
-        if let Err(e) = crate::plot_airship::run_any(&out, None) {
+        if let Err(e) = crate::plot_airship::run_any(&out, &[]) {
             eprintln!("plots: {e:#}");
         }
     }

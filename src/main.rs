@@ -72,7 +72,9 @@ enum Cmd {
     /// run, e.g. `skein plot out/calm out/wind`, for the calm-vs-wind trajectory figure).
     Plot {
         run_dir: PathBuf,
-        other: Option<PathBuf>,
+        /// More runs to compare with it: an airship's second run (the calm-vs-wind top view),
+        /// or any number of payload runs (the LQ cases, the coop4 methods) overlaid.
+        others: Vec<PathBuf>,
     },
     /// Print a vehicle's parameters and derived coefficients (`skein inspect airship`).
     Inspect { vehicle: String },
@@ -111,12 +113,10 @@ fn main() -> ExitCode {
         Cmd::Agent(a) => procs::agent(a),
         Cmd::Leader(a) => procs::leader(a),
         Cmd::Inspect { vehicle } => inspect::run(&vehicle),
-        Cmd::Plot { run_dir, other } => {
-            plot_airship::run_any(&run_dir, other.as_deref()).map(|n| {
-                println!("wrote {n} plots to {}", run_dir.join("plots").display());
-                0
-            })
-        }
+        Cmd::Plot { run_dir, others } => plot_airship::run_any(&run_dir, &others).map(|n| {
+            println!("wrote {n} plots to {}", run_dir.join("plots").display());
+            0
+        }),
         Cmd::Bench(a) => bench::run(a),
         Cmd::Batch(a) => batch::run(a),
         Cmd::Inject(a) => inject::run(a),

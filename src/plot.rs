@@ -476,6 +476,125 @@ pub fn run(run_dir: &Path) -> Result<usize> {
     Ok(count)
 }
 
+/// Runs overlaid, one figure per quantity they share (like Fig. 3.3–3.6 for the LQ cases
+/// and Fig. 4.6–4.9 for the coop4 methods): the swing and effort metrics, the payload's
+/// errors, and each vehicle's cable RMS(ω) and rotor RMS, each run in its own colour.
+pub fn compare(run_dir: &Path, others: &[std::path::PathBuf]) -> Result<usize> {
+    if others.is_empty() {
+        return Ok(0);
+    }
+    register_font();
+    let dirs: Vec<&Path> = std::iter::once(run_dir)
+        .chain(others.iter().map(|p| p.as_path()))
+        .collect();
+    let runs: Vec<(String, Metrics)> = dirs
+        .iter()
+        .map(|d| {
+            let name = d
+                .file_name()
+                .map_or("run".into(), |s| s.to_string_lossy().into_owned());
+            Metrics::load(&d.join("metrics.csv")).map(|m| (name, m))
+        })
+        .collect::<Result<_>>()?;
+    let dir = run_dir.join("plots");
+    std::fs::create_dir_all(&dir)?;
+    let mut cols: Vec<String> = [
+        "c_xi",
+        "c_omega_rpm",
+        "payload_err_h",
+        "payload_err_v",
+        "payload_psi",
+        "formation_error_max",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for c in &runs[0].1.columns {
+        if c.ends_with(".cable_rms_w") || c.ends_with(".rotor_rms") || c.ends_with(".roll") {
+            cols.push(c.clone());
+        }
+    }
+    let mut count = 0;
+    for c in &cols {
+        if !runs.iter().all(|(_, m)| m.col(c).is_some()) {
+            continue;
+        }
+        // The runs share a time base only if they were sampled alike: plot each on its own t.
+        let file = dir.join(format!("compare_{}.png", c.replace('.', "_")));
+        let root = BitMapBackend::new(&file, (1200, 600)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (mut t0, mut t1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (_, m) in &runs {
+            let (Some(t), Some(y)) = (m.col("t"), m.col(c)) else {
+                continue;
+            };
+            for (a, b) in t
+                .iter()
+                .zip(y)
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+            {
+                t0 = t0.min(*a);
+                t1 = t1.max(*a);
+                y0 = y0.min(*b);
+                y1 = y1.max(*b);
+            }
+        }
+        if !(t1 > t0) || !y0.is_finite() {
+            continue;
+        }
+        let pad = 0.05 * (y1 - y0).max(1e-12);
+        let mut ch = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{c}: {}",
+                    runs.iter()
+                        .map(|r| r.0.as_str())
+                        .collect::<Vec<_>>()
+                        .join(" vs ")
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .build_cartesian_2d(t0..t1, (y0 - pad)..(y1 + pad))?;
+        ch.configure_mesh()
+            .x_desc("t [s]")
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        for (k, (name, m)) in runs.iter().enumerate() {
+            let (Some(t), Some(y)) = (m.col("t"), m.col(c)) else {
+                continue;
+            };
+            let col = COLORS[k % COLORS.len()];
+            ch.draw_series(LineSeries::new(
+                t.iter()
+                    .zip(y)
+                    .filter(|(a, b)| a.is_finite() && b.is_finite())
+                    .map(|(a, b)| (*a, *b)),
+                col.stroke_width(2),
+            ))?
+            .label(name.clone())
+            .legend(move |(px, py)| {
+                PathElement::new([(px, py), (px + 18, py)], col.stroke_width(2))
+            });
+        }
+        ch.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()?;
+        root.present()?;
+        count += 1;
+    }
+    Ok(count)
+}
+
 /// Top view of every vehicle's path (East right, North up), with the leader, like the
 /// dissertation's 3-D trajectory figures seen from above.
 fn trajectories(m: &Metrics, path: &Path) -> Result<bool> {

@@ -12,10 +12,12 @@ use crate::plot::{register_font, Metrics, COLORS};
 
 /// Plot a run: airship runs get the airship figures, others (and mixed worlds) the generic
 /// ones.
-pub fn run_any(run_dir: &Path, other: Option<&Path>) -> Result<usize> {
+pub fn run_any(run_dir: &Path, others: &[std::path::PathBuf]) -> Result<usize> {
     let m = Metrics::load(&run_dir.join("metrics.csv"))?;
+    let other = others.first().map(|p| p.as_path());
     let Some(id) = airship_id(&m) else {
-        return crate::plot::run(run_dir);
+        let n = crate::plot::run(run_dir)?;
+        return Ok(n + crate::plot::compare(run_dir, others)?);
     };
     register_font();
     let dir = run_dir.join("plots");
