@@ -544,7 +544,7 @@ pub fn compare(run_dir: &Path, others: &[std::path::PathBuf]) -> Result<usize> {
                 y1 = y1.max(*b);
             }
         }
-        if !(t1 > t0) || !y0.is_finite() {
+        if t1.partial_cmp(&t0) != Some(std::cmp::Ordering::Greater) || !y0.is_finite() {
             continue;
         }
         let pad = 0.05 * (y1 - y0).max(1e-12);
