@@ -54,6 +54,7 @@ pub fn run(a: ChainArgs) -> Result<u8> {
             link_mass: 0.005,
             end_mass,
             end_inertia: None,
+            joint_damping: 0.0,
         }],
         GRAVITY,
     )?;

@@ -155,6 +155,10 @@ pub struct CableTeamSpec {
     /// stop), its cable comes off it and hangs from the payload; the vehicle falls free.
     #[serde(default)]
     pub release_on_loss: bool,
+    /// Viscous damping between adjacent links, N m s/rad (a real cable's internal friction;
+    /// default 0: the conservative chain of the §2.2.3 studies).
+    #[serde(default)]
+    pub joint_damping: f64,
 }
 
 fn straight_down() -> f64 {
@@ -1594,6 +1598,9 @@ impl Scenario {
                     &f("payload_position"),
                     "needed to lay out a team of several vehicles or slanted cables".into(),
                 ));
+            }
+            if t.joint_damping.is_nan() || t.joint_damping < 0.0 {
+                return Err(err(&f("joint_damping"), "must be >= 0".into()));
             }
             if t.vi.tol.is_nan() || t.vi.tol <= 0.0 || t.vi.max_iter == 0 {
                 return Err(err(&f("vi"), "tol must be > 0 and max_iter ≥ 1".into()));

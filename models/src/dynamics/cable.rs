@@ -29,6 +29,7 @@ pub fn nlink(
             link_mass: mass / n as f64,
             end_mass: 0.0,
             end_inertia: None,
+            joint_damping: 0.0,
         }],
         gravity,
     )

@@ -49,6 +49,11 @@ pub struct CableSpec {
     pub end_mass: f64,
     /// End body inertia (multi-rotor `J_Q`, kg m²), when the end is a vehicle.
     pub end_inertia: Option<Mat3>,
+    /// Viscous damping between adjacent links, N m s/rad: the torque −c (ω_j − ω_{j−1}) on
+    /// link j, and its opposite on link j − 1 (a real cable's internal friction; 0 keeps the
+    /// chain conservative, as the §2.2.3 studies need). The VI takes it explicitly, from the
+    /// step's starting rates.
+    pub joint_damping: f64,
 }
 
 /// Inputs held over a step, one per cable end.
@@ -412,6 +417,27 @@ impl CableSystem {
     }
 
     /// Global index of cable `c`'s last link (the one at its vehicle).
+    /// The joint-damping torque on link `j` of cable `c` (⟂ its q), N m: the generalised force
+    /// both integrators add to gravity's.
+    pub fn damping_torque(&self, s: &DVector<f64>, c: usize, j: usize) -> Vec3 {
+        let spec = &self.cables[c];
+        let k = spec.joint_damping;
+        if k == 0.0 {
+            return Vec3::zeros();
+        }
+        let g = self.link_off[c] + j;
+        let w = self.link_w(s, g);
+        let mut t = Vec3::zeros();
+        if j > 0 {
+            t -= k * (w - self.link_w(s, g - 1));
+        }
+        if j + 1 < spec.links {
+            t += k * (self.link_w(s, g + 1) - w);
+        }
+        let q = self.link_q(s, g);
+        t - q * q.dot(&t)
+    }
+
     pub fn last_link(&self, c: usize) -> usize {
         self.link_off[c] + self.cables[c].links - 1
     }
@@ -569,7 +595,8 @@ impl CableSystem {
                             sum += ws.acc[off + i] * mm[j * n + i];
                         }
                     }
-                    let rhs = qj.cross(&(ge3 * m0[j] + f_end * l - cent * m0[j] - sum));
+                    let rhs = qj.cross(&(ge3 * m0[j] + f_end * l - cent * m0[j] - sum))
+                        + self.damping_torque(s, c, j);
                     d[row] = rhs.x;
                     d[row + 1] = rhs.y;
                     d[row + 2] = rhs.z;

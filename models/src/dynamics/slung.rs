@@ -37,6 +37,7 @@ pub(crate) fn spec(attach: Vec3, v: &VehicleMass, c: &CableParams) -> CableSpec 
         link_mass: c.link_mass,
         end_mass: v.mass,
         end_inertia: Some(v.inertia),
+        joint_damping: 0.0,
     }
 }
 

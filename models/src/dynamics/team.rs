@@ -31,7 +31,7 @@ pub fn build(
         .map_or(anchor + Vec3::new(0.0, 0.0, spec.length), Vec3::from);
     let el = spec.elevation_deg.to_radians();
     let p = &spec.payload;
-    Ok(match p.inertia {
+    let (mut sys, s0) = match p.inertia {
         Some(j) => {
             let j = Mat3::from_diagonal(&Vec3::from(j));
             let sys = coop_rigid::system(m, vm, &cp, p.mass, j, p.side.unwrap_or(1.0), g)?;
@@ -48,5 +48,10 @@ pub fn build(
             let s = coop_point::initial_state(&sys, x0, el);
             (sys, s)
         }
-    })
+    };
+    // Damping is no mass term: it needs no recomputation.
+    for c in &mut sys.cables {
+        c.joint_damping = spec.joint_damping;
+    }
+    Ok((sys, s0))
 }

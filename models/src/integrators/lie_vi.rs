@@ -151,7 +151,8 @@ fn applied(
         for j in 0..spec.links {
             let g = sys.link_off[c] + j;
             let q = sys.link_q(s, g);
-            let t = q.cross(&(ge3 * sys.m0[c][j] + f * spec.link_length));
+            let t =
+                q.cross(&(ge3 * sys.m0[c][j] + f * spec.link_length)) + sys.damping_torque(s, c, j);
             add3(out, 3 * g, &(t * scale));
         }
         let fc = ge3 * sys.cable_mass[c] + f;

@@ -677,3 +677,46 @@ fn projected_rk4_stays_on_the_manifold() {
         da.q_norm_err
     );
 }
+
+#[test]
+fn joint_damping_dissipates_in_both_integrators_and_they_agree() {
+    // A bent 4-link chain on a fixed support with damping between its links: its energy only
+    // falls (6% in 2 s), never rising in a step; VI and RK4 integrate the same damping force
+    // (their paths agree to O(h) over 2 s). (At 10x this damping the VI's Newton iteration did
+    // not converge on this light chain: a limit of its explicit damping not yet charted.)
+    let (mut sys, s0) = pendulum(4);
+    sys.cables[0].joint_damping = 0.002;
+    let u = vec![EndInput::default(); 1];
+    let e0 = sys.diagnostics(&s0, &u).energy;
+    let h = 1e-3;
+    let mut ends = Vec::new();
+    for integ in [CableIntegrator::Vi, CableIntegrator::Rk4] {
+        let mut prev = e0;
+        let mut rise: f64 = 0.0;
+        let mut last = s0.clone();
+        run_free(&sys, &s0, integ, h, 2.0, |_, s| {
+            let e = sys.diagnostics(s, &u).energy;
+            rise = rise.max(e - prev);
+            prev = e;
+            last.copy_from(s);
+        });
+        println!("{integ:?}: energy {e0:.6} -> {prev:.6} J, largest one-step rise {rise:.2e} J");
+        assert!(
+            prev < e0 - 1e-3,
+            "{integ:?} did not dissipate: {e0} -> {prev}"
+        );
+        assert!(rise < 1e-6, "{integ:?} energy rose by {rise}");
+        ends.push(last);
+    }
+    let d = (0..4)
+        .map(|g| (sys.link_q(&ends[0], g) - sys.link_q(&ends[1], g)).norm())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-2, "VI and RK4 damped paths differ by {d}");
+    // Undamped, the same chain keeps its energy (the VI to its bounded error).
+    sys.cables[0].joint_damping = 0.0;
+    let mut worst: f64 = 0.0;
+    run_free(&sys, &s0, CableIntegrator::Vi, h, 2.0, |_, s| {
+        worst = worst.max((sys.diagnostics(s, &u).energy - e0).abs());
+    });
+    assert!(worst < 1e-4, "undamped energy error {worst}");
+}
