@@ -366,6 +366,35 @@ fn check_p(p: &DMatrix<f64>, t: f64, gamma: f64) -> Result<(), LinearError> {
     Ok(())
 }
 
+/// The backward sweep both solvers share: P(tf) = Qf, then eq. 3.10 back to 0, each grid
+/// value handed to `keep` (from tf down); returns the grid step.
+#[allow(clippy::too_many_arguments)]
+fn sweep(
+    a: &DMatrix<f64>,
+    b_q: &DMatrix<f64>,
+    b_w: Option<&DMatrix<f64>>,
+    q: &DMatrix<f64>,
+    r_q: &DMatrix<f64>,
+    r_w: Option<&DMatrix<f64>>,
+    gamma: f64,
+    qf: &DMatrix<f64>,
+    tf: f64,
+    dt: f64,
+    mut keep: impl FnMut(&DMatrix<f64>),
+) -> Result<f64, LinearError> {
+    let (rhs, steps, h) = setup(a, b_q, b_w, q, r_q, r_w, gamma, qf, tf, dt)?;
+    let mut cur = (qf + qf.transpose()) * 0.5;
+    check_p(&cur, tf, gamma)?;
+    keep(&cur);
+    for k in 0..steps {
+        let t = tf - (k + 1) as f64 * h;
+        cur = advance(&rhs, &cur, h, t, gamma)?;
+        check_p(&cur, t, gamma)?;
+        keep(&cur);
+    }
+    Ok(h)
+}
+
 /// Integrate eq. 3.10 backwards from `P(tf) = Qf` over `[0, tf]` with RK4 at step `dt`
 /// (rounded down so a whole number of steps fits). `b_w = None` drops the disturbance player;
 /// `r_w = None` means `R_w = I`. The schedule starts at `t0 = 0`.
@@ -382,17 +411,10 @@ pub fn solve_dre(
     tf: f64,
     dt: f64,
 ) -> Result<DreSchedule, LinearError> {
-    let (rhs, steps, h) = setup(a, b_q, b_w, q, r_q, r_w, gamma, qf, tf, dt)?;
-    let mut p = Vec::with_capacity(steps + 1);
-    let mut cur = (qf + qf.transpose()) * 0.5;
-    check_p(&cur, tf, gamma)?;
-    p.push(cur.clone());
-    for k in 0..steps {
-        let t = tf - (k + 1) as f64 * h;
-        cur = advance(&rhs, &cur, h, t, gamma)?;
-        check_p(&cur, t, gamma)?;
-        p.push(cur.clone());
-    }
+    let mut p = Vec::new();
+    let h = sweep(a, b_q, b_w, q, r_q, r_w, gamma, qf, tf, dt, |m| {
+        p.push(m.clone())
+    })?;
     p.reverse();
     Ok(DreSchedule { t0: 0.0, dt: h, p })
 }
@@ -412,19 +434,12 @@ pub fn solve_dre_gains(
     tf: f64,
     dt: f64,
 ) -> Result<GainSchedule, LinearError> {
-    let (rhs, steps, h) = setup(a, b_q, b_w, q, r_q, r_w, gamma, qf, tf, dt)?;
     let c = chol(r_q, "R_Q")?;
     let bt = b_q.transpose();
-    let mut k = Vec::with_capacity(steps + 1);
-    let mut cur = (qf + qf.transpose()) * 0.5;
-    check_p(&cur, tf, gamma)?;
-    k.push(c.solve(&(&bt * &cur)));
-    for i in 0..steps {
-        let t = tf - (i + 1) as f64 * h;
-        cur = advance(&rhs, &cur, h, t, gamma)?;
-        check_p(&cur, t, gamma)?;
-        k.push(c.solve(&(&bt * &cur)));
-    }
+    let mut k = Vec::new();
+    let h = sweep(a, b_q, b_w, q, r_q, r_w, gamma, qf, tf, dt, |p| {
+        k.push(c.solve(&(&bt * p)))
+    })?;
     k.reverse();
     Ok(GainSchedule { t0: 0.0, dt: h, k })
 }
