@@ -93,6 +93,8 @@ pub struct ViWorkspace {
     jac: nalgebra::DMatrix<f64>,
     dmat: Vec<Mat3>,
     ready: bool,
+    /// `z` holds the last step's solution (a warm start for the next).
+    warm: bool,
     /// Steps that needed the exact-Jacobian Newton iteration.
     pub exact_steps: u64,
     /// Newton iterations of the last step.
@@ -120,6 +122,7 @@ impl ViWorkspace {
             dmat: vec![Mat3::zeros(); sys.n_links()],
             exact_steps: 0,
             ready: false,
+            warm: false,
             last_iters: 0,
             max_iters_seen: 0,
             floor_accepts: 0,
@@ -129,6 +132,7 @@ impl ViWorkspace {
     /// Forget the momentum (call after the state was changed from outside).
     pub fn reset(&mut self) {
         self.ready = false;
+        self.warm = false;
     }
 }
 
@@ -457,7 +461,12 @@ pub fn vi_step(
     // ε·Σ|M Δq|/h ~ ε m ℓ²/h (a fixed 1e-12 is out of reach at h ≲ 2e-5 s).
     let floor = 4.0 * f64::EPSILON * rounding_scale(sys) / h;
     let tol = (set.tol * amax(&vw.b).max(1.0)).max(floor);
-    vw.z.fill(0.0);
+    // Warm start from the last step's solution (the motion changes little in h); a fresh
+    // workspace starts from rest.
+    if !vw.warm {
+        vw.z.fill(0.0);
+        vw.warm = true;
+    }
     let mut iters = 0;
     let rk = sys.base_r(s);
     for g in 0..sys.n_links {
