@@ -437,7 +437,7 @@ impl WorldCore {
         let t = &self.teams[k];
         let s = &t.copies[0].s;
         let n = t.sys.cables[c].links.min(MAX_LINKS);
-        let first = t.sys.last_link(c) + 1 - t.sys.cables[c].links;
+        let first = t.sys.first_link(c);
         let mut o = ChainObs {
             n: n as u8,
             q: [[0.0; 3]; MAX_LINKS],

@@ -212,7 +212,7 @@ impl CableDraw {
                     curves.push(vec![p(&att), p(xq)]);
                 }
             }
-            let first = sys.last_link(c) + 1 - spec.links;
+            let first = sys.first_link(c);
             if let Some(t) = axial.get(first) {
                 origins.push(p(&att));
                 vectors.push(p(&(sys.link_q(s, first) * (0.1 * t))));

@@ -30,6 +30,9 @@ use skein_models::dynamics::catenary::Catenary;
 
 use crate::estimation::virtual_link::CriticalFilter3;
 
+/// ΛΛᵀ's Cholesky factor (eq. 4.1); None when Λ is rank-deficient.
+type Gram = Option<nalgebra::Cholesky<f64, nalgebra::U6>>;
+
 /// What the carrier knows of the system it is part of.
 #[derive(Debug, Clone)]
 pub struct CarrierModel {
@@ -89,13 +92,23 @@ pub struct PayloadLaw {
     q_f: CriticalFilter3,
     /// The payload's sensed velocity, filtered for its acceleration.
     v_f: CriticalFilter3,
+    /// ΛΛᵀ's factor for the roster it was built for (eq. 4.1).
+    gram: Option<(Vec<bool>, Gram)>,
+    /// J_P⁻¹ of the carrier's payload model.
+    j_p_inv: Mat3,
     dt: f64,
 }
 
 impl PayloadLaw {
     pub fn new(model: CarrierModel, me: usize, spec: &PayloadControlSpec, dt: f64) -> Self {
         let w = spec.filter_omega;
+        let j_p_inv = model
+            .j_p
+            .and_then(|j| j.try_inverse())
+            .unwrap_or_else(Mat3::zeros);
         Self {
+            gram: None,
+            j_p_inv,
             model,
             me,
             spec: spec.clone(),
@@ -132,22 +145,11 @@ impl PayloadLaw {
         (f, tau)
     }
 
-    /// Eq. 4.1: the min-norm tensions (world) for `f` (world) and `tau` (body) over the
-    /// carriers in `alive`; this carrier's share and whether Λ had full rank. A point payload
-    /// (or a rank-deficient Λ) shares the force alone, equally.
-    pub fn distribute(
-        &self,
-        p: &PayloadState,
-        f: &Vec3,
-        tau: &Vec3,
-        alive: &[bool],
-    ) -> (Vec3, bool) {
-        let m = alive.iter().filter(|a| **a).count().max(1) as f64;
-        let equal = f / m;
-        if self.model.j_p.is_none() {
-            return (equal, true);
-        }
-        // ΛΛᵀ = [[m I, Σ ρ̂ᵀ], [Σ ρ̂, Σ ρ̂ ρ̂ᵀ]] over the live carriers.
+    /// Cholesky of ΛΛᵀ = [[m I, Σ ρ̂ᵀ], [Σ ρ̂, Σ ρ̂ ρ̂ᵀ]] over the carriers in `alive`, or None
+    /// when Λ is rank-deficient (Remark 4.1.2: a relative floor on the smallest eigenvalue
+    /// also tells near-collinear attachments).
+    fn factor_gram(&self, alive: &[bool]) -> Gram {
+        let m = alive.iter().filter(|a| **a).count() as f64;
         let mut s1 = Mat3::zeros();
         let mut s2 = Mat3::zeros();
         for (rho, _) in self.model.attach.iter().zip(alive).filter(|(_, a)| **a) {
@@ -161,13 +163,38 @@ impl PayloadLaw {
         ll.fixed_view_mut::<3, 3>(0, 3).copy_from(&s1.transpose());
         ll.fixed_view_mut::<3, 3>(3, 0).copy_from(&s1);
         ll.fixed_view_mut::<3, 3>(3, 3).copy_from(&s2);
-        // Rank check (Remark 4.1.2): Λ is rank 6 iff ΛΛᵀ is positive definite; a relative
-        // floor on its smallest eigenvalue tells near-collinear attachments too.
         let eig = ll.symmetric_eigenvalues();
         if eig.min() <= 1e-9 * eig.max() {
-            return (equal, false);
+            return None;
         }
-        let Some(ch) = ll.cholesky() else {
+        ll.cholesky()
+    }
+
+    /// Eq. 4.1: the min-norm tensions (world) for `f` (world) and `tau` (body) over the
+    /// carriers in `alive`; this carrier's share and whether Λ had full rank. A point payload
+    /// (or a rank-deficient Λ) shares the force alone, equally.
+    pub fn distribute(
+        &mut self,
+        p: &PayloadState,
+        f: &Vec3,
+        tau: &Vec3,
+        alive: &[bool],
+    ) -> (Vec3, bool) {
+        let m = alive.iter().filter(|a| **a).count().max(1) as f64;
+        let equal = f / m;
+        if self.model.j_p.is_none() {
+            return (equal, true);
+        }
+        // ΛΛᵀ depends only on which carriers fly (ρ is fixed in the body frame): factor it
+        // when the roster changes, not every tick.
+        if self
+            .gram
+            .as_ref()
+            .is_none_or(|(who, _)| who.as_slice() != alive)
+        {
+            self.gram = Some((alive.to_vec(), self.factor_gram(alive)));
+        }
+        let Some((_, Some(ch))) = &self.gram else {
             return (equal, false);
         };
         let mut b = Vector6::zeros();
@@ -238,12 +265,12 @@ impl PayloadLaw {
         d: &PayloadRef,
         alive: &[bool],
     ) -> PayloadSignals {
+        let (f_p, tau_p) = self.payload_wrench(p, d);
+        let (mu, full_rank) = self.distribute(p, &f_p, &tau_p, alive);
         let md = &self.model;
         let (g, l) = (md.g, md.length);
         let mq_tot = md.m_q + md.m_l;
         let rho = md.attach[self.me];
-        let (f_p, tau_p) = self.payload_wrench(p, d);
-        let (mu, full_rank) = self.distribute(p, &f_p, &tau_p, alive);
         let x_att = p.x + p.r * rho;
         let offset = self.end_offset(&mu);
         let x_qd = x_att + offset;
@@ -281,8 +308,7 @@ impl PayloadLaw {
         let a_r = match md.j_p {
             Some(j) => {
                 let wh = hat(&p.w);
-                let jinv = j.try_inverse().unwrap_or_else(Mat3::zeros);
-                p.r * (wh * wh * rho + hat(&rho) * jinv * (wh * (j * p.w)))
+                p.r * (wh * wh * rho + hat(&rho) * self.j_p_inv * (wh * (j * p.w)))
             }
             None => Vec3::zeros(),
         };
@@ -396,7 +422,7 @@ mod tests {
             let mut fs = Vec3::zeros();
             let mut ts = Vec3::zeros();
             for me in (0..4).filter(|&k| alive[k]) {
-                let law = plate(me, PayloadMethod::Catenary);
+                let mut law = plate(me, PayloadMethod::Catenary);
                 let (mu, ok) = law.distribute(&p, &f, &tau, &alive);
                 assert!(ok);
                 fs += mu;
@@ -406,7 +432,7 @@ mod tests {
             assert!((ts - tau).norm() < 1e-12, "moment {ts} vs {tau}");
         }
         // Two carriers left (collinear attachments): Λ is rank-deficient.
-        let law = plate(0, PayloadMethod::Catenary);
+        let mut law = plate(0, PayloadMethod::Catenary);
         let (_, ok) = law.distribute(&p, &f, &tau, &[true, false, true, false]);
         assert!(!ok);
     }

@@ -28,6 +28,7 @@ pub struct LqGameFlight {
     alloc: Allocator,
     hover: Option<Vec3>,
     s: DVector<f64>,
+    du: DVector<f64>,
     links: Vec<(Vec3, Vec3)>,
 }
 
@@ -80,17 +81,9 @@ impl LqGameFlight {
             alloc: Allocator::new(p),
             hover: None,
             s: DVector::zeros(ns),
+            du: DVector::zeros(4),
             links: Vec::with_capacity(t.links),
         })
-    }
-
-    /// K at the grid time at or before `t` (the gains grow steeply in the last instants
-    /// before t_f; past t_f the last interior gain holds).
-    fn gain(&self, t: f64) -> &nalgebra::DMatrix<f64> {
-        let g = &self.gains;
-        let last = g.k.len().saturating_sub(2);
-        let i = (((t - g.t0) / g.dt).floor().max(0.0) as usize).min(last);
-        &g.k[i]
     }
 
     pub fn update(&mut self, st: &StateMsg) -> (CmdMsg, ShareMsg) {
@@ -108,15 +101,17 @@ impl LqGameFlight {
         });
         self.links.clear();
         if let Some(ch) = &st.chain {
-            let up: Vec<(Vec3, Vec3)> = (0..ch.n as usize)
-                .map(|j| (Vec3::from(ch.q[j]), Vec3::from(ch.w[j])))
-                .collect();
-            self.links.extend(links_from_payload_order(&up));
+            self.links.extend(links_from_payload_order(
+                (0..ch.n as usize).map(|j| (Vec3::from(ch.q[j]), Vec3::from(ch.w[j]))),
+            ));
         }
-        let act = match hover_error_state(self.fb, x, v, &r, w, &self.links, pdir, x_qd) {
-            Ok(sv) => {
-                self.s.copy_from(&sv);
-                let du = -(self.gain(st.t) * &self.s);
+        let sensed = hover_error_state(self.fb, x, v, &r, w, &self.links, pdir, x_qd, &mut self.s);
+        let act = match sensed {
+            Ok(()) => {
+                // δu = −K(t) s, into the buffer (no allocation per tick).
+                let k = gain_at_grid(&self.gains, st.t);
+                self.du.gemv(-1.0, k, &self.s, 0.0);
+                let du = &self.du;
                 let f = (self.f_bd + du[0]).max(0.0);
                 let m = Vec3::new(du[1], du[2], du[3]);
                 let (rpm, _) = self.alloc.rotor_speeds(f, &m, false);
@@ -144,6 +139,14 @@ impl LqGameFlight {
         };
         (cmd, share)
     }
+}
+
+/// K at the grid time at or before `t` (the gains grow steeply in the last instants before
+/// t_f; past t_f the last interior gain holds).
+fn gain_at_grid(g: &GainSchedule, t: f64) -> &nalgebra::DMatrix<f64> {
+    let last = g.k.len().saturating_sub(2);
+    let i = (((t - g.t0) / g.dt).floor().max(0.0) as usize).min(last);
+    &g.k[i]
 }
 
 super::state_only_flight!(LqGameFlight);

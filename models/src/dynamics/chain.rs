@@ -438,6 +438,11 @@ impl CableSystem {
         t - q * q.dot(&t)
     }
 
+    /// Global index of cable `c`'s first link (at the base).
+    pub fn first_link(&self, c: usize) -> usize {
+        self.link_off[c]
+    }
+
     pub fn last_link(&self, c: usize) -> usize {
         self.link_off[c] + self.cables[c].links - 1
     }

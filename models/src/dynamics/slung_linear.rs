@@ -287,8 +287,11 @@ pub fn hover_linearisation(p: &SlungParams, fb: Feedback) -> LinearGame {
 /// Convert Skein's chain order (links from the payload up, `q` pointing up towards the vehicle)
 /// to the dissertation's (from the vehicle down, `q` pointing down). `ω` is unchanged:
 /// `d(−q)/dt = ω × (−q)`.
-pub fn links_from_payload_order(links: &[(Vec3, Vec3)]) -> Vec<(Vec3, Vec3)> {
-    links.iter().rev().map(|(q, w)| (-q, *w)).collect()
+pub fn links_from_payload_order<I>(links: I) -> impl Iterator<Item = (Vec3, Vec3)>
+where
+    I: DoubleEndedIterator<Item = (Vec3, Vec3)>,
+{
+    links.rev().map(|(q, w)| (-q, w))
 }
 
 /// Payload direction q_P = (x_P − x_Q)/‖x_P − x_Q‖ and its angular velocity ω_P = q_P × q̇_P
@@ -319,21 +322,27 @@ pub fn hover_error_state(
     links: &[(Vec3, Vec3)],
     payload_dir: Option<(Vec3, Vec3)>,
     x_qd: Vec3,
-) -> Result<DVector<f64>, LinearError> {
-    let cable: Vec<(Vec3, Vec3)> = match fb {
-        Feedback::None => vec![],
+    s: &mut DVector<f64>,
+) -> Result<(), LinearError> {
+    let one;
+    let cable: &[(Vec3, Vec3)] = match fb {
+        Feedback::None => &[],
         Feedback::Virtual => {
-            vec![payload_dir.ok_or(LinearError::MissingState("payload direction (q_P, ω_P)"))?]
+            one = [payload_dir.ok_or(LinearError::MissingState("payload direction (q_P, ω_P)"))?];
+            &one
         }
         Feedback::Full => {
             if links.is_empty() {
                 return Err(LinearError::MissingState("cable links (q_i, ω_i)"));
             }
-            links.to_vec()
+            links
         }
     };
     let k = cable.len();
-    let mut s = DVector::zeros(12 + 6 * k);
+    // Sized once by the caller's first use; every tick after writes in place.
+    if s.len() != 12 + 6 * k {
+        *s = DVector::zeros(12 + 6 * k);
+    }
     let e3h = hat(&e3());
     // R_d = I, ω_d = 0: η = ½(R − Rᵀ)^∨, δω = ω.
     let eta = 0.5 * vee(&(r_q - r_q.transpose()));
@@ -346,7 +355,7 @@ pub fn hover_error_state(
         s.fixed_rows_mut::<3>(ICABLE + 3 * i).copy_from(&(e3h * q));
         s.fixed_rows_mut::<3>(ICABLE + 3 * k + 3 * i).copy_from(w);
     }
-    Ok(s)
+    Ok(())
 }
 
 /// (Q, Qf, R_Q, R_w, γ, tf) for [`crate::linear::solve_dre`].
@@ -511,7 +520,8 @@ mod tests {
         }
         // The error map itself must reproduce s from the retracted state (to first order).
         let links: Vec<(Vec3, Vec3)> = st.q.iter().cloned().zip(st.om.iter().cloned()).collect();
-        let back = hover_error_state(
+        let mut back = DVector::zeros(0);
+        hover_error_state(
             Feedback::Full,
             st.x,
             st.v,
@@ -520,6 +530,7 @@ mod tests {
             &links,
             None,
             Vec3::zeros(),
+            &mut back,
         )
         .expect("full state");
         assert!((back - s).amax() < 1e-9 + 1e-3 * s.amax());
@@ -710,7 +721,8 @@ mod tests {
         let th = 30f64.to_radians();
         let qi = Vec3::new(th.sin(), 0.0, th.cos());
         let links = vec![(qi, Vec3::zeros()); p.n];
-        let mut s = hover_error_state(
+        let mut s = DVector::zeros(0);
+        hover_error_state(
             Feedback::Full,
             Vec3::zeros(),
             Vec3::zeros(),
@@ -719,6 +731,7 @@ mod tests {
             &links,
             None,
             Vec3::zeros(),
+            &mut s,
         )
         .expect("state");
         let c_xi = |s: &DVector<f64>| (s.rows(ICABLE, 3 * p.n).norm_squared() / p.n as f64).sqrt();

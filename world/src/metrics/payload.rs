@@ -149,7 +149,7 @@ impl PayloadMetrics {
         let mu_ff = m_p * (d.a - sys.gravity * e3()) / m as f64;
         for c in 0..m {
             let spec = &sys.cables[c];
-            let first = sys.last_link(c) + 1 - spec.links;
+            let first = sys.first_link(c);
             let w2: f64 = (first..=sys.last_link(c))
                 .map(|g| sys.link_w(s, g).norm_squared())
                 .sum();

@@ -51,8 +51,9 @@ impl SwingMetrics {
         let t = &world.teams[self.team];
         let s = &t.copies[0].s;
         let n = t.sys.cables[0].links;
+        let first = t.sys.first_link(0);
         // Chain links point up (towards the vehicle); hanging, q_d = −e3: ξ = (−e3) × q.
-        let sum: f64 = (0..n)
+        let sum: f64 = (first..first + n)
             .map(|g| (-e3()).cross(&t.sys.link_q(s, g)).norm_squared())
             .sum();
         (sum / n as f64).sqrt()
