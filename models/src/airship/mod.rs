@@ -1,14 +1,24 @@
 //! The §2.1.4 airship: geometry and coefficients, hull aerodynamics, fins, tilting motors and
-//! the 6-DOF model.
+//! the 6-DOF model; for §3.2.1 "Linear Control" the normalised-input mixers and the
+//! linearisation of §3.2.1.1 (mixer, linearize) and the trim solver of §3.2.1.3 (trim).
 
 pub mod aero;
 pub mod fins;
 pub mod geometry;
+pub mod linearize;
+pub mod mixer;
 pub mod model;
 pub mod motors;
+pub mod trim;
 
 pub use geometry::{AirshipParams, HullCoefficients};
+pub use linearize::{
+    linearize, linearize_at, rates, rates_in_wind, JacobianCheck, Linear, LAT_INPUTS, LAT_STATES,
+    LON_INPUTS, LON_STATES,
+};
+pub use mixer::{mix, mix_matrix, within_limits, N_ETA};
 pub use model::{Airship, AsInput, AsState, AsView, AS_DIM};
+pub use trim::{sweep, trim, TrimDemand, TrimError, TrimPoint};
 
 /// A parameter set the airship model cannot be built from.
 #[derive(Debug, thiserror::Error)]
