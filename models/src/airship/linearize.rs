@@ -73,8 +73,10 @@ pub struct JacobianCheck {
 impl JacobianCheck {
     /// Columns above [`COLUMN_TOL`]: (true for A / false for B, column).
     pub fn flagged(&self) -> impl Iterator<Item = (bool, usize)> + '_ {
-        let a = (0..N_XI).filter(|&j| !(self.a_col_error[j] <= COLUMN_TOL));
-        let b = (0..N_ETA).filter(|&j| !(self.b_col_error[j] <= COLUMN_TOL));
+        let a =
+            (0..N_XI).filter(|&j| self.a_col_error[j].is_nan() || self.a_col_error[j] > COLUMN_TOL);
+        let b = (0..N_ETA)
+            .filter(|&j| self.b_col_error[j].is_nan() || self.b_col_error[j] > COLUMN_TOL);
         a.map(|j| (true, j)).chain(b.map(|j| (false, j)))
     }
 }

@@ -226,7 +226,6 @@ fn solve(
 
 /// Checks a converged solution and builds the trim point.
 fn finish(
-    model: &Airship,
     d: &TrimDemand,
     z: &SVector<f64, NZ>,
     res: f64,
@@ -241,7 +240,7 @@ fn finish(
         ("roll", wrap(z[2]), ATTITUDE_MAX),
         ("pitch", wrap(z[3]), ATTITUDE_MAX),
     ] {
-        if !(v.abs() <= max) {
+        if v.is_nan() || v.abs() > max {
             return Err(TrimError::AngleOutOfBounds {
                 demand: *d,
                 angle,
@@ -262,7 +261,6 @@ fn finish(
             value,
         });
     }
-    let _ = model;
     Ok(TrimPoint {
         demand: *d,
         xi,
@@ -296,7 +294,7 @@ pub fn trim(
     }
     let z0 = guess.map_or_else(|| default_guess(model, d), pack);
     match solve(model, d, z0) {
-        Ok((z, res, it)) => finish(model, d, &z, res, it),
+        Ok((z, res, it)) => finish(d, &z, res, it),
         Err((res, it)) if guess.is_some() || d.yaw_rate == 0.0 && d.climb_rate == 0.0 => {
             Err(TrimError::NoConvergence {
                 demand: *d,
@@ -320,7 +318,7 @@ pub fn trim(
                         total += it;
                         z = zk;
                         if k == RAMP_STEPS {
-                            return finish(model, d, &z, res, total);
+                            return finish(d, &z, res, total);
                         }
                     }
                     Err((res, it)) => {
@@ -549,6 +547,48 @@ mod tests {
         // The named inputs act on their rates: δe pitches down, δr yaws right, δa rolls right.
         assert!(lin.b[(10, 7)] < 0.0 && lin.b[(11, 8)] > 0.0 && lin.b[(9, 6)] > 0.0);
         assert!(lin.b[(3, 0)] > 0.0, "τM accelerates");
+    }
+
+    /// The 25-state model agrees: at rest at the trim point (actuators at their commands), and
+    /// a side-slip disturbance grows at the rate of the lateral subsystem's unstable pole.
+    #[test]
+    fn airship_trim_holds_in_the_full_model() {
+        use crate::airship::linearize::full_state;
+        use crate::airship::model::AsInput;
+        use crate::integrators::{rk4_step, OdeModel};
+        let a = ship();
+        let t = ok(&trim(&a, &TrimDemand::level(10.0), None));
+        let u = AsInput {
+            cmd: crate::airship::mixer::mix(&a.p, &t.eta),
+            wind: skein_core::math::Vec3::zeros(),
+        };
+        let x0 = full_state(&a, &t.xi, &t.eta);
+        let d = a.deriv(0.0, &x0, &u);
+        assert!((d[0] - t.xi[3] * t.xi[7].cos() - t.xi[5] * t.xi[7].sin()).abs() < 1e-12);
+        assert!(d.rows(1, 24).amax() < 1e-12, "{d}");
+        let lam = linearize(&a, &t)
+            .lateral()
+            .0
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| c.re)
+            .fold(f64::MIN, f64::max);
+        assert!(lam > 0.0, "{lam}");
+        let mut x = x0;
+        x[8] += 1e-3;
+        let h = 0.01;
+        let mut v2 = 0.0;
+        for i in 0..400 {
+            x = rk4_step(&a, i as f64 * h, &x, &u, h);
+            if i == 299 {
+                v2 = x[8] - x0[8];
+            }
+        }
+        let rate = ((x[8] - x0[8]) / v2).ln();
+        assert!(
+            (rate - lam).abs() < 0.1 * lam,
+            "growth {rate} vs pole {lam}"
+        );
     }
 
     /// The numbers for the report: `cargo test --release -p skein-models airship_trim_table
