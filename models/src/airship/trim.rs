@@ -289,7 +289,7 @@ pub fn trim(
     if d.airspeed <= 0.0 || d.climb_rate.abs() >= d.airspeed {
         return Err(TrimError::InvalidDemand {
             demand: *d,
-            why: "forward flight needs airspeed > |climb rate| > 0",
+            why: "forward flight needs airspeed > 0 and |climb rate| < airspeed",
         });
     }
     let z0 = guess.map_or_else(|| default_guess(model, d), pack);
