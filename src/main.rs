@@ -16,6 +16,7 @@ mod faults;
 mod inject;
 mod inproc;
 mod inspect;
+mod inspect_trim;
 mod launcher;
 mod plot;
 mod plot_airship;
@@ -76,8 +77,20 @@ enum Cmd {
         /// or any number of payload runs (the LQ cases, the coop4 methods) overlaid.
         others: Vec<PathBuf>,
     },
-    /// Print a vehicle's parameters and derived coefficients (`skein inspect airship`).
-    Inspect { vehicle: String },
+    /// Print a vehicle's parameters and derived coefficients (`skein inspect airship`); with
+    /// `--trim`, the airship's trim curves and LQR eigenvalues (printed, CSV and plots).
+    Inspect {
+        vehicle: String,
+        /// Trim sweeps over airspeed, yaw rate and climb rate, with open/closed-loop poles.
+        #[arg(long)]
+        trim: bool,
+        /// Take the flight model and LQR weights from this scenario (with --trim).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Folder for trim.csv and the plots (with --trim).
+        #[arg(long, default_value = "trim")]
+        out: PathBuf,
+    },
     /// Misbehave on purpose: forged, malformed or eavesdropping traffic (for testing defences).
     #[command(hide = true)]
     Inject(inject::InjectArgs),
@@ -112,7 +125,24 @@ fn main() -> ExitCode {
         Cmd::World(a) => procs::world(a),
         Cmd::Agent(a) => procs::agent(a),
         Cmd::Leader(a) => procs::leader(a),
-        Cmd::Inspect { vehicle } => inspect::run(&vehicle),
+        Cmd::Inspect {
+            vehicle,
+            trim,
+            scenario,
+            out,
+        } => {
+            if trim {
+                if vehicle != "airship" {
+                    Err(anyhow::anyhow!(
+                        "--trim: only the airship trims; got {vehicle:?}"
+                    ))
+                } else {
+                    inspect_trim::run(scenario.as_deref(), &out)
+                }
+            } else {
+                inspect::run(&vehicle)
+            }
+        }
         Cmd::Plot { run_dir, others } => plot_airship::run_any(&run_dir, &others).map(|n| {
             println!("wrote {n} plots to {}", run_dir.join("plots").display());
             0

@@ -175,6 +175,22 @@ pub fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Scenario> {
         scn.raw.duration = d;
         scn.ticks = (d / scn.raw.time.control_dt).round() as u64;
     }
+    // An autopilot mission starts trimmed: a start the world's airship cannot trim at is the
+    // file's error, before any process starts.
+    if let Some(a) = &scn.raw.airship {
+        if let Some(ap) = &a.autopilot {
+            use skein_world::airship::{trimmed_state, Airship, AirshipParams};
+            let model = Airship::new(AirshipParams::from_spec(&a.model), false)?;
+            if let Err(e) = trimmed_state(&model, [0.0, 0.0, -50.0], 0.0, ap.initial_airspeed) {
+                bail!(
+                    "{}: airship.autopilot.initial_airspeed = {} m/s: the airship cannot trim \
+                     there: {e}",
+                    path.display(),
+                    ap.initial_airspeed
+                );
+            }
+        }
+    }
     Ok(scn)
 }
 

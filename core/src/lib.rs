@@ -14,6 +14,7 @@ pub mod params;
 pub mod scenario;
 pub mod scenario_airship;
 pub mod scenario_analysis;
+pub mod scenario_autopilot;
 pub mod scenario_payload;
 pub mod topology;
 

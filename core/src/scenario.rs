@@ -1006,11 +1006,21 @@ impl Scenario {
                     ),
                 ));
             }
-            if raw.control.law != "ndi" {
-                return Err(err(
+            match raw.control.law.as_str() {
+                "ndi" => {}
+                "lqr" if a.autopilot.is_some() => {}
+                "lqr" => return Err(err(
                     "control.law",
-                    format!("unknown airship law {:?}; known: ndi", raw.control.law),
-                ));
+                    "the LQR flies forward flight only: it needs [airship.autopilot] (take-off \
+                         and landing are the NDI's)"
+                        .into(),
+                )),
+                other => {
+                    return Err(err(
+                        "control.law",
+                        format!("unknown airship law {other:?}; known: ndi, lqr"),
+                    ))
+                }
             }
             a.check().map_err(|(f, m)| err(&f, m))?;
         } else if let Some(a) = &raw.airship {

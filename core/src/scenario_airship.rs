@@ -8,7 +8,15 @@ use serde::Deserialize;
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AirshipSpec {
+    /// Take-off, waypoints and landing (the NDI guidance of §3.2.2.4); unused with `autopilot`.
+    #[serde(default)]
     pub mission: MissionSpec,
+    /// Table 3.2's autopilot modes from trimmed forward flight (§3.2.1.4), for either law.
+    #[serde(default)]
+    pub autopilot: Option<crate::scenario_autopilot::AutopilotSpec>,
+    /// The gain-scheduled LQR (`control.law = "lqr"`, §3.2.1.2–3.2.1.3).
+    #[serde(default)]
+    pub lqr: crate::scenario_autopilot::LqrSpec,
     #[serde(default)]
     pub control: AirshipControlSpec,
     #[serde(default)]
@@ -39,6 +47,10 @@ pub struct AirshipModelSpec {
     pub tau_fin: Option<f64>,
     /// Hull zero-lift drag coefficient CDh0 (0.025, Table 2.4).
     pub cdh0: Option<f64>,
+    /// Factor on Lamb's added-mass coefficients k1, k2, k3 (1).
+    pub added_mass_scale: Option<f64>,
+    /// Factor on the fins' lift-curve slope (1; 3.5 /rad).
+    pub fin_lift_scale: Option<f64>,
 }
 
 impl AirshipModelSpec {
@@ -52,6 +64,8 @@ impl AirshipModelSpec {
             ("tau_motor", self.tau_motor),
             ("tau_fin", self.tau_fin),
             ("cdh0", self.cdh0),
+            ("added_mass_scale", self.added_mass_scale),
+            ("fin_lift_scale", self.fin_lift_scale),
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && v > 0.0) {
@@ -103,6 +117,22 @@ pub struct MissionSpec {
     /// Horizontal distance to the landing spot below which the descent starts, m.
     #[serde(default = "descent_radius")]
     pub descent_radius: f64,
+}
+
+impl Default for MissionSpec {
+    fn default() -> Self {
+        Self {
+            takeoff_altitude: 25.0,
+            waypoints: Vec::new(),
+            altitudes: None,
+            hold: false,
+            release: Vec::new(),
+            loiter: false,
+            relay_leader: false,
+            acceptance_radius: acc_radius(),
+            descent_radius: descent_radius(),
+        }
+    }
 }
 
 /// `{ guest = "uav1", at = 20.0 }`: release `guest` at `at` s.
@@ -235,6 +265,16 @@ impl AirshipSpec {
         }
         let m = &self.mission;
         let bad = |f: &str, msg: String| Err((format!("airship.{f}"), msg));
+        self.lqr.check()?;
+        if let Some(a) = &self.autopilot {
+            if !m.waypoints.is_empty() || m.hold || m.loiter {
+                return bad(
+                    "autopilot",
+                    "the autopilot replaces [airship.mission]: give one or the other".into(),
+                );
+            }
+            return a.check();
+        }
         if m.takeoff_altitude <= 0.0 {
             return bad("mission.takeoff_altitude", "must be > 0".into());
         }
@@ -346,6 +386,8 @@ mod tests {
             criteria: AirshipCriteria::default(),
             model: AirshipModelSpec::default(),
             flight_model: None,
+            autopilot: None,
+            lqr: Default::default(),
         };
         assert!(spec(mission(Some(vec![40.0, 30.0]))).check().is_ok());
         let e = spec(mission(Some(vec![40.0]))).check().unwrap_err();

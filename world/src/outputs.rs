@@ -553,7 +553,8 @@ impl Outputs {
             }
         }
         if let (Some(a), Some(i)) = (&self.airship, world.airship_index()) {
-            metrics.extend(a.finish(&world.wind_at(i)));
+            let p = world.airship.as_ref().map(|f| f.base).unwrap_or_default();
+            metrics.extend(a.finish(&world.wind_at(i), &p));
         }
         // The formation metrics mean nothing when nobody flies a formation (a lone airship,
         // open-loop cable vehicles): they are left out, and a criterion on one fails.

@@ -174,24 +174,36 @@ impl WorldCore {
             let model = crate::airship::Airship::new(params, scn.raw.world.ground)
                 .expect("airship parameters validated when the scenario was loaded")
                 .with_terrain(terrain.clone());
+            // An autopilot mission starts in trimmed forward flight (checked to trim when the
+            // scenario was loaded), any other on its gear.
+            let start_speed = scn
+                .raw
+                .airship
+                .as_ref()
+                .and_then(|a| a.autopilot.as_ref())
+                .map(|a| a.initial_airspeed);
+            let mut cmds = vec![[0.0; 12]; n];
             // Indexed by agent; only the airship agents' entries are integrated.
             let states: Vec<AsState> = scn
                 .initial_positions()
                 .iter()
                 .enumerate()
-                .map(|(i, p)| {
-                    if is_airship(i) {
-                        model.rest_state(*p, yaw)
-                    } else {
-                        AsState::zeros()
+                .map(|(i, p)| match (is_airship(i), start_speed) {
+                    (true, Some(v)) => {
+                        let (x, c) = crate::airship::trimmed_state(&model, *p, yaw, v)
+                            .expect("the autopilot's start trimmed when the scenario was loaded");
+                        cmds[i] = c;
+                        x
                     }
+                    (true, None) => model.rest_state(*p, yaw),
+                    _ => AsState::zeros(),
                 })
                 .collect();
             AirshipFleet {
                 model,
                 base: params,
                 states,
-                cmds: vec![[0.0; 12]; n],
+                cmds,
                 modes: vec![(0, 0); n],
             }
         });

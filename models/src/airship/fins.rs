@@ -16,9 +16,6 @@ use super::geometry::{hull_radius, AirshipParams, RHO_AIR};
 /// Fin roll angles φ for TL, TR, BL, BR, rad.
 pub const FIN_PHI_DEG: [f64; 4] = [315.0, 45.0, 225.0, 135.0];
 
-/// Stall of the lift data curve the polynomial is fitted to: slope 3.5 /rad (a low aspect
-/// ratio fin, 2π AR/(AR+2) with AR ≈ 2.4) up to CL_max, then a cosine fall to zero at 90°.
-const CL_SLOPE: f64 = 3.5;
 /// |α| above which CD leaves the polar branch (eq. 2.58), rad.
 const CD_BREAK: f64 = 15.0 * std::f64::consts::PI / 180.0;
 /// Flat-plate drag at 90°.
@@ -43,13 +40,14 @@ pub struct Fins {
     cd_slope: f64,
 }
 
-/// Data curve of Fig. 2.19 (before the fit).
-fn cl_data(a: f64, cl_max: f64) -> f64 {
+/// Data curve of Fig. 2.19 (before the fit): slope `slope` up to CL_max, then a cosine fall
+/// to zero at 90°.
+fn cl_data(a: f64, cl_max: f64, slope: f64) -> f64 {
     use std::f64::consts::FRAC_PI_2;
-    let stall = cl_max / CL_SLOPE;
+    let stall = cl_max / slope;
     let x = a.abs();
     let v = if x <= stall {
-        CL_SLOPE * x
+        slope * x
     } else {
         cl_max * (FRAC_PI_2 * (x - stall) / (FRAC_PI_2 - stall)).cos()
     };
@@ -66,7 +64,7 @@ impl Fins {
             let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * i as f64 / (n - 1) as f64;
             let row = SVector::<f64, 6>::from_fn(|k, _| a.powi(k as i32));
             ata += row * row.transpose();
-            atb += row * cl_data(a, p.fin_cl_max);
+            atb += row * cl_data(a, p.fin_cl_max, p.fin_cl_alpha);
         }
         let c = ata
             .lu()

@@ -70,6 +70,11 @@ pub struct AirshipParams {
     pub fin_k: f64,
     pub fin_cm0: f64,
     pub fin_cm_alpha: f64,
+    /// Lift-curve slope of the fin data before stall, 1/rad (chosen 3.5: a low aspect ratio
+    /// fin, 2π AR/(AR+2) with AR ≈ 2.4).
+    pub fin_cl_alpha: f64,
+    /// Factor on Lamb's added-mass coefficients k1, k2, k3 (1: the potential-flow values).
+    pub added_mass_scale: f64,
     /// Actuator time constants, s (Remark 3.2.5): motors (thrust and tilt) and fins.
     pub tau_motor: f64,
     pub tau_fin: f64,
@@ -120,6 +125,8 @@ impl Default for AirshipParams {
             fin_k: 0.01,
             fin_cm0: 0.0,
             fin_cm_alpha: -0.05,
+            fin_cl_alpha: 3.5,
+            added_mass_scale: 1.0,
             tau_motor: 0.2,
             tau_fin: 1.0,
             gear: [
@@ -157,6 +164,12 @@ impl AirshipParams {
         }
         if let Some(c) = spec.cdh0 {
             p.cdh0 = c;
+        }
+        if let Some(k) = spec.added_mass_scale {
+            p.added_mass_scale = k;
+        }
+        if let Some(k) = spec.fin_lift_scale {
+            p.fin_cl_alpha *= k;
         }
         p
     }
@@ -211,6 +224,8 @@ impl HullCoefficients {
         let e2 = e * e;
         let d = upsilon - gamma;
         let k3 = e2 * e2 * d / ((2.0 - e2) * (2.0 * e2 - (2.0 - e2) * d));
+        let s = p.added_mass_scale;
+        let (k1, k2, k3) = (k1 * s, k2 * s, k3 * s);
         Self {
             i1,
             i3,

@@ -100,15 +100,17 @@ pub fn limit_violation(eta: &[f64; N_ETA]) -> Option<(&'static str, f64)> {
     const MU: [&str; 4] = ["mu_fl", "mu_fr", "mu_bl", "mu_br"];
     const DELTA: [&str; 4] = ["delta_tl", "delta_tr", "delta_bl", "delta_br"];
     let (tau, mu, delta) = mix_normalised(eta);
-    let bad_tau = |t: f64| !(0.0..=1.0).contains(&t);
+    // τ ∈ [−1, 1], not the dissertation's [0, 1]: this airship's propellers are reversible
+    // (geometry.rs, ±thrust_max), and a slow turn needs the outer pair reversed (at 6 m/s and
+    // 5 °/s the differential thrust exceeds the collective).
     let bad_sym = |t: f64| !(-1.0..=1.0).contains(&t);
     (0..4)
-        .find_map(|i| bad_tau(tau[i]).then_some((TAU[i], tau[i])))
+        .find_map(|i| bad_sym(tau[i]).then_some((TAU[i], tau[i])))
         .or_else(|| (0..4).find_map(|i| bad_sym(mu[i]).then_some((MU[i], mu[i]))))
         .or_else(|| (0..4).find_map(|i| bad_sym(delta[i]).then_some((DELTA[i], delta[i]))))
 }
 
-/// Every actuator within range after mixing: τ ∈ [0, 1], µ, δ ∈ [−1, 1] (NaN fails).
+/// Every actuator within range after mixing: τ, µ, δ ∈ [−1, 1] (NaN fails).
 pub fn within_limits(eta: &[f64; N_ETA]) -> bool {
     limit_violation(eta).is_none()
 }
@@ -213,9 +215,12 @@ mod tests {
             limit_violation(&[2.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).map(|v| v.0),
             Some("tau_fl")
         );
-        // Thrust is one-sided: negative main thrust is out.
-        assert!(!within_limits(&[
+        // The propellers reverse: negative thrust is in, down to full reverse.
+        assert!(within_limits(&[
             -0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        ]));
+        assert!(!within_limits(&[
+            -2.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         ]));
         assert!(within_limits(&[
             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0

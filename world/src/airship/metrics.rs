@@ -21,15 +21,22 @@ const TURN: f64 = 0.35;
 
 /// One recorded tick.
 #[derive(Debug, Clone, Copy)]
-struct Row {
-    t: f64,
-    mode: u8,
-    leg: u8,
-    pos: Vec3,
-    vel: Vec3,
-    yaw: f64,
-    airspeed: f64,
-    gear_contact: bool,
+pub(crate) struct Row {
+    pub t: f64,
+    pub mode: u8,
+    pub leg: u8,
+    /// The CG, NED, and its inertial velocity.
+    pub pos: Vec3,
+    pub vel: Vec3,
+    pub roll: f64,
+    /// Body roll rate p, rad/s.
+    pub roll_rate: f64,
+    pub yaw: f64,
+    pub airspeed: f64,
+    pub gear_contact: bool,
+    /// The commands applied this tick and the actuators' states: [f ×4, tilt ×4, fin ×4].
+    pub cmd: [f64; 12],
+    pub act: [f64; 12],
 }
 
 pub struct AirshipMetrics {
@@ -39,7 +46,7 @@ pub struct AirshipMetrics {
 }
 
 /// Wrap an angle to (−π, π].
-fn wrap(a: f64) -> f64 {
+pub(crate) fn wrap(a: f64) -> f64 {
     let mut a = a % std::f64::consts::TAU;
     if a > std::f64::consts::PI {
         a -= std::f64::consts::TAU;
@@ -110,13 +117,17 @@ impl AirshipMetrics {
             f64::NAN
         };
         let gear_contact = f.model.p.gear.iter().any(|g| (v.pos + v.q * g).z > 0.0);
-        let (_, _, yaw) = v.q.euler_angles();
+        let (roll, _, yaw) = v.q.euler_angles();
         self.rows.push(Row {
             t: world.t(),
             mode,
             leg,
             pos,
             vel,
+            roll,
+            roll_rate: v.omega.x,
+            cmd: f.cmds[i],
+            act: std::array::from_fn(|k| x[13 + k]),
             yaw,
             airspeed: v.v_rel.norm(),
             gear_contact,
@@ -132,7 +143,10 @@ impl AirshipMetrics {
     }
 
     /// The mission metrics (none before the mission started, so a criterion on one fails).
-    pub fn finish(&self, wind: &Vec3) -> Vec<(String, f64)> {
+    pub fn finish(&self, wind: &Vec3, p: &super::AirshipParams) -> Vec<(String, f64)> {
+        if let Some(ap) = &self.spec.autopilot {
+            return super::autopilot_metrics::finish(ap, &self.spec.criteria, &self.rows, p);
+        }
         let mut m = Vec::new();
         let (Some(start), Some(last)) = (self.start, self.rows.last()) else {
             return m;

@@ -1,12 +1,16 @@
 //! Airship flight software (§3.2.2): take-off/landing guidance (eq. 3.33–3.35) and L1 waypoint
 //! tracking (eq. 3.36–3.38) → NDI of ζ = [u w p q r] (eq. 3.19–3.24) → control allocation
 //! (pseudo-inverse in hover, daisy chain in forward flight, §3.2.2.2), with TECS (§3.2.2.3)
-//! when the motor tilt is locked forward. [`AirshipFlight::update`] is the one code path of
+//! when the motor tilt is locked forward. With `[airship.autopilot]`, the Table 3.2 modes
+//! (`autopilot.rs`) drive either that NDI or the gain-scheduled LQR (`lqr.rs`, §3.2.1).
+//! [`AirshipFlight::update`] is the one code path of
 //! both the agent process and the in-process runner: own sensed state in, command out.
 
 pub mod allocation;
+pub mod autopilot;
 pub mod guidance;
 pub mod l1;
+pub mod lqr;
 pub mod ndi;
 pub mod tecs;
 
@@ -39,6 +43,9 @@ fn own_model(
     let alloc = Allocator::new(&model).map_err(|e| SkeinError::Other(e.to_string()))?;
     Ok((model, alloc))
 }
+
+/// With the autopilot, the reported mode is this plus the step index.
+pub const AUTOPILOT_MODE_BASE: u8 = 32;
 
 /// Guidance mode (reported with every command).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,6 +116,13 @@ pub struct AirshipFlight {
     /// Its navigation filter, when it flies on on-board sensors (the air data stays the
     /// probe's).
     eskf: Option<crate::estimation::eskf::Eskf>,
+    /// Table 3.2's modes (with `[airship.autopilot]`) and the LQR (`control.law = "lqr"`).
+    autopilot: Option<autopilot::Autopilot>,
+    lqr: Option<lqr::Lqr>,
+    /// The reported mode while the autopilot flies.
+    ap_mode: Option<u8>,
+    /// The LQR's last normalised inputs η̄ (for logging).
+    pub eta: [f64; 9],
 }
 
 impl AirshipFlight {
@@ -149,8 +163,35 @@ impl AirshipFlight {
             skein_core::math::Mat3::from_fn(|r, c| scn.vehicle.inertia[r][c]),
         );
         let (model, alloc) = own_model(&params, &guests, guest)?;
+        let lqr = match scn.raw.control.law.as_str() {
+            "lqr" => Some(lqr::Lqr::new(&model, &spec.lqr)?),
+            _ => None,
+        };
+        let autopilot = spec.autopilot.as_ref().map(autopilot::Autopilot::new);
+        // Its actuator model starts where an autopilot mission starts: its own trim.
+        let start_act = match &spec.autopilot {
+            Some(a) => {
+                let d = skein_models::airship::trim::TrimDemand {
+                    airspeed: a.initial_airspeed,
+                    yaw_rate: 0.0,
+                    climb_rate: 0.0,
+                };
+                let t = skein_models::airship::trim::trim(&model, &d, None).map_err(|e| {
+                    SkeinError::Other(format!(
+                        "airship flight model: no trim at initial_airspeed = {} m/s: {e}",
+                        a.initial_airspeed
+                    ))
+                })?;
+                skein_models::airship::mixer::mix(&model.p, &t.eta)
+            }
+            None => [0.0; 12],
+        };
         let c = &spec.control;
         Ok(Some(Self {
+            autopilot,
+            lqr,
+            ap_mode: None,
+            eta: [0.0; 9],
             index,
             ndi: Ndi::new(c.k_zeta, c.omega_zeta),
             alloc,
@@ -174,8 +215,8 @@ impl AirshipFlight {
             wind: None,
             alt_ref: None,
             v_ref: None,
-            act: [0.0; 12],
-            cmd: [0.0; 12],
+            act: start_act,
+            cmd: start_act,
             signals: AirshipSignals::default(),
             last_leader: None,
             offsets: (0..scn.phases.len())
@@ -224,6 +265,62 @@ impl AirshipFlight {
     fn waypoint(&self, k: usize) -> Vector2<f64> {
         let w = self.spec.mission.waypoints[k];
         Vector2::new(w[0], w[1])
+    }
+
+    /// The NDI inner loop (eq. 3.24) and the allocation for a commanded ζ_c = [u w p q r].
+    fn ndi_out(
+        &mut self,
+        q: &UnitQuat,
+        v_air: &Vec3,
+        omega: &Vec3,
+        zeta_c: Vec5,
+        tecs_fx: Option<f64>,
+    ) -> [f64; 12] {
+        let c = &self.spec.control;
+        let (v_air, omega) = (*v_air, *omega);
+        let mut out = [0.0; 12];
+        let zeta = Vec5::new(v_air.x, v_air.z, omega.x, omega.y, omega.z);
+        let (zd, zd_dot) = self.ndi.filter(&zeta_c, &zeta, self.dt);
+        let fins_now = [self.act[8], self.act[9], self.act[10], self.act[11]];
+        let h = ndi::drift(&self.model, q, &v_air, &omega, &fins_now);
+        let mut mu = self.ndi.law(&zd, &zd_dot, &h, &zeta);
+        if let Some(fx) = tecs_fx {
+            // TECS owns the forward force (eq. 3.31): the net x force it asks for, less
+            // what the uncontrolled forces already give.
+            mu[0] = fx / self.model.m[(0, 0)] - h[0];
+        }
+        let sigma = fin_share(v_air.norm(), c.hover_speed, c.forward_speed);
+        let mu_tau = Vec3::new(mu[2], mu[3], mu[4]);
+        let mut fins = self
+            .alloc
+            .fins(&self.model, &fins_now, &v_air, &omega, &mu_tau, sigma);
+        if c.fin_bandwidth > 0.0 {
+            // Fin servo compensation: command past the allocated deflection so the 1 s
+            // first-order servo reaches it with the time constant 1/λ.
+            let lead = self.model.p.tau_fin * c.fin_bandwidth;
+            let lim = self.model.p.fin_max;
+            for (d, now) in fins.iter_mut().zip(&fins_now) {
+                *d = (now + lead * (*d - now)).clamp(-lim, lim);
+            }
+        }
+        let nu = if tecs_fx.is_some() {
+            self.alloc.motors_locked(&mu)
+        } else {
+            self.alloc.motors(&mu)
+        };
+        let tilt_prev = [self.cmd[4], self.cmd[5], self.cmd[6], self.cmd[7]];
+        let tilt_now = [self.act[4], self.act[5], self.act[6], self.act[7]];
+        let (f, th) = self
+            .alloc
+            .motor_commands(&nu, &tilt_prev, &tilt_now, tecs_fx.is_some());
+        out[..4].copy_from_slice(&f);
+        out[4..8].copy_from_slice(&th);
+        out[8..].copy_from_slice(&fins);
+        self.signals.zeta_c = zeta_c.into();
+        self.signals.zeta_d = zd.into();
+        self.signals.mu = mu.into();
+        self.signals.fin_share = sigma;
+        out
     }
 
     /// One control tick; `leader` is the virtual leader when this node is pinned and heard it
@@ -287,167 +384,171 @@ impl AirshipFlight {
         let cruise_z = start.z - alt_ref;
         let n_wp = m.waypoints.len();
 
-        // Guidance → commanded [u, w, r] and the pitch target.
-        let mut pitch_c = 0.0;
-        let mut tecs_fx = None;
-        let hover_to = |me: &Self, target: Vec3| -> HoverCmd {
-            guidance::hover(
-                &q.inverse_transform_vector(&(target - pos)),
-                &wind_b,
-                &me.limits(),
-            )
-        };
-        let (u_c, w_c, r_c) = match self.mode {
-            Mode::TakeOff => {
-                let target = Vec3::new(start.x, start.y, cruise_z);
-                let h = hover_to(self, target);
-                let horiz = Vector2::new(pos.x - start.x, pos.y - start.y).norm();
-                if !m.hold && (pos.z - cruise_z).abs() < 1.0 && horiz < m.acceptance_radius {
-                    self.mode = Mode::Waypoints;
-                }
-                (h.u, h.w, h.yaw_rate)
-            }
-            Mode::Waypoints => {
-                let a = if self.leg == 0 {
-                    Vector2::new(start.x, start.y)
-                } else {
-                    self.waypoint(self.leg - 1)
-                };
-                let b = self.waypoint(self.leg);
-                let p = Vector2::new(pos.x, pos.y);
-                let v = Vector2::new(vel.x, vel.y);
-                let o = l1::track(&a, &b, &p, &v, yaw, c.l1, c.k_l);
-                self.signals.cross_track = o.d;
-                // Airspeed: the leg's, raised so the ground speed along the leg stays at least
-                // `min_ground_speed` whatever the wind: V_a = √((V_g − W_∥)² + W_⊥²).
-                let e = (b - a) / o.length;
-                let w2 = Vector2::new(wind.x, wind.y);
-                let (w_par, w_perp) = (w2.dot(&e), l1::cross(&w2, &e));
-                let need = ((c.min_ground_speed - w_par).powi(2) + w_perp * w_perp).sqrt();
-                let speed = m.waypoints[self.leg][2].max(need);
-                let last = self.leg + 1 == n_wp;
-                let switch = if last {
-                    c.approach_distance
-                } else {
-                    m.acceptance_radius
-                };
-                if o.along >= o.length - switch {
-                    if last && m.loiter {
-                        self.mode = Mode::Loiter;
-                    } else if last {
-                        self.mode = Mode::Landing;
-                    } else {
-                        self.leg += 1;
-                    }
-                }
-                // Altitude: PD on the cruise altitude (Remark 3.2.8).
-                let zdot = (c.k_alt * (cruise_z - pos.z) - 0.5 * c.k_alt * vel.z)
-                    .clamp(-c.climb_max, c.climb_max);
-                let w = zdot - wind_b.z;
-                // TECS with the tilt locked forward on the cruise legs; the landing approach
-                // (the last leg) slows to hover speeds, where only the free tilt controls.
-                if c.tecs && !last {
-                    let vt = v_air.norm();
-                    let alpha = v_air.z.atan2(v_air.x.max(0.1));
-                    let beta = (v_air.y / vt.max(0.1)).clamp(-1.0, 1.0).asin();
-                    // Airspeed reference: a ramp from the airspeed at the lock (ḣ-like
-                    // feed-forward V̇_d), so the hover-to-cruise acceleration does not
-                    // saturate the thrust while the fins are still weak.
-                    let v0 = self.v_ref.unwrap_or(vt);
-                    let dv = TECS_ACCEL * self.dt;
-                    let v_ref = v0 + (speed - v0).clamp(-dv, dv);
-                    let v_rate = (v_ref - v0) / self.dt;
-                    self.v_ref = Some(v_ref);
-                    let out = self.tecs.update(
-                        -pos.z + start.z,
-                        -vel.z,
-                        vt,
-                        alt_ref,
-                        alt_rate,
-                        v_ref,
-                        v_rate,
-                        alpha,
-                        beta,
-                        0.0,
-                        0.0,
-                    );
-                    pitch_c = out.gamma;
-                    tecs_fx = Some(out.fx);
-                }
-                (speed, w, o.yaw_rate.clamp(-c.yaw_rate_max, c.yaw_rate_max))
-            }
-            Mode::Loiter => {
-                let b = self.waypoint(n_wp - 1);
-                let h = hover_to(self, Vec3::new(b.x, b.y, cruise_z));
-                (h.u, h.w, h.yaw_rate)
-            }
-            Mode::Landing | Mode::Landed => {
-                let b = self.waypoint(n_wp - 1);
-                let horiz = Vector2::new(b.x - pos.x, b.y - pos.y).norm();
-                if horiz < m.descent_radius {
-                    self.descending = true;
-                } else if horiz > 3.0 * m.descent_radius {
-                    self.descending = false;
-                }
-                let z = if self.descending { start.z } else { cruise_z };
-                let mut h = hover_to(self, Vec3::new(b.x, b.y, z));
-                if self.descending {
-                    h.w = h.w.max(MIN_SINK);
-                }
-                // After touch-down the loop keeps running with the sink command, so the motors
-                // hold the airship down and level (in wind the bare hull tips over: Munk's
-                // moment outgrows the pendulum's).
-                if self.descending && pos.z > start.z - TOUCHDOWN {
-                    self.mode = Mode::Landed;
-                }
-                (h.u, h.w, h.yaw_rate)
-            }
-        };
-
-        let mut out = [0.0; 12];
-        {
-            let zeta = Vec5::new(v_air.x, v_air.z, omega.x, omega.y, omega.z);
-            let zeta_c = Vec5::new(u_c, w_c, -c.k_att * roll, c.k_att * (pitch_c - pitch), r_c);
-            let (zd, zd_dot) = self.ndi.filter(&zeta_c, &zeta, self.dt);
-            let fins_now = [self.act[8], self.act[9], self.act[10], self.act[11]];
-            let h = ndi::drift(&self.model, &q, &v_air, &omega, &fins_now);
-            let mut mu = self.ndi.law(&zd, &zd_dot, &h, &zeta);
-            if let Some(fx) = tecs_fx {
-                // TECS owns the forward force (eq. 3.31): the net x force it asks for, less
-                // what the uncontrolled forces already give.
-                mu[0] = fx / self.model.m[(0, 0)] - h[0];
-            }
-            let sigma = fin_share(v_air.norm(), c.hover_speed, c.forward_speed);
-            let mu_tau = Vec3::new(mu[2], mu[3], mu[4]);
-            let mut fins = self
-                .alloc
-                .fins(&self.model, &fins_now, &v_air, &omega, &mu_tau, sigma);
-            if c.fin_bandwidth > 0.0 {
-                // Fin servo compensation: command past the allocated deflection so the 1 s
-                // first-order servo reaches it with the time constant 1/λ.
-                let lead = self.model.p.tau_fin * c.fin_bandwidth;
-                let lim = self.model.p.fin_max;
-                for (d, now) in fins.iter_mut().zip(&fins_now) {
-                    *d = (now + lead * (*d - now)).clamp(-lim, lim);
-                }
-            }
-            let nu = if tecs_fx.is_some() {
-                self.alloc.motors_locked(&mu)
-            } else {
-                self.alloc.motors(&mu)
+        let out;
+        if self.autopilot.is_some() {
+            let yaw_rate = (omega.y * roll.sin() + omega.z * roll.cos()) / pitch.cos();
+            let nav = autopilot::Nav {
+                t: st.t,
+                pos,
+                vel,
+                airspeed: v_air.norm(),
+                yaw,
+                yaw_rate,
             };
-            let tilt_prev = [self.cmd[4], self.cmd[5], self.cmd[6], self.cmd[7]];
-            let tilt_now = [self.act[4], self.act[5], self.act[6], self.act[7]];
-            let (f, th) = self
-                .alloc
-                .motor_commands(&nu, &tilt_prev, &tilt_now, tecs_fx.is_some());
-            out[..4].copy_from_slice(&f);
-            out[4..8].copy_from_slice(&th);
-            out[8..].copy_from_slice(&fins);
-            self.signals.zeta_c = zeta_c.into();
-            self.signals.zeta_d = zd.into();
-            self.signals.mu = mu.into();
-            self.signals.fin_share = sigma;
+            let ap = self.autopilot.as_mut().expect("checked");
+            let d = ap.update(&nav, self.dt);
+            self.ap_mode = Some(AUTOPILOT_MODE_BASE.saturating_add(d.step.min(200) as u8));
+            self.leg = d.leg;
+            self.signals.zeta_c = [d.airspeed, d.climb_rate, 0.0, 0.0, d.yaw_rate];
+            out = match self.lqr.as_mut() {
+                Some(l) => {
+                    let x = lqr::LqrState {
+                        uvw: v_air.into(),
+                        phi: roll,
+                        theta: pitch,
+                        pqr: omega.into(),
+                        airspeed: v_air.norm(),
+                        climb_rate: vel.z,
+                        yaw_rate,
+                    };
+                    let (eta, cmd) = l.update(&self.model, &d, &x, self.dt);
+                    self.eta = eta;
+                    self.signals.zeta_d = [d.airspeed, d.climb_rate, 0.0, 0.0, d.yaw_rate];
+                    cmd
+                }
+                None => {
+                    // The same demand through the NDI: u = V, w from ż (level attitude, as in
+                    // waypoint mode), zero roll and pitch, r = ψ̇.
+                    let zeta_c = Vec5::new(
+                        d.airspeed,
+                        d.climb_rate - wind_b.z,
+                        -c.k_att * roll,
+                        -c.k_att * pitch,
+                        d.yaw_rate,
+                    );
+                    self.ndi_out(&q, &v_air, &omega, zeta_c, None)
+                }
+            };
+        } else {
+            // Guidance → commanded [u, w, r] and the pitch target.
+            let mut pitch_c = 0.0;
+            let mut tecs_fx = None;
+            let hover_to = |me: &Self, target: Vec3| -> HoverCmd {
+                guidance::hover(
+                    &q.inverse_transform_vector(&(target - pos)),
+                    &wind_b,
+                    &me.limits(),
+                )
+            };
+            let (u_c, w_c, r_c) = match self.mode {
+                Mode::TakeOff => {
+                    let target = Vec3::new(start.x, start.y, cruise_z);
+                    let h = hover_to(self, target);
+                    let horiz = Vector2::new(pos.x - start.x, pos.y - start.y).norm();
+                    if !m.hold && (pos.z - cruise_z).abs() < 1.0 && horiz < m.acceptance_radius {
+                        self.mode = Mode::Waypoints;
+                    }
+                    (h.u, h.w, h.yaw_rate)
+                }
+                Mode::Waypoints => {
+                    let a = if self.leg == 0 {
+                        Vector2::new(start.x, start.y)
+                    } else {
+                        self.waypoint(self.leg - 1)
+                    };
+                    let b = self.waypoint(self.leg);
+                    let p = Vector2::new(pos.x, pos.y);
+                    let v = Vector2::new(vel.x, vel.y);
+                    let o = l1::track(&a, &b, &p, &v, yaw, c.l1, c.k_l);
+                    self.signals.cross_track = o.d;
+                    // Airspeed: the leg's, raised so the ground speed along the leg stays at least
+                    // `min_ground_speed` whatever the wind: V_a = √((V_g − W_∥)² + W_⊥²).
+                    let e = (b - a) / o.length;
+                    let w2 = Vector2::new(wind.x, wind.y);
+                    let (w_par, w_perp) = (w2.dot(&e), l1::cross(&w2, &e));
+                    let need = ((c.min_ground_speed - w_par).powi(2) + w_perp * w_perp).sqrt();
+                    let speed = m.waypoints[self.leg][2].max(need);
+                    let last = self.leg + 1 == n_wp;
+                    let switch = if last {
+                        c.approach_distance
+                    } else {
+                        m.acceptance_radius
+                    };
+                    if o.along >= o.length - switch {
+                        if last && m.loiter {
+                            self.mode = Mode::Loiter;
+                        } else if last {
+                            self.mode = Mode::Landing;
+                        } else {
+                            self.leg += 1;
+                        }
+                    }
+                    // Altitude: PD on the cruise altitude (Remark 3.2.8).
+                    let zdot = (c.k_alt * (cruise_z - pos.z) - 0.5 * c.k_alt * vel.z)
+                        .clamp(-c.climb_max, c.climb_max);
+                    let w = zdot - wind_b.z;
+                    // TECS with the tilt locked forward on the cruise legs; the landing approach
+                    // (the last leg) slows to hover speeds, where only the free tilt controls.
+                    if c.tecs && !last {
+                        let vt = v_air.norm();
+                        let alpha = v_air.z.atan2(v_air.x.max(0.1));
+                        let beta = (v_air.y / vt.max(0.1)).clamp(-1.0, 1.0).asin();
+                        // Airspeed reference: a ramp from the airspeed at the lock (ḣ-like
+                        // feed-forward V̇_d), so the hover-to-cruise acceleration does not
+                        // saturate the thrust while the fins are still weak.
+                        let v0 = self.v_ref.unwrap_or(vt);
+                        let dv = TECS_ACCEL * self.dt;
+                        let v_ref = v0 + (speed - v0).clamp(-dv, dv);
+                        let v_rate = (v_ref - v0) / self.dt;
+                        self.v_ref = Some(v_ref);
+                        let out = self.tecs.update(
+                            -pos.z + start.z,
+                            -vel.z,
+                            vt,
+                            alt_ref,
+                            alt_rate,
+                            v_ref,
+                            v_rate,
+                            alpha,
+                            beta,
+                            0.0,
+                            0.0,
+                        );
+                        pitch_c = out.gamma;
+                        tecs_fx = Some(out.fx);
+                    }
+                    (speed, w, o.yaw_rate.clamp(-c.yaw_rate_max, c.yaw_rate_max))
+                }
+                Mode::Loiter => {
+                    let b = self.waypoint(n_wp - 1);
+                    let h = hover_to(self, Vec3::new(b.x, b.y, cruise_z));
+                    (h.u, h.w, h.yaw_rate)
+                }
+                Mode::Landing | Mode::Landed => {
+                    let b = self.waypoint(n_wp - 1);
+                    let horiz = Vector2::new(b.x - pos.x, b.y - pos.y).norm();
+                    if horiz < m.descent_radius {
+                        self.descending = true;
+                    } else if horiz > 3.0 * m.descent_radius {
+                        self.descending = false;
+                    }
+                    let z = if self.descending { start.z } else { cruise_z };
+                    let mut h = hover_to(self, Vec3::new(b.x, b.y, z));
+                    if self.descending {
+                        h.w = h.w.max(MIN_SINK);
+                    }
+                    // After touch-down the loop keeps running with the sink command, so the motors
+                    // hold the airship down and level (in wind the bare hull tips over: Munk's
+                    // moment outgrows the pendulum's).
+                    if self.descending && pos.z > start.z - TOUCHDOWN {
+                        self.mode = Mode::Landed;
+                    }
+                    (h.u, h.w, h.yaw_rate)
+                }
+            };
+
+            let zeta_c = Vec5::new(u_c, w_c, -c.k_att * roll, c.k_att * (pitch_c - pitch), r_c);
+            out = self.ndi_out(&q, &v_air, &omega, zeta_c, tecs_fx);
         }
         self.signals.wind = wind.into();
         // Advance the actuator model one tick (exact first order, limits as the world's).
@@ -481,7 +582,7 @@ impl AirshipFlight {
             agent: self.index as u16,
             act: Actuation::Airship(AirshipAct {
                 act: out,
-                mode: self.mode as u8,
+                mode: self.ap_mode.unwrap_or(self.mode as u8),
                 leg: self.leg.min(255) as u8,
             }),
             share,

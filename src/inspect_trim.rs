@@ -1,0 +1,334 @@
+//! `skein inspect airship --trim`: the trim curves of §3.2.1.3 (Fig. 3.11, 3.14, 3.17) over
+//! airspeed, yaw rate and climb rate, and the open- and closed-loop eigenvalues of the
+//! longitudinal and lateral systems along each sweep (Fig. 3.12–3.13, 3.15–3.16, 3.18–3.19),
+//! printed, written as CSV and plotted. The closed loop uses the LQR weights of `--scenario`
+//! (its `[airship.lqr]`, and its `[airship.flight_model]` as the model), or the defaults.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use nalgebra::DMatrix;
+use plotters::prelude::*;
+use skein_core::scenario_autopilot::LqrSpec;
+use skein_models::linear::care::solve_care;
+use skein_world::airship::linearize::linearize;
+use skein_world::airship::trim::{sweep, TrimDemand, TrimPoint};
+use skein_world::airship::{Airship, AirshipParams};
+
+use crate::plot::{register_font, COLORS};
+
+/// Names of η̄ (§3.2.1.1).
+const ETA: [&str; 9] = [
+    "tau_M", "tau_DLR", "tau_DFB", "mu_M", "mu_DLR", "mu_DFB", "delta_a", "delta_e", "delta_r",
+];
+
+struct Sweep {
+    name: &'static str,
+    /// Axis label and values of the scheduling variable.
+    label: &'static str,
+    x: Vec<f64>,
+    demands: Vec<TrimDemand>,
+}
+
+fn sweeps() -> Vec<Sweep> {
+    let lin = |a: f64, b: f64, n: usize| -> Vec<f64> {
+        (0..n)
+            .map(|k| a + (b - a) * k as f64 / (n - 1) as f64)
+            .collect()
+    };
+    let v = lin(3.0, 15.0, 25);
+    let r = lin(-10.0, 10.0, 21);
+    let c = lin(-3.0, 3.0, 25);
+    vec![
+        Sweep {
+            name: "airspeed",
+            label: "airspeed [m/s]",
+            demands: v
+                .iter()
+                .map(|&v| TrimDemand {
+                    airspeed: v,
+                    yaw_rate: 0.0,
+                    climb_rate: 0.0,
+                })
+                .collect(),
+            x: v,
+        },
+        Sweep {
+            name: "yaw_rate",
+            label: "yaw rate [deg/s] at 10 m/s",
+            demands: r
+                .iter()
+                .map(|&r| TrimDemand {
+                    airspeed: 10.0,
+                    yaw_rate: r.to_radians(),
+                    climb_rate: 0.0,
+                })
+                .collect(),
+            x: r,
+        },
+        Sweep {
+            name: "climb_rate",
+            label: "climb rate dz/dt [m/s] at 10 m/s (negative climbs)",
+            demands: c
+                .iter()
+                .map(|&c| TrimDemand {
+                    airspeed: 10.0,
+                    yaw_rate: 0.0,
+                    climb_rate: c,
+                })
+                .collect(),
+            x: c,
+        },
+    ]
+}
+
+/// Eigenvalues of a fixed-size block as (re, im).
+fn eigs(a: &DMatrix<f64>) -> Vec<(f64, f64)> {
+    a.clone()
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| (z.re, z.im))
+        .collect()
+}
+
+fn to_d<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> DMatrix<f64> {
+    DMatrix::from_fn(R, C, |a, b| m[(a, b)])
+}
+
+fn diag(w: &[f64]) -> DMatrix<f64> {
+    DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(w))
+}
+
+/// Open and closed loop (lon, lat) eigenvalues at a trim point.
+type Poles = [Vec<(f64, f64)>; 4];
+
+fn poles(model: &Airship, t: &TrimPoint, w: &LqrSpec) -> Result<Poles> {
+    let lin = linearize(model, t);
+    let (al, bl) = lin.longitudinal();
+    let (at, bt) = lin.lateral();
+    let (al, bl, at, bt) = (to_d(&al), to_d(&bl), to_d(&at), to_d(&bt));
+    let lon = solve_care(&al, &bl, &diag(&w.q_lon), &diag(&w.r_lon))?;
+    let lat = solve_care(&at, &bt, &diag(&w.q_lat), &diag(&w.r_lat))?;
+    let cl = |a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>| eigs(&(a - b * k));
+    Ok([
+        eigs(&al),
+        eigs(&at),
+        cl(&al, &bl, &lon.k),
+        cl(&at, &bt, &lat.k),
+    ])
+}
+
+pub fn run(scenario: Option<&Path>, out: &Path) -> Result<u8> {
+    let (params, lqr) = match scenario {
+        Some(p) => {
+            let scn = crate::procs::load(p, None)?;
+            let a = scn
+                .raw
+                .airship
+                .clone()
+                .with_context(|| format!("{}: no [airship] section", p.display()))?;
+            (
+                AirshipParams::from_spec(a.flight_model.as_ref().unwrap_or(&a.model)),
+                a.lqr,
+            )
+        }
+        None => (AirshipParams::default(), LqrSpec::default()),
+    };
+    let model = Airship::new(params, false)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    register_font();
+    let mut csv = String::from(
+        "sweep,x,airspeed,yaw_rate_deg,climb_rate,alpha_deg,beta_deg,phi_deg,theta_deg",
+    );
+    for n in ETA {
+        let _ = write!(csv, ",{n}");
+    }
+    csv.push_str(",residual,lon_open_max_re,lat_open_max_re,lon_closed_max_re,lat_closed_max_re\n");
+    for s in sweeps() {
+        println!("trim over {} ({} points):", s.label, s.x.len());
+        println!(
+            "  {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>8}",
+            "x", "alpha", "beta", "phi", "theta", "tau_M", "tau_DLR", "d_a", "d_e", "d_r"
+        );
+        let mut xs = Vec::new();
+        let mut curves: Vec<Vec<f64>> = vec![Vec::new(); 4 + 9];
+        let mut pl: Vec<(f64, Poles)> = Vec::new();
+        for (x, r) in s.x.iter().zip(sweep(&model, &s.demands)) {
+            let t = match r {
+                Ok(t) => t,
+                Err(e) => {
+                    println!("  {x:>7.2}  no trim: {e}");
+                    continue;
+                }
+            };
+            let deg = f64::to_degrees;
+            println!(
+                "  {:>7.2} {:>7.2} {:>7.2} {:>7.2} {:>7.2} {:>7.3} {:>8.4} {:>8.4} {:>8.4} {:>8.4}",
+                x,
+                deg(t.alpha),
+                deg(t.beta),
+                deg(t.xi[6]),
+                deg(t.xi[7]),
+                t.eta[0],
+                t.eta[1],
+                t.eta[6],
+                t.eta[7],
+                t.eta[8]
+            );
+            xs.push(*x);
+            for (k, v) in [t.alpha, t.beta, t.xi[6], t.xi[7]].iter().enumerate() {
+                curves[k].push(deg(*v));
+            }
+            for k in 0..9 {
+                curves[4 + k].push(t.eta[k]);
+            }
+            let p =
+                poles(&model, &t, &lqr).with_context(|| format!("{} = {x}: LQR design", s.name))?;
+            let mx = |v: &Vec<(f64, f64)>| v.iter().map(|z| z.0).fold(f64::NEG_INFINITY, f64::max);
+            let _ = write!(
+                csv,
+                "{},{x},{},{},{},{},{},{},{}",
+                s.name,
+                t.demand.airspeed,
+                deg(t.demand.yaw_rate),
+                t.demand.climb_rate,
+                deg(t.alpha),
+                deg(t.beta),
+                deg(t.xi[6]),
+                deg(t.xi[7])
+            );
+            for e in t.eta {
+                let _ = write!(csv, ",{e}");
+            }
+            let _ = writeln!(
+                csv,
+                ",{},{},{},{},{}",
+                t.residual,
+                mx(&p[0]),
+                mx(&p[1]),
+                mx(&p[2]),
+                mx(&p[3])
+            );
+            pl.push((*x, p));
+        }
+        let names: Vec<&str> = ["alpha [deg]", "beta [deg]", "phi [deg]", "theta [deg]"]
+            .into_iter()
+            .chain(ETA)
+            .collect();
+        trim_figure(
+            &out.join(format!("trim_{}.png", s.name)),
+            s.label,
+            &xs,
+            &names,
+            &curves,
+        )?;
+        eig_figure(&out.join(format!("eig_{}.png", s.name)), s.label, &pl)?;
+    }
+    let path = out.join("trim.csv");
+    std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
+    println!("wrote trim.csv and 6 plots to {}", out.display());
+    Ok(0)
+}
+
+/// A grid of panels, one per trim quantity, against the scheduling variable.
+fn trim_figure(
+    path: &PathBuf,
+    xlabel: &str,
+    x: &[f64],
+    names: &[&str],
+    curves: &[Vec<f64>],
+) -> Result<()> {
+    let root = BitMapBackend::new(path, (1600, 1000)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (lo_x, hi_x) = span(x.iter().copied());
+    for (area, (name, y)) in root
+        .split_evenly((4, 4))
+        .iter()
+        .zip(names.iter().zip(curves))
+    {
+        let (lo, hi) = span(y.iter().copied());
+        let mut c = ChartBuilder::on(area)
+            .caption(*name, ("sans-serif", 16))
+            .margin(6)
+            .x_label_area_size(28)
+            .y_label_area_size(52)
+            .build_cartesian_2d(lo_x..hi_x, lo..hi)?;
+        c.configure_mesh()
+            .x_desc(xlabel)
+            .label_style(("sans-serif", 11))
+            .draw()?;
+        c.draw_series(LineSeries::new(
+            x.iter().copied().zip(y.iter().copied()),
+            COLORS[3].stroke_width(2),
+        ))?;
+        c.draw_series(
+            x.iter()
+                .zip(y)
+                .map(|(a, b)| Circle::new((*a, *b), 3, COLORS[3].filled())),
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Four root-locus panels (lon/lat, open/closed); marker size falls as the variable grows.
+fn eig_figure(path: &PathBuf, xlabel: &str, pl: &[(f64, Poles)]) -> Result<()> {
+    let root = BitMapBackend::new(path, (1400, 1000)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let titles = [
+        "longitudinal, open loop",
+        "lateral, open loop",
+        "longitudinal, LQR closed loop",
+        "lateral, LQR closed loop",
+    ];
+    let n = pl.len().max(2) as f64;
+    for (k, area) in root.split_evenly((2, 2)).iter().enumerate() {
+        let pts: Vec<(f64, f64, usize)> = pl
+            .iter()
+            .enumerate()
+            .flat_map(|(i, (_, p))| p[k].iter().map(move |z| (z.0, z.1, i)))
+            .collect();
+        let (lo, hi) = span(pts.iter().map(|p| p.0).chain([0.0]));
+        let (li, hi_i) = span(pts.iter().map(|p| p.1).chain([0.0]));
+        let mut c = ChartBuilder::on(area)
+            .caption(
+                format!("{} (large marker: first {xlabel})", titles[k]),
+                ("sans-serif", 15),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(52)
+            .build_cartesian_2d(lo..hi, li..hi_i)?;
+        c.configure_mesh()
+            .x_desc("real [1/s]")
+            .y_desc("imag [rad/s]")
+            .label_style(("sans-serif", 11))
+            .draw()?;
+        c.draw_series(LineSeries::new(
+            [(0.0, li), (0.0, hi_i)],
+            BLACK.stroke_width(1),
+        ))?;
+        c.draw_series(pts.iter().map(|&(re, im, i)| {
+            let size = (9.0 - 7.0 * i as f64 / (n - 1.0)).round() as i32;
+            let col = if i == 0 { BLACK } else { COLORS[0] };
+            Cross::new((re, im), size, col.stroke_width(2))
+        }))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Padded (min, max) of finite values.
+fn span(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in v.filter(|x| x.is_finite()) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-3);
+    (lo - pad, hi + pad)
+}

@@ -1,0 +1,271 @@
+//! Metrics of an autopilot mission (Table 3.2 modes, §3.2.1.5), from the world's truth:
+//! per step, the airspeed, heading or altitude error at its end and its settling time; per
+//! mission step, how close each waypoint was passed, the cross-track RMS along the legs and
+//! the altitude error; and for the whole flight the control effort (∫ of the squared
+//! normalised actuator commands), the time any command sat at its limit, the peak roll and a
+//! count of reversals of the actuators themselves (a limit cycle shows as many; sensor noise
+//! on the commands, which the actuators filter, does not).
+//!
+//! Steps follow what the flight software reports: mode `32 + k` while it flies step k, the leg
+//! the waypoint it flies to.
+
+use skein_core::math::Vec3;
+use skein_core::scenario_airship::AirshipCriteria;
+use skein_core::scenario_autopilot::{AutopilotSpec, StepSpec};
+
+use super::metrics::{wrap, Row};
+use super::AirshipParams;
+
+const BASE: u8 = 32;
+/// A reversal: the command retreats from its running extreme by this fraction of its range.
+const REVERSAL: f64 = 0.05;
+
+fn push(m: &mut Vec<(String, f64)>, k: &str, v: f64) {
+    m.push((k.to_string(), v));
+}
+
+/// Mean of `f` over the rows of the last `window` seconds of `rows` (NaN when none).
+fn tail_mean(rows: &[&Row], window: f64, f: impl Fn(&Row) -> f64) -> f64 {
+    let Some(last) = rows.last() else {
+        return f64::NAN;
+    };
+    let tail: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.t >= last.t - window)
+        .map(|r| f(r))
+        .collect();
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+/// Time from the step's start until `ok` holds to its end (NaN if it never does).
+fn settle_time(rows: &[&Row], ok: impl Fn(&Row) -> bool) -> f64 {
+    let (Some(first), Some(last)) = (rows.first(), rows.last()) else {
+        return f64::NAN;
+    };
+    if !ok(last) {
+        return f64::NAN;
+    }
+    let from = rows
+        .iter()
+        .rposition(|r| !ok(r))
+        .map_or(first.t, |k| rows[(k + 1).min(rows.len() - 1)].t);
+    from - first.t
+}
+
+/// Actuator commands or states normalised by their limits.
+fn normalised(u: &[f64; 12], p: &AirshipParams) -> [f64; 12] {
+    let mut n = [0.0; 12];
+    for (k, c) in u.iter().enumerate() {
+        let lim = match k {
+            0..=3 => p.thrust_max,
+            4..=7 => p.tilt_max,
+            _ => p.fin_max,
+        };
+        n[k] = c / lim;
+    }
+    n
+}
+
+pub(crate) fn finish(
+    ap: &AutopilotSpec,
+    crit: &AirshipCriteria,
+    rows: &[Row],
+    p: &AirshipParams,
+) -> Vec<(String, f64)> {
+    let mut m = Vec::new();
+    let Some(first) = rows.first() else {
+        return m;
+    };
+    let home = first.pos;
+    let g = &ap.gains;
+    let transient = crit.turn_transient.unwrap_or(20.0);
+    let n_steps = ap.steps.len();
+    let (mut worst_v, mut worst_psi, mut worst_alt, mut worst_settle) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut timed_out = 0usize;
+    let (mut wp_miss, mut xt_ss, mut xt_n, mut alt_ss, mut alt_max) =
+        (0.0f64, 0.0f64, 0usize, 0.0f64, 0.0f64);
+    let mut completed = 0usize;
+    for (k, step) in ap.steps.iter().enumerate() {
+        let code = BASE + k as u8;
+        let s: Vec<&Row> = rows.iter().filter(|r| r.mode == code).collect();
+        let Some(s0) = s.first().copied() else {
+            continue;
+        };
+        // A step has ended when the next one has begun.
+        let next = rows.iter().find(|r| r.mode > code);
+        if next.is_some() {
+            completed += 1;
+        }
+        let targeted = matches!(
+            step,
+            StepSpec::Airspeed { .. } | StepSpec::Heading { .. } | StepSpec::Altitude { .. }
+        );
+        if targeted && next.is_some_and(|r| r.t - s0.t + 1e-9 >= g.timeout) {
+            timed_out += 1;
+        }
+        let mut settle = |name: &str, ok: &dyn Fn(&Row) -> bool| {
+            let t = settle_time(&s, ok);
+            push(&mut m, &format!("step{k}_{name}_settle_s"), t);
+            worst_settle = worst_settle.max(if t.is_nan() { f64::INFINITY } else { t });
+        };
+        match step {
+            StepSpec::Airspeed { airspeed, .. } => {
+                settle("airspeed", &|r: &Row| {
+                    (r.airspeed - airspeed).abs() < g.airspeed_tol
+                });
+                let e = tail_mean(&s, g.settle, |r| (r.airspeed - airspeed).abs());
+                push(&mut m, &format!("step{k}_airspeed_error_mps"), e);
+                worst_v = worst_v.max(e);
+            }
+            StepSpec::Heading { heading_deg, .. } => {
+                let psi = heading_deg.to_radians();
+                settle("heading", &|r: &Row| {
+                    wrap(r.yaw - psi).abs() < g.heading_tol_deg.to_radians()
+                });
+                let e = tail_mean(&s, g.settle, |r| wrap(r.yaw - psi).abs().to_degrees());
+                push(&mut m, &format!("step{k}_heading_error_deg"), e);
+                worst_psi = worst_psi.max(e);
+            }
+            StepSpec::Altitude { altitude } => {
+                settle("altitude", &|r: &Row| {
+                    (-r.pos.z - altitude).abs() < g.altitude_tol
+                });
+                let e = tail_mean(&s, g.settle, |r| (-r.pos.z - altitude).abs());
+                push(&mut m, &format!("step{k}_altitude_error_m"), e);
+                worst_alt = worst_alt.max(e);
+            }
+            StepSpec::Mission { waypoints, .. } => {
+                for (j, w) in waypoints.iter().enumerate() {
+                    let target = Vec3::new(w[0], w[1], 0.0);
+                    let miss = s
+                        .iter()
+                        .map(|r| (r.pos.x - target.x).hypot(r.pos.y - target.y))
+                        .fold(f64::INFINITY, f64::min);
+                    push(&mut m, &format!("step{k}_wp{j}_miss_m"), miss);
+                    wp_miss = wp_miss.max(miss);
+                    // The leg to waypoint j, from the previous one (the first: from where the
+                    // step began); its first `turn_transient` seconds are the turn.
+                    let legs: Vec<&&Row> = s.iter().filter(|r| r.leg as usize == j).collect();
+                    let Some(l0) = legs.first() else { continue };
+                    let a = if j == 0 {
+                        Vec3::new(s0.pos.x, s0.pos.y, 0.0)
+                    } else {
+                        Vec3::new(waypoints[j - 1][0], waypoints[j - 1][1], 0.0)
+                    };
+                    let ab = target - a;
+                    let e = ab / ab.norm().max(1e-9);
+                    for r in legs.iter().filter(|r| r.t >= l0.t + transient) {
+                        let ap = r.pos - a;
+                        let xt = ap.x * e.y - ap.y * e.x;
+                        xt_ss += xt * xt;
+                        xt_n += 1;
+                        let ea = -r.pos.z - w[2];
+                        alt_ss += ea * ea;
+                        alt_max = alt_max.max(ea.abs());
+                    }
+                }
+            }
+            StepSpec::ReturnToBase { .. } => {
+                let last = s.last().copied().unwrap_or(s0);
+                push(
+                    &mut m,
+                    &format!("step{k}_home_distance_m"),
+                    (last.pos.x - home.x).hypot(last.pos.y - home.y),
+                );
+            }
+            StepSpec::Hold { .. } | StepSpec::Loiter { .. } => {
+                // Altitude held from the switch: its worst deviation after the transient.
+                let alt0 = -s0.pos.z;
+                let dev = s
+                    .iter()
+                    .filter(|r| r.t >= s0.t + transient)
+                    .map(|r| (-r.pos.z - alt0).abs())
+                    .fold(0.0, f64::max);
+                push(&mut m, &format!("step{k}_altitude_deviation_m"), dev);
+                worst_alt = worst_alt.max(dev);
+            }
+        }
+    }
+    push(&mut m, "autopilot_steps", n_steps as f64);
+    push(&mut m, "autopilot_steps_completed", completed as f64);
+    push(&mut m, "autopilot_steps_timed_out", timed_out as f64);
+    push(&mut m, "max_step_airspeed_error_mps", worst_v);
+    push(&mut m, "max_step_heading_error_deg", worst_psi);
+    push(&mut m, "max_step_altitude_error_m", worst_alt);
+    push(&mut m, "max_settle_s", worst_settle);
+    let has_mission = ap
+        .steps
+        .iter()
+        .any(|s| matches!(s, StepSpec::Mission { .. }));
+    if has_mission {
+        push(&mut m, "max_waypoint_miss_m", wp_miss);
+        let rms = |ss: f64| {
+            if xt_n == 0 {
+                f64::NAN
+            } else {
+                (ss / xt_n as f64).sqrt()
+            }
+        };
+        push(&mut m, "mission_xtrack_rms_m", rms(xt_ss));
+        push(&mut m, "mission_altitude_rms_m", rms(alt_ss));
+        push(
+            &mut m,
+            "mission_altitude_max_m",
+            if xt_n == 0 { f64::NAN } else { alt_max },
+        );
+    }
+    // Effort, saturation, roll, reversals.
+    let (mut effort, mut sat) = (0.0, 0.0);
+    let mut ext = [(0.0f64, 0i8); 12];
+    let mut reversals = [0usize; 12];
+    let (mut max_roll, mut max_p): (f64, f64) = (0.0, 0.0);
+    for (k, r) in rows.iter().enumerate() {
+        let dt = rows.get(k + 1).map_or(0.0, |n| n.t - r.t);
+        let n = normalised(&r.cmd, p);
+        effort += n.iter().map(|x| x * x).sum::<f64>() * dt;
+        if n.iter().any(|x| x.abs() >= 0.99) {
+            sat += dt;
+        }
+        let n = normalised(&r.act, p);
+        max_roll = max_roll.max(r.roll.abs());
+        max_p = max_p.max(r.roll_rate.abs());
+        for a in 0..12 {
+            let (e, dir) = &mut ext[a];
+            if k == 0 {
+                *e = n[a];
+                continue;
+            }
+            let x = n[a];
+            let up = x > *e;
+            if *dir == 0 {
+                if (x - *e).abs() > REVERSAL {
+                    *dir = if up { 1 } else { -1 };
+                    *e = x;
+                }
+            } else if (*dir > 0 && up) || (*dir < 0 && !up) {
+                *e = x;
+            } else if (x - *e).abs() > REVERSAL {
+                reversals[a] += 1;
+                *dir = -*dir;
+                *e = x;
+            }
+        }
+    }
+    let minutes = (rows.last().map_or(0.0, |r| r.t) - first.t) / 60.0;
+    push(&mut m, "control_effort", effort);
+    push(&mut m, "saturation_time_s", sat);
+    push(&mut m, "max_roll_deg", max_roll.to_degrees());
+    push(&mut m, "max_roll_rate_dps", max_p.to_degrees());
+    let worst_rev = reversals.iter().copied().max().unwrap_or(0) as f64;
+    push(
+        &mut m,
+        "max_actuator_reversals_per_min",
+        if minutes > 0.0 {
+            worst_rev / minutes
+        } else {
+            f64::NAN
+        },
+    );
+    m
+}
