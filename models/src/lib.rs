@@ -12,7 +12,7 @@
 //! - `linear/`: linear-systems tools for model-based controllers (finite-horizon game Riccati
 //!   equation, eq. 3.10, and its gain schedule);
 //! - `integrators/`: RK4 and the Lie-group variational integrator (Algorithm 1);
-//! - `wind.rs`, `terrain.rs`: the environment;
+//! - `wind/` (steady and Dryden turbulence), `terrain.rs`: the environment;
 //! - `sensors.rs`: the on-board sensors' error model.
 
 pub mod airship;

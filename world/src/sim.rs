@@ -12,7 +12,7 @@ use crate::airship::{AsInput, AsState};
 use crate::dynamics::{MrInput, MrState, Multirotor};
 use crate::integrators::rk4_step;
 use crate::sensing::Sensor;
-use crate::wind::{Steady, Wind};
+use crate::wind::{Dryden, DrydenParams, Intensity, Steady, Wind};
 
 /// Liveness of an agent as the world sees it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -138,6 +138,40 @@ fn mirror(x: &AsState, wind: &Vec3) -> MrState {
     m
 }
 
+/// The scenario's wind: steady, or Dryden gusts over it, drawn from `seed` every physics step
+/// over the run (and a margin past its end).
+fn build_wind(scn: &Scenario, seed: u64) -> Box<dyn Wind> {
+    let w = scn.raw.wind.velocity;
+    let mean = Vec3::new(w[0], w[1], w[2]);
+    let Some(t) = &scn.raw.wind.turbulence else {
+        return Box::new(Steady(mean));
+    };
+    use skein_core::scenario::TurbulenceIntensity as I;
+    // Validated: the altitude is given wherever it is used.
+    let h = t.altitude.unwrap_or(0.0);
+    let params = DrydenParams {
+        sigma: t.sigma.unwrap_or_else(|| {
+            let i = match t.intensity {
+                Some(I::Light) | None => Intensity::Light,
+                Some(I::Moderate) => Intensity::Moderate,
+                Some(I::Severe) => Intensity::Severe,
+            };
+            DrydenParams::low_altitude_sigmas(h, i.w20())
+        }),
+        length: t
+            .length
+            .unwrap_or_else(|| DrydenParams::low_altitude_lengths(h)),
+        airspeed: t.airspeed(w),
+        heading: t.heading(w),
+    };
+    let time = &scn.raw.time;
+    let duration = scn.raw.duration + (2.0 * time.control_dt).max(1.0);
+    Box::new(
+        Dryden::new(mean, params, seed, time.physics_dt, duration)
+            .expect("turbulence validated when the scenario was loaded"),
+    )
+}
+
 impl WorldCore {
     pub fn new(scn: Scenario, seed: u64) -> Self {
         let terrain = scn.terrain.as_ref().map_or(Default::default(), |g| {
@@ -158,9 +192,8 @@ impl WorldCore {
         let sensors = (0..n)
             .map(|i| Sensor::new(seed, i, scn.raw.noise.clone()))
             .collect();
-        let w = scn.raw.wind.velocity;
         let offsets = (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect();
-        let wind = Vec3::new(w[0], w[1], w[2]);
+        let wind = build_wind(&scn, seed);
         let is_airship = |i: usize| scn.kinds[i] == skein_core::scenario::VehicleKind::Airship;
         let airship = (0..n).any(is_airship).then(|| {
             // The world's truth: the scenario's `[airship.model]` (validated to build).
@@ -199,7 +232,8 @@ impl WorldCore {
             Some(a) => (0..n)
                 .map(|i| {
                     if is_airship(i) {
-                        mirror(&a.states[i], &wind)
+                        let x = &a.states[i];
+                        mirror(x, &wind.velocity(0.0, &Vec3::new(x[0], x[1], x[2])))
                     } else {
                         bodies[i]
                     }
@@ -236,7 +270,7 @@ impl WorldCore {
             teams,
             airship,
             model,
-            wind: Box::new(Steady(Vec3::new(w[0], w[1], w[2]))),
+            wind,
             bodies,
             applied: vec![[0.0; 4]; n],
             reports: vec![Default::default(); n],
@@ -732,9 +766,11 @@ impl WorldCore {
         let mut x = a.states[i];
         for s in 0..self.scn.substeps {
             let t = t0 + s as f64 * h;
+            let pos = Vec3::new(x[0], x[1], x[2]);
             let u = AsInput {
                 cmd: a.cmds[i],
-                wind: self.wind.velocity(t, &Vec3::new(x[0], x[1], x[2])),
+                wind: self.wind.velocity(t, &pos),
+                wind_accel: self.wind.acceleration(t, &pos),
             };
             x = rk4_step(&a.model, t, &x, &u, h);
         }
@@ -1000,5 +1036,36 @@ mod tests {
         assert!(st.cable.is_none());
         // On the ground: resting a hair into it (the contact spring's static compression).
         assert!(st.agl.abs() < 0.01, "agl {}", st.agl);
+    }
+
+    /// Turbulence reaches every kind (the cable team's multi-rotor, the airship), is drawn
+    /// from the seed, and is the same for two worlds built alike; without it the world is
+    /// the steady one.
+    #[test]
+    fn turbulence_wind_is_seeded_and_reaches_every_vehicle() {
+        let p =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/mixed.toml");
+        let src = std::fs::read_to_string(&p).unwrap();
+        let gusty = src.clone()
+            + "\n[wind.turbulence]\nmodel = \"dryden\"\nintensity = \"severe\"\n\
+               altitude = 20.0\nairspeed = 5.0\n";
+        let run = |src: &str, seed| {
+            let mut w = WorldCore::new(Scenario::parse(src, &p).unwrap(), seed);
+            for _ in 0..50 {
+                w.begin_tick(None);
+                w.end_tick();
+            }
+            (w.bodies.clone(), w.airship.as_ref().unwrap().states.clone())
+        };
+        let a = run(&gusty, 1);
+        assert_eq!(a, run(&gusty, 1));
+        let (b, steady) = (run(&gusty, 2), run(&src, 1));
+        // uav1..uav4 rest on the ground with their rotors stopped; the rest fly.
+        let flying = [0, 5];
+        for i in flying {
+            assert_ne!(a.0[i], b.0[i], "agent {i}: the seed draws the gusts");
+            assert_ne!(a.0[i], steady.0[i], "agent {i} feels the gusts");
+        }
+        assert_ne!(a.1, steady.1);
     }
 }

@@ -4,13 +4,25 @@
 //!   q̇ = ½ q ⊗ ω                                          (eq. 2.37 as a quaternion)
 //!   (M_RB + M_A) [v̇; ω̇] = Σ[f; τ] − [m(ω×v + ω×ω×ρ_cg); ω×J ω + m ρ_cg×(ω×v)]
 //!
-//! with v = v_B/W the air-relative body velocity (steady wind, so R v̇_W = 0), M_RB the rigid
-//! body mass matrix about the nose (m, ρ_cg, J of Table 2.2), and M_A Lamb's added mass
-//! diag(k1, k2, k2) ρV and k3 ρV(a² + b²)/5 on pitch and yaw, at the COV. The velocity terms
-//! of the added mass are Munk's moment, which the hull aerodynamics (eq. 2.51–2.52) already
-//! hold, so M_A enters the inertia only. Forces: buoyancy ρVg at the COV (eq. 2.47–2.48),
-//! weight at the CG (eq. 2.49–2.50), hull aero, fins, motors and a spring–damper ground
-//! contact at three gear points. Actuators are first order with limits.
+//! with v = v_B/W the air-relative body velocity, M_RB the rigid body mass matrix about the
+//! nose (m, ρ_cg, J of Table 2.2), and M_A Lamb's added mass diag(k1, k2, k2) ρV and
+//! k3 ρV(a² + b²)/5 on pitch and yaw, at the COV. The velocity terms of the added mass are
+//! Munk's moment, which the hull aerodynamics (eq. 2.51–2.52) already hold, so M_A enters the
+//! inertia only. Forces: buoyancy ρVg at the COV (eq. 2.47–2.48), weight at the CG
+//! (eq. 2.49–2.50), hull aero, fins, motors and a spring–damper ground contact at three gear
+//! points. Actuators are first order with limits.
+//!
+//! Unsteady air (uniform, accelerating at a_W, NED; a = Rᵀa_W): the body's inertial velocity
+//! is v + Rᵀv_W, and d/dt(Rᵀv_W) = a − ω × Rᵀv_W, so in ν = [v; ω] the rigid-body equation
+//! gains M_RB [a; 0] (the v_W terms cancel). The pressure gradient that accelerates the air
+//! pushes the body as it would the air it displaces (Froude–Krylov: ρV a at the COV,
+//! M_FK [a; 0] = ρV [a; r_cov × a]); the added mass reacts to the acceleration relative to the
+//! air, which is ν̇ itself, so M_A adds no a_W term:
+//!
+//!   (M_RB + M_A) ν̇ = Σ[f; τ] − C(ν) ν − (M_RB [a; 0] − M_FK [a; 0]).
+//!
+//! A neutrally buoyant body with its CG at the COV moves with the air whatever M_A; a steady
+//! wind (a_W = 0) leaves the equations as they were.
 //!
 //! State (25): position of the nose NED 0..3, quaternion body→NED 3..7, v_B/W 7..10, ω 10..13,
 //! motor thrusts 13..17 (N), tilts 17..21 (rad), fin deflections 21..25 (rad).
@@ -36,12 +48,14 @@ const GEAR_ZETA: f64 = 0.8;
 const GEAR_FRICTION: f64 = 60.0;
 
 /// Inputs held over a physics step.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct AsInput {
     /// Commanded [f ×4, θ ×4, ψ ×4] (N, rad, rad), eq. 3.18 order.
     pub cmd: [f64; 12],
     /// Wind, NED, m/s.
     pub wind: Vec3,
+    /// The air's acceleration a_W, NED, m/s² (zero in a steady wind).
+    pub wind_accel: Vec3,
 }
 
 /// Named views into the flat state.
@@ -230,6 +244,17 @@ impl Airship {
         }
     }
 
+    /// The air-relative equations' term for air accelerating at `a_w` (NED), body frame, about
+    /// the nose: −(M_RB − M_FK) [Rᵀa_W; 0] (see the module header).
+    #[inline]
+    pub fn air_accel_wrench(&self, q: &UnitQuat, a_w: &Vec3) -> Vec6 {
+        let a = q.inverse_transform_vector(a_w);
+        let (m, m_air) = (self.p.mass, RHO_AIR * self.p.volume);
+        let f = a * (m_air - m);
+        let t = (self.p.r_cov * m_air - self.p.r_cg * m).cross(&a);
+        w6(f, t)
+    }
+
     /// Body acceleration [v̇; ω̇] for a total external wrench.
     #[inline]
     pub fn accel(&self, v: &Vec3, w: &Vec3, wrench: &Vec6) -> Vec6 {
@@ -243,7 +268,10 @@ impl OdeModel<AS_DIM> for Airship {
     fn deriv(&self, _t: f64, x: &AsState, u: &AsInput) -> AsState {
         let v = Self::view(x);
         let w = self.wrenches(x, &u.wind);
-        let total = w.gravity + w.hull + w.fins + w.motors + w.ground;
+        let mut total = w.gravity + w.hull + w.fins + w.motors + w.ground;
+        if u.wind_accel != Vec3::zeros() {
+            total += self.air_accel_wrench(&v.q, &u.wind_accel);
+        }
         let acc = self.accel(&v.v_rel, &v.omega, &total);
         let qd = v.q.quaternion() * Quat::new(0.0, v.omega.x, v.omega.y, v.omega.z) * 0.5;
         let mut d = AsState::zeros();
@@ -295,6 +323,7 @@ mod tests {
             &AsInput {
                 cmd: [0.0; 12],
                 wind: Vec3::zeros(),
+                wind_accel: Vec3::zeros(),
             },
         );
         let g = a.gravity_wrench(&Airship::view(&x).q);
@@ -315,6 +344,7 @@ mod tests {
         let u = AsInput {
             cmd: [0.0; 12],
             wind: Vec3::zeros(),
+            wind_accel: Vec3::zeros(),
         };
         let h = 0.01;
         for k in 0..1000 {
@@ -360,10 +390,83 @@ mod tests {
                 &AsInput {
                     cmd,
                     wind: Vec3::zeros(),
+                    wind_accel: Vec3::zeros(),
                 },
                 0.002,
             );
         }
         assert!(x[2] < z0 - 0.01, "lifted {}", z0 - x[2]);
+    }
+
+    /// A uniform gust acceleration a_W on a body at rest in the air (yawed, so Rᵀ matters), with
+    /// its CG at the COV. Neutrally buoyant, it moves with the air, ν̇ = 0 whatever its added
+    /// mass (counting M_A a_W as a force besides the relative acceleration would make it lag);
+    /// lighter or heavier, it translates with v̇_i = −(m − ρV) a_i/(m + k_i ρV) along body
+    /// axis i (k = k1, k2, k2), i.e. its inertial acceleration is (1 + k_i) ρV a_i/(m + k_i ρV).
+    #[test]
+    fn gust_wind_acceleration_moves_a_neutral_body_with_the_air() {
+        let rho_v = RHO_AIR * AirshipParams::default().volume;
+        let a_w = Vec3::new(0.8, -0.3, 0.5);
+        for mass in [rho_v, 0.5 * rho_v, 2.0 * rho_v] {
+            let mut p = AirshipParams::default();
+            p.mass = mass;
+            p.r_cg = p.r_cov;
+            let a = Airship::new(p, false).unwrap();
+            let x = a.rest_state([0.0, 0.0, -50.0], 0.7);
+            let u = |acc| AsInput {
+                wind: Vec3::new(3.0, 1.0, 0.0),
+                wind_accel: acc,
+                ..Default::default()
+            };
+            // The gust's part (the rest is the net weight, linear superposition).
+            let d = a.deriv(0.0, &x, &u(a_w)).fixed_rows::<6>(7)
+                - a.deriv(0.0, &x, &u(Vec3::zeros())).fixed_rows::<6>(7);
+            let ab = Airship::view(&x).q.inverse_transform_vector(&a_w);
+            let k = [a.coeff.k1, a.coeff.k2, a.coeff.k2];
+            for i in 0..3 {
+                let want = -(mass - rho_v) * ab[i] / (mass + k[i] * rho_v);
+                assert!((d[i] - want).abs() < 1e-9, "m/ρV {}: v̇ {d}", mass / rho_v);
+                assert!(d[3 + i].abs() < 1e-9, "m/ρV {}: ω̇ {d}", mass / rho_v);
+            }
+            if mass == rho_v {
+                assert!(d.amax() < 1e-12, "neutral: {d}");
+            }
+        }
+    }
+
+    /// A steady wind (a_W = 0) gives the equations as they were, bit for bit.
+    #[test]
+    fn steady_wind_leaves_the_airship_equations_unchanged() {
+        let a = Airship::new(AirshipParams::default(), true).unwrap();
+        let mut x = a.rest_state([0.0, 0.0, -20.0], 0.3);
+        for (k, v) in [
+            (7, 4.0),
+            (8, -0.5),
+            (9, 0.3),
+            (10, 0.02),
+            (11, -0.05),
+            (12, 0.1),
+        ] {
+            x[k] = v;
+        }
+        for k in 13..25 {
+            x[k] = 0.1 * (k as f64 - 18.0);
+        }
+        let u = AsInput {
+            cmd: [0.5; 12],
+            wind: Vec3::new(2.0, -1.0, 0.2),
+            wind_accel: Vec3::zeros(),
+        };
+        let d = a.deriv(0.0, &x, &u);
+        let w = a.wrenches(&x, &u.wind);
+        let v = Airship::view(&x);
+        let old = a.accel(
+            &v.v_rel,
+            &v.omega,
+            &(w.gravity + w.hull + w.fins + w.motors + w.ground),
+        );
+        for i in 0..6 {
+            assert_eq!(d[7 + i].to_bits(), old[i].to_bits());
+        }
     }
 }
