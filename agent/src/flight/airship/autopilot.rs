@@ -56,14 +56,20 @@ pub fn sigmoid(v0: f64, v1: f64, tau: f64, since: f64) -> f64 {
     v0 + (v1 - v0) / (1.0 + (-(since - 5.0 * tau) / tau).exp())
 }
 
-/// PN yaw-rate command (§3.2.1.4.2): ψ̇ = −N ‖v_I‖ sin(ψ_v − ψ_LOS) / ‖R_LOS,xy‖.
-pub fn pn_yaw_rate(n: f64, pos: &Vec3, vel: &Vec3, target: &Vec3) -> f64 {
+/// PN yaw-rate command (§3.2.1.4.2): ψ̇ = −N ‖v_I‖ sin(ψ_v − ψ_LOS) / ‖R_LOS,xy‖, for a
+/// waypoint ahead. For one behind (|ψ_v − ψ_LOS| > 90°, where the sine falls back to zero and
+/// PN would fly away) the turn toward the line of sight at `r_max`.
+pub fn pn_yaw_rate(n: f64, pos: &Vec3, vel: &Vec3, target: &Vec3, r_max: f64) -> f64 {
     let los = target - pos;
     let r = (los.x * los.x + los.y * los.y).sqrt().max(1.0);
     let v = (vel.x * vel.x + vel.y * vel.y).sqrt();
     let psi_v = vel.y.atan2(vel.x);
     let psi_los = los.y.atan2(los.x);
-    -n * v * wrap(psi_v - psi_los).sin() / r
+    let e = wrap(psi_v - psi_los);
+    if e.abs() > std::f64::consts::FRAC_PI_2 {
+        return -e.signum() * r_max;
+    }
+    -n * v * e.sin() / r
 }
 
 pub struct Autopilot {
@@ -166,6 +172,7 @@ impl Autopilot {
         );
         let timed_out = targeted && since >= self.g.timeout;
         let hold_turn = |me: &Self| me.heading_rate(nav, me.hold_psi, 1.0, 0);
+        let r_max = self.g.yaw_rate_max_deg.to_radians();
         let (v_c, r_c, zd_c, done) = match self.steps.get(self.step).cloned() {
             None => (
                 self.hold_v,
@@ -242,7 +249,7 @@ impl Autopilot {
                 }
                 (
                     sigmoid(self.hold_v, airspeed, 2.0, since),
-                    pn_yaw_rate(self.g.pn_n, &nav.pos, &nav.vel, &target),
+                    pn_yaw_rate(self.g.pn_n, &nav.pos, &nav.vel, &target, r_max),
                     self.altitude_rate(nav, w[2]),
                     done,
                 )
@@ -252,13 +259,12 @@ impl Autopilot {
                 let d = ((target.x - nav.pos.x).powi(2) + (target.y - nav.pos.y).powi(2)).sqrt();
                 (
                     sigmoid(self.hold_v, airspeed, 2.0, since),
-                    pn_yaw_rate(self.g.pn_n, &nav.pos, &nav.vel, &target),
+                    pn_yaw_rate(self.g.pn_n, &nav.pos, &nav.vel, &target, r_max),
                     self.altitude_rate(nav, self.hold_alt),
                     d < self.g.acceptance_radius,
                 )
             }
         };
-        let r_max = self.g.yaw_rate_max_deg.to_radians();
         let mut r_c = r_c.clamp(-r_max, r_max);
         if self.g.yaw_accel_max_deg > 0.0 {
             let a = self.g.yaw_accel_max_deg.to_radians() * dt;
@@ -306,14 +312,25 @@ mod tests {
             &Vec3::zeros(),
             &Vec3::new(10.0, 0.0, 0.0),
             &Vec3::new(100.0, 100.0, 0.0),
+            0.2,
         );
         assert!(r > 0.0);
+        // Behind and to the left: the full-rate turn left, not PN's vanishing sine.
+        let r = pn_yaw_rate(
+            5.0,
+            &Vec3::zeros(),
+            &Vec3::new(10.0, 0.0, 0.0),
+            &Vec3::new(-100.0, -1.0, 0.0),
+            0.2,
+        );
+        assert_eq!(r, -0.2);
         // On the line of sight: no turn.
         let r = pn_yaw_rate(
             5.0,
             &Vec3::zeros(),
             &Vec3::new(10.0, 0.0, 0.0),
             &Vec3::new(100.0, 0.0, 0.0),
+            0.2,
         );
         assert!(r.abs() < 1e-12);
     }

@@ -417,13 +417,17 @@ impl AirshipFlight {
                     cmd
                 }
                 None => {
-                    // The same demand through the NDI: u = V, w from ż (level attitude, as in
-                    // waypoint mode), zero roll and pitch, r = ψ̇.
+                    // The same demand through the NDI: u = V, zero roll, r = ψ̇, and the climb
+                    // flown along the body axis (w = 0, pitch to the path angle, as the trims
+                    // fly it; a level climb at 10 m/s saturates the motors' tilt and thrust).
+                    let gamma = (-d.climb_rate / d.airspeed.max(1.0))
+                        .clamp(-0.5, 0.5)
+                        .asin();
                     let zeta_c = Vec5::new(
                         d.airspeed,
-                        d.climb_rate - wind_b.z,
+                        0.0,
                         -c.k_att * roll,
-                        -c.k_att * pitch,
+                        c.k_att * (gamma - pitch),
                         d.yaw_rate,
                     );
                     self.ndi_out(&q, &v_air, &omega, zeta_c, None)
