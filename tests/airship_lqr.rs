@@ -172,7 +172,7 @@ fn ndi_against_lqr_in_five_conditions() {
                 edits.iter().map(|(a, b)| (*a, b.as_str())).collect();
             let name = format!("{law}-{}.toml", cond.replace([' ', '+', '/'], "_"));
             let p = scenario_variant(&dir, PATROL, &name, &scn_edits);
-            let out = dir.join(&name.replace(".toml", ""));
+            let out = dir.join(name.replace(".toml", ""));
             let o = run_inproc(&p, &out, None);
             assert!(
                 matches!(o.code, Some(0) | Some(1)),

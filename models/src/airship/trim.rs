@@ -561,6 +561,7 @@ mod tests {
         let u = AsInput {
             cmd: crate::airship::mixer::mix(&a.p, &t.eta),
             wind: skein_core::math::Vec3::zeros(),
+            wind_accel: skein_core::math::Vec3::zeros(),
         };
         let x0 = full_state(&a, &t.xi, &t.eta);
         let d = a.deriv(0.0, &x0, &u);
