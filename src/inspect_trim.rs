@@ -1,7 +1,8 @@
 //! `skein inspect airship --trim`: the trim curves of §3.2.1.3 (Fig. 3.11, 3.14, 3.17) over
 //! airspeed, yaw rate and climb rate, and the open- and closed-loop eigenvalues of the
 //! longitudinal and lateral systems along each sweep (Fig. 3.12–3.13, 3.15–3.16, 3.18–3.19),
-//! printed, written as CSV and plotted. The closed loop uses the LQR weights of `--scenario`
+//! printed, written as CSV and plotted. The closed loop is the flight software's design (the
+//! rigid body with its actuators' lags, agent `lqr.rs`) with the LQR weights of `--scenario`
 //! (its `[airship.lqr]`, and its `[airship.flight_model]` as the model), or the defaults.
 
 use std::fmt::Write as _;
@@ -108,14 +109,25 @@ fn poles(model: &Airship, t: &TrimPoint, w: &LqrSpec) -> Result<Poles> {
     let (al, bl) = lin.longitudinal();
     let (at, bt) = lin.lateral();
     let (al, bl, at, bt) = (to_d(&al), to_d(&bl), to_d(&at), to_d(&bt));
-    let lon = solve_care(&al, &bl, &diag(&w.q_lon), &diag(&w.r_lon))?;
-    let lat = solve_care(&at, &bt, &diag(&w.q_lat), &diag(&w.r_lat))?;
+    // The flight software's design: the actuators' lags as states (agent lqr.rs).
+    use skein_agent::flight::airship::lqr::{augment, lag_of};
+    use skein_world::airship::linearize::{LAT_INPUTS, LON_INPUTS};
+    let lags = |idx: &[usize]| -> Vec<f64> { idx.iter().map(|&k| lag_of(&model.p, k)).collect() };
+    let (ala, bla) = augment(&al, &bl, &lags(&LON_INPUTS));
+    let (ata, bta) = augment(&at, &bt, &lags(&LAT_INPUTS));
+    let pad = |q: &[f64], m: usize| {
+        let mut d = q.to_vec();
+        d.resize(q.len() + m, 0.0);
+        diag(&d)
+    };
+    let lon = solve_care(&ala, &bla, &pad(&w.q_lon, 5), &diag(&w.r_lon))?;
+    let lat = solve_care(&ata, &bta, &pad(&w.q_lat, 4), &diag(&w.r_lat))?;
     let cl = |a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>| eigs(&(a - b * k));
     Ok([
         eigs(&al),
         eigs(&at),
-        cl(&al, &bl, &lon.k),
-        cl(&at, &bt, &lat.k),
+        cl(&ala, &bla, &lon.k),
+        cl(&ata, &bta, &lat.k),
     ])
 }
 

@@ -28,7 +28,7 @@ type KLat = SMatrix<f64, 4, 8>;
 
 /// The design model with its inputs' first-order lags τ as states: ẋ = A x + B a,
 /// ȧ = (u − a)/τ.
-fn augment(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+pub fn augment(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
     let (n, m) = (a.nrows(), b.ncols());
     let mut aa = DMatrix::zeros(n + m, n + m);
     let mut bb = DMatrix::zeros(n + m, m);
@@ -42,7 +42,7 @@ fn augment(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: &[f64]) -> (DMatrix<f64>, DM
 }
 
 /// The lag of each normalised input: motors (thrust, tilt) or fins.
-fn lag_of(p: &skein_models::airship::AirshipParams, k: usize) -> f64 {
+pub fn lag_of(p: &skein_models::airship::AirshipParams, k: usize) -> f64 {
     if k >= skein_models::airship::mixer::DELTA_A {
         p.tau_fin
     } else {
