@@ -142,7 +142,7 @@ fn ndi_against_lqr_in_five_conditions() {
         src[start..end].to_string()
     };
     let mut rows = Vec::new();
-    for law in ["ndi", "lqr"] {
+    for law in ["ndi", "ndi + integral", "lqr", "lqr + LQI"] {
         for cond in [
             "calm",
             "wind 4 m/s",
@@ -150,12 +150,30 @@ fn ndi_against_lqr_in_five_conditions() {
             "mismatch",
             "turbulence + mismatch",
         ] {
+            // The fixes tried for the mismatch: integral states in the LQR design, an
+            // integral of the NDI's tracking error.
+            if law.contains('+') && !cond.contains("mismatch") {
+                continue;
+            }
             let mut edits: Vec<(&str, String)> = Vec::new();
-            if law == "ndi" {
+            if law == "lqr + LQI" {
+                edits.push((
+                    "r_lat = [1.0, 1.0, 1.0, 1.0]",
+                    "r_lat = [1.0, 1.0, 1.0, 1.0]\nk_i = 0.01".into(),
+                ));
+            }
+            if law.starts_with("ndi") {
                 edits.push(("law = \"lqr\"", "law = \"ndi\"".into()));
                 edits.push((
                     "[airship.autopilot]",
                     format!("{ndi_gains}\n\n[airship.autopilot]"),
+                ));
+            }
+            if law == "ndi + integral" {
+                edits.push((
+                    "omega_zeta = [0.4, 0.8, 2.0, 2.0, 1.5]",
+                    "omega_zeta = [0.4, 0.8, 2.0, 2.0, 1.5]\nk_i_zeta = [0.1, 0.2, 0.5, 0.5, 0.3]"
+                        .into(),
                 ));
             }
             match cond {
@@ -170,7 +188,11 @@ fn ndi_against_lqr_in_five_conditions() {
             }
             let scn_edits: Vec<(&str, &str)> =
                 edits.iter().map(|(a, b)| (*a, b.as_str())).collect();
-            let name = format!("{law}-{}.toml", cond.replace([' ', '+', '/'], "_"));
+            let name = format!(
+                "{}-{}.toml",
+                law.replace([' ', '+'], "_"),
+                cond.replace([' ', '+', '/'], "_")
+            );
             let p = scenario_variant(&dir, PATROL, &name, &scn_edits);
             let out = dir.join(name.replace(".toml", ""));
             let o = run_inproc(&p, &out, None);
@@ -193,7 +215,7 @@ fn ndi_against_lqr_in_five_conditions() {
             });
         }
     }
-    eprintln!("\n| law | condition | steps done / 6 | cross-track RMS m | altitude RMS m | effort | saturated s | worst settle s | reversals /min |");
+    eprintln!("\n| inner loop | condition | steps done / 6 | cross-track RMS m | altitude RMS m | effort | saturated s | worst settle s | reversals /min |");
     eprintln!("|---|---|---|---|---|---|---|---|---|");
     for r in &rows {
         eprintln!(
@@ -218,7 +240,15 @@ fn ndi_against_lqr_in_five_conditions() {
     assert!(get("lqr", "calm").reversals < 6.0);
     // the LQR finishes the mission in moderate turbulence;
     assert_eq!(get("lqr", "Dryden moderate").steps, 6.0);
-    // the mismatch defeats both (the model believes the airship 4.3 kg light).
+    // the mismatch defeats both as designed (the model believes the airship 4.3 kg light)...
     assert!(get("ndi", "mismatch").steps < 6.0);
     assert!(get("lqr", "mismatch").steps < 6.0);
+    // ...and the LQR with integral states flies it to the end, holding its altitude.
+    let fix = get("lqr + LQI", "mismatch");
+    assert_eq!(fix.steps, 6.0);
+    assert!(fix.alt_rms < 1.0, "LQI altitude RMS {}", fix.alt_rms);
+    // The NDI's integral gets further than the printed NDI and saturates less.
+    let ndi_fix = get("ndi + integral", "mismatch");
+    assert!(ndi_fix.steps > get("ndi", "mismatch").steps);
+    assert!(ndi_fix.sat < get("ndi", "mismatch").sat);
 }

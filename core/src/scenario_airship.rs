@@ -168,6 +168,10 @@ pub struct AirshipControlSpec {
     pub k_zeta: [f64; 5],
     /// Command-filter bandwidths Ω_ζ for [u w p q r], rad/s.
     pub omega_zeta: [f64; 5],
+    /// Integral gains on the NDI's tracking error for [u w p q r], 1/s² (default 0: the
+    /// printed law). Absorbs the constant drift error of a model mismatch.
+    #[serde(default)]
+    pub k_i_zeta: [f64; 5],
     /// Attitude gains turning roll and pitch errors into p and q commands, 1/s.
     pub k_att: f64,
     /// Altitude gain: climb-rate command per metre of altitude error, 1/s (PD, Remark 3.2.8).
@@ -222,6 +226,7 @@ impl Default for AirshipControlSpec {
         Self {
             k_zeta: [0.8, 1.0, 2.0, 1.5, 1.5],
             omega_zeta: [1.0, 1.5, 4.0, 3.0, 3.0],
+            k_i_zeta: [0.0; 5],
             k_att: 1.0,
             k_alt: 0.3,
             climb_max: 2.0,

@@ -136,8 +136,9 @@ pub struct LqrSpec {
     pub airspeeds: Vec<f64>,
     pub yaw_rates_deg: Vec<f64>,
     pub climb_rates: Vec<f64>,
-    /// Integral action on the airspeed, climb-rate and yaw-rate errors, 1/s (0: none; the
-    /// dissertation's design has none). Removes the steady errors of a model mismatch.
+    /// LQI: the weight in Q on the integrals of the climb-rate, airspeed and yaw-rate errors
+    /// (1/m², 1/m², 1/rad²), which become design states (0: none, the dissertation's design).
+    /// Removes the steady errors a model mismatch leaves.
     pub k_i: f64,
 }
 

@@ -22,9 +22,25 @@ use skein_models::linear::care::solve_care;
 
 use super::autopilot::Demand;
 
-/// Gains on (rigid-body states, actuator states): 4 + 5 lon, 4 + 4 lat.
-type KLon = SMatrix<f64, 5, 9>;
-type KLat = SMatrix<f64, 4, 8>;
+/// Gains on (rigid-body states, actuator states, integrals): 4 + 5 + 2 lon (climb rate and
+/// airspeed), 4 + 4 + 1 lat (yaw rate); the integral columns are zero without `k_i`.
+type KLon = SMatrix<f64, 5, 11>;
+type KLat = SMatrix<f64, 4, 9>;
+
+/// Append integral states ż_i = C x (C on the first states) to a design model.
+fn integrate(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &[Vec<f64>]) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (n, m, k) = (a.nrows(), b.ncols(), c.len());
+    let mut aa = DMatrix::zeros(n + k, n + k);
+    let mut bb = DMatrix::zeros(n + k, m);
+    aa.view_mut((0, 0), (n, n)).copy_from(a);
+    bb.view_mut((0, 0), (n, m)).copy_from(b);
+    for (r, row) in c.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            aa[(n + r, j)] = *v;
+        }
+    }
+    (aa, bb)
+}
 
 /// The design model with its inputs' first-order lags τ as states: ẋ = A x + B a,
 /// ȧ = (u − a)/τ.
@@ -80,9 +96,9 @@ pub struct Lqr {
     r: Vec<f64>,
     c: Vec<f64>,
     nodes: Vec<Node>,
-    k_i: f64,
-    /// Integral of the [airspeed, climb rate, yaw rate] errors times k_i.
+    /// Integrals of the climb-rate, airspeed and yaw-rate errors (LQI states), m, m, rad.
     integ: [f64; 3],
+    lqi: bool,
     /// The flight software's model of the actuators, in η̄ (first order, as the design).
     eta_act: Option<[f64; 9]>,
     lags: [f64; 9],
@@ -113,13 +129,17 @@ impl Lqr {
     /// Trim, linearise and solve at every node of the grid for `model` (the flight
     /// software's own). Any node that does not trim, or whose CARE fails, is an error naming it.
     pub fn new(model: &Airship, spec: &LqrSpec) -> Result<Self, SkeinError> {
-        let pad = |q: &[f64], m: usize| {
+        let lqi = spec.k_i > 0.0;
+        let pad = |q: &[f64], m: usize, k: usize| {
             let mut d = q.to_vec();
             d.resize(q.len() + m, 0.0);
+            if lqi {
+                d.resize(q.len() + m + k, spec.k_i);
+            }
             diag(&d)
         };
-        let (q_lon, r_lon) = (pad(&spec.q_lon, 5), diag(&spec.r_lon));
-        let (q_lat, r_lat) = (pad(&spec.q_lat, 4), diag(&spec.r_lat));
+        let (q_lon, r_lon) = (pad(&spec.q_lon, 5, 2), diag(&spec.r_lon));
+        let (q_lat, r_lat) = (pad(&spec.q_lat, 4, 1), diag(&spec.r_lat));
         let lags: [f64; 9] = std::array::from_fn(|k| lag_of(&model.p, k));
         let lon_lags: Vec<f64> = LON_INPUTS.iter().map(|&k| lags[k]).collect();
         let lat_lags: Vec<f64> = LAT_INPUTS.iter().map(|&k| lags[k]).collect();
@@ -155,10 +175,41 @@ impl Lqr {
                     let (a_lat, b_lat) = lin.lateral();
 
                     let (aa, bb) = augment(&to_d(&a_lon), &to_d(&b_lon), &lon_lags);
+                    // LQI: ż ≈ −u sin θ + w cos θ and V ≈ (u u0 + w w0)/V0 about the trim.
+                    let (u0, w0, th0) = (t.xi[3], t.xi[5], t.xi[7]);
+                    let v0 = t.demand.airspeed;
+                    let (aa, bb) = if lqi {
+                        integrate(
+                            &aa,
+                            &bb,
+                            &[
+                                vec![-th0.sin(), th0.cos(), -u0 * th0.cos() - w0 * th0.sin()],
+                                vec![u0 / v0, w0 / v0],
+                            ],
+                        )
+                    } else {
+                        (aa, bb)
+                    };
                     let lon = solve_care(&aa, &bb, &q_lon, &r_lon).map_err(|e| {
                         SkeinError::Other(format!("{name}: longitudinal CARE: {e}"))
                     })?;
                     let (aa, bb) = augment(&to_d(&a_lat), &to_d(&b_lat), &lat_lags);
+                    // LQI: ψ̇ = (q sin φ + r cos φ)/cos θ about the trim.
+                    let (phi0, q0, r0) = (t.xi[6], t.xi[10], t.xi[11]);
+                    let (aa, bb) = if lqi {
+                        integrate(
+                            &aa,
+                            &bb,
+                            &[vec![
+                                0.0,
+                                (q0 * phi0.cos() - r0 * phi0.sin()) / th0.cos(),
+                                0.0,
+                                phi0.cos() / th0.cos(),
+                            ]],
+                        )
+                    } else {
+                        (aa, bb)
+                    };
                     let lat = solve_care(&aa, &bb, &q_lat, &r_lat)
                         .map_err(|e| SkeinError::Other(format!("{name}: lateral CARE: {e}")))?;
                     let max_re = |e: &[nalgebra::Complex<f64>]| {
@@ -167,8 +218,8 @@ impl Lqr {
                     nodes[(i * nr + j) * nc + k] = Some(Node {
                         xi0: t.xi,
                         eta0: t.eta,
-                        k_lon: KLon::from_fn(|a, b| lon.k[(a, b)]),
-                        k_lat: KLat::from_fn(|a, b| lat.k[(a, b)]),
+                        k_lon: KLon::from_fn(|a, b| lon.k.get((a, b)).copied().unwrap_or(0.0)),
+                        k_lat: KLat::from_fn(|a, b| lat.k.get((a, b)).copied().unwrap_or(0.0)),
                         max_re: [max_re(&lon.closed_loop_eigs), max_re(&lat.closed_loop_eigs)],
                     });
                 }
@@ -190,8 +241,8 @@ impl Lqr {
                 .into_iter()
                 .map(|n| n.expect("every node set"))
                 .collect(),
-            k_i: spec.k_i,
             integ: [0.0; 3],
+            lqi,
             eta_act: None,
             lags,
         })
@@ -247,42 +298,33 @@ impl Lqr {
         x: &LqrState,
         dt: f64,
     ) -> ([f64; 9], [f64; 12]) {
-        // Integral action shifts the scheduling point (bounded, so it cannot wind up past the
-        // grid): the trim the loop holds moves until the measured variable meets the demand.
-        if self.k_i > 0.0 {
+        let n = self.interpolate(d.airspeed, d.yaw_rate, d.climb_rate);
+        if self.lqi {
+            // Bounded (anti-windup): 25 m of altitude, 25 m of along-track distance, 0.5 rad.
             let e = [
-                d.airspeed - x.airspeed,
-                d.climb_rate - x.climb_rate,
-                d.yaw_rate - x.yaw_rate,
+                x.climb_rate - d.climb_rate,
+                x.airspeed - d.airspeed,
+                x.yaw_rate - d.yaw_rate,
             ];
-            let lim = [2.0, 1.5, 3f64.to_radians()];
+            let lim = [25.0, 25.0, 0.5];
             for k in 0..3 {
-                self.integ[k] = (self.integ[k] + self.k_i * e[k] * dt).clamp(-lim[k], lim[k]);
+                self.integ[k] = (self.integ[k] + e[k] * dt).clamp(-lim[k], lim[k]);
             }
         }
-        let n = self.interpolate(
-            d.airspeed + self.integ[0],
-            d.yaw_rate + self.integ[2],
-            d.climb_rate + self.integ[1],
-        );
         let xi = [
             0.0, 0.0, 0.0, x.uvw[0], x.uvw[1], x.uvw[2], x.phi, x.theta, 0.0, x.pqr[0], x.pqr[1],
             x.pqr[2],
         ];
         let act = *self.eta_act.get_or_insert(n.eta0);
-        let dlon = SMatrix::<f64, 9, 1>::from_fn(|a, _| {
-            if a < 4 {
-                xi[LON_STATES[a]] - n.xi0[LON_STATES[a]]
-            } else {
-                act[LON_INPUTS[a - 4]] - n.eta0[LON_INPUTS[a - 4]]
-            }
+        let dlon = SMatrix::<f64, 11, 1>::from_fn(|a, _| match a {
+            0..=3 => xi[LON_STATES[a]] - n.xi0[LON_STATES[a]],
+            4..=8 => act[LON_INPUTS[a - 4]] - n.eta0[LON_INPUTS[a - 4]],
+            _ => self.integ[a - 9],
         });
-        let dlat = SMatrix::<f64, 8, 1>::from_fn(|a, _| {
-            if a < 4 {
-                xi[LAT_STATES[a]] - n.xi0[LAT_STATES[a]]
-            } else {
-                act[LAT_INPUTS[a - 4]] - n.eta0[LAT_INPUTS[a - 4]]
-            }
+        let dlat = SMatrix::<f64, 9, 1>::from_fn(|a, _| match a {
+            0..=3 => xi[LAT_STATES[a]] - n.xi0[LAT_STATES[a]],
+            4..=7 => act[LAT_INPUTS[a - 4]] - n.eta0[LAT_INPUTS[a - 4]],
+            _ => self.integ[2],
         });
         let ulon = -(n.k_lon * dlon);
         let ulat = -(n.k_lat * dlat);

@@ -193,7 +193,11 @@ impl AirshipFlight {
             ap_mode: None,
             eta: [0.0; 9],
             index,
-            ndi: Ndi::new(c.k_zeta, c.omega_zeta),
+            ndi: {
+                let mut n = Ndi::new(c.k_zeta, c.omega_zeta);
+                n.k_i = Vec5::from(c.k_i_zeta);
+                n
+            },
             alloc,
             tecs: tecs::Tecs {
                 mass: model.p.mass,
@@ -284,6 +288,7 @@ impl AirshipFlight {
         let fins_now = [self.act[8], self.act[9], self.act[10], self.act[11]];
         let h = ndi::drift(&self.model, q, &v_air, &omega, &fins_now);
         let mut mu = self.ndi.law(&zd, &zd_dot, &h, &zeta);
+        self.ndi.integrate(&zd, &zeta, self.dt);
         if let Some(fx) = tecs_fx {
             // TECS owns the forward force (eq. 3.31): the net x force it asks for, less
             // what the uncontrolled forces already give.

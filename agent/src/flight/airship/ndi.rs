@@ -43,6 +43,9 @@ pub struct Ndi {
     pub k: Vec5,
     pub omega: Vec5,
     zeta_d: Option<Vec5>,
+    /// Integral gains on the tracking error (0: the printed law) and the integral.
+    pub k_i: Vec5,
+    integ: Vec5,
 }
 
 impl Ndi {
@@ -51,6 +54,8 @@ impl Ndi {
             k: Vec5::from(k),
             omega: Vec5::from(omega),
             zeta_d: None,
+            k_i: Vec5::zeros(),
+            integ: Vec5::zeros(),
         }
     }
 
@@ -68,7 +73,19 @@ impl Ndi {
     /// µ = ζ̇_d − h + K_ζ (ζ_d − ζ), eq. 3.24.
     #[inline]
     pub fn law(&self, zd: &Vec5, zd_dot: &Vec5, h: &Vec5, zeta: &Vec5) -> Vec5 {
-        zd_dot - h + self.k.component_mul(&(zd - zeta))
+        zd_dot - h + self.k.component_mul(&(zd - zeta)) + self.k_i.component_mul(&self.integ)
+    }
+
+    /// Integrate the tracking error (with `k_i`): it absorbs a constant error in the drift h
+    /// that the own model predicts (a model mismatch), as a disturbance observer would.
+    /// Bounded so a saturated loop cannot wind up: 2 m/s and 0.2 rad/s of integrated error
+    /// times the gain.
+    pub fn integrate(&mut self, zd: &Vec5, zeta: &Vec5, dt: f64) {
+        if self.k_i.iter().all(|&k| k == 0.0) {
+            return;
+        }
+        let lim = Vec5::new(20.0, 20.0, 2.0, 2.0, 2.0);
+        self.integ = (self.integ + (zd - zeta) * dt).zip_map(&lim, |x, l| x.clamp(-l, l));
     }
 }
 
