@@ -43,9 +43,11 @@ fn lqr_distributed_equals_inprocess() {
         "patrol60.toml",
         &[
             ("duration = 620.0", "duration = 60.0"),
-            // Not reached in 60 s.
+            // Not reached in 60 s: without data these fail.
             ("steps_completed = ", "# steps_completed = "),
             ("altitude_reached = ", "# altitude_reached = "),
+            ("waypoints_passed = ", "# waypoints_passed = "),
+            ("airspeed_reached = ", "# airspeed_reached = "),
         ],
     );
     common::distributed_equals_inproc(&scn.display().to_string(), "lqr60");
@@ -114,6 +116,13 @@ fn lqr_needs_the_autopilot_and_unknown_modes_are_errors() {
         "{}",
         o.stderr
     );
+    // A mission cut short: its unflown steps have no data, so their criteria fail.
+    let out = dir.join("short");
+    let o = run_inproc(&common::root().join(PATROL), &out, Some("30"));
+    assert_eq!(o.code, Some(1), "{}", o.describe());
+    let s = read_summary(&out);
+    assert!(metric(&s, "max_step_altitude_error_m").is_nan());
+    assert!(metric(&s, "max_waypoint_miss_m").is_nan());
 }
 
 /// One row of the table.

@@ -20,6 +20,15 @@ const BASE: u8 = 32;
 /// A reversal: the command retreats from its running extreme by this fraction of its range.
 const REVERSAL: f64 = 0.05;
 
+/// Max that keeps a NaN (no data) once there is one.
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
 fn push(m: &mut Vec<(String, f64)>, k: &str, v: f64) {
     m.push((k.to_string(), v));
 }
@@ -90,6 +99,17 @@ pub(crate) fn finish(
         let code = BASE + k as u8;
         let s: Vec<&Row> = rows.iter().filter(|r| r.mode == code).collect();
         let Some(s0) = s.first().copied() else {
+            // A step never flown leaves its kind's worst value without data: NaN, so a
+            // criterion on it fails.
+            match step {
+                StepSpec::Airspeed { .. } => worst_v = f64::NAN,
+                StepSpec::Heading { .. } => worst_psi = f64::NAN,
+                StepSpec::Altitude { .. } | StepSpec::Hold { .. } | StepSpec::Loiter { .. } => {
+                    worst_alt = f64::NAN
+                }
+                StepSpec::Mission { .. } => wp_miss = f64::NAN,
+                StepSpec::ReturnToBase { .. } => {}
+            }
             continue;
         };
         // A step has ended when the next one has begun.
@@ -116,7 +136,7 @@ pub(crate) fn finish(
                 });
                 let e = tail_mean(&s, g.settle, |r| (r.airspeed - airspeed).abs());
                 push(&mut m, &format!("step{k}_airspeed_error_mps"), e);
-                worst_v = worst_v.max(e);
+                worst_v = nan_max(worst_v, e);
             }
             StepSpec::Heading { heading_deg, .. } => {
                 let psi = heading_deg.to_radians();
@@ -125,7 +145,7 @@ pub(crate) fn finish(
                 });
                 let e = tail_mean(&s, g.settle, |r| wrap(r.yaw - psi).abs().to_degrees());
                 push(&mut m, &format!("step{k}_heading_error_deg"), e);
-                worst_psi = worst_psi.max(e);
+                worst_psi = nan_max(worst_psi, e);
             }
             StepSpec::Altitude { altitude } => {
                 settle("altitude", &|r: &Row| {
@@ -133,7 +153,7 @@ pub(crate) fn finish(
                 });
                 let e = tail_mean(&s, g.settle, |r| (-r.pos.z - altitude).abs());
                 push(&mut m, &format!("step{k}_altitude_error_m"), e);
-                worst_alt = worst_alt.max(e);
+                worst_alt = nan_max(worst_alt, e);
             }
             StepSpec::Mission { waypoints, .. } => {
                 for (j, w) in waypoints.iter().enumerate() {
@@ -143,7 +163,7 @@ pub(crate) fn finish(
                         .map(|r| (r.pos.x - target.x).hypot(r.pos.y - target.y))
                         .fold(f64::INFINITY, f64::min);
                     push(&mut m, &format!("step{k}_wp{j}_miss_m"), miss);
-                    wp_miss = wp_miss.max(miss);
+                    wp_miss = nan_max(wp_miss, miss);
                     // The leg to waypoint j, from the previous one (the first: from where the
                     // step began); its first `turn_transient` seconds are the turn.
                     let legs: Vec<&&Row> = s.iter().filter(|r| r.leg as usize == j).collect();
@@ -183,7 +203,7 @@ pub(crate) fn finish(
                     .map(|r| (-r.pos.z - alt0).abs())
                     .fold(0.0, f64::max);
                 push(&mut m, &format!("step{k}_altitude_deviation_m"), dev);
-                worst_alt = worst_alt.max(dev);
+                worst_alt = nan_max(worst_alt, dev);
             }
         }
     }
