@@ -60,6 +60,18 @@ pub fn s2_project(q: &Vec3, v: &Vec3) -> Vec3 {
     v - q * q.dot(v)
 }
 
+/// An angle wrapped to (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let mut a = a % t;
+    if a > std::f64::consts::PI {
+        a -= t;
+    } else if a <= -std::f64::consts::PI {
+        a += t;
+    }
+    a
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -364,15 +364,9 @@ mod tests {
 
     fn mission(altitudes: Option<Vec<f64>>) -> MissionSpec {
         MissionSpec {
-            takeoff_altitude: 25.0,
             waypoints: vec![[100.0, 0.0, 10.0], [0.0, 0.0, 4.0]],
             altitudes,
-            hold: false,
-            release: Vec::new(),
-            loiter: false,
-            relay_leader: false,
-            acceptance_radius: acc_radius(),
-            descent_radius: descent_radius(),
+            ..MissionSpec::default()
         }
     }
 

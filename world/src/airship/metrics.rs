@@ -45,16 +45,7 @@ pub struct AirshipMetrics {
     rows: Vec<Row>,
 }
 
-/// Wrap an angle to (−π, π].
-pub(crate) fn wrap(a: f64) -> f64 {
-    let mut a = a % std::f64::consts::TAU;
-    if a > std::f64::consts::PI {
-        a -= std::f64::consts::TAU;
-    } else if a <= -std::f64::consts::PI {
-        a += std::f64::consts::TAU;
-    }
-    a
-}
+pub(crate) use skein_core::math::wrap_pi as wrap;
 
 impl AirshipMetrics {
     pub fn new(spec: AirshipSpec, ticks: usize) -> Self {

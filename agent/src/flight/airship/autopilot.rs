@@ -39,17 +39,7 @@ pub struct Demand {
     pub leg: usize,
 }
 
-/// Wrap to (−π, π].
-pub fn wrap(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    let mut a = a % t;
-    if a > std::f64::consts::PI {
-        a -= t;
-    } else if a <= -std::f64::consts::PI {
-        a += t;
-    }
-    a
-}
+pub use skein_core::math::wrap_pi as wrap;
 
 /// The sigmoid airspeed command of Table 3.2: from `v0` to `v1` centred 5τ after the switch.
 pub fn sigmoid(v0: f64, v1: f64, tau: f64, since: f64) -> f64 {
