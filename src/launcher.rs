@@ -454,7 +454,45 @@ fn distributed(
 
     let mut killed: Vec<u32> = Vec::new();
     let status = if scn.raw.faults.is_empty() {
-        procs[0].child.wait()?
+        // Until the world has started, a process that fails to come up (an agent whose own
+        // model does not build, say) is the run's error: report it now, not at the world's
+        // startup timeout. After the start, a process that dies is a fault the run survives.
+        let events = out.join("events.log");
+        let mut started = false;
+        loop {
+            if let Some(st) = procs[0].child.try_wait()? {
+                break st;
+            }
+            if !started {
+                started =
+                    std::fs::read_to_string(&events).is_ok_and(|e| e.contains("world_started"));
+            }
+            if !started {
+                for k in 1..procs.len() {
+                    let Some(st) = procs[k].child.try_wait()? else {
+                        continue;
+                    };
+                    if st.success() {
+                        continue;
+                    }
+                    let id = procs[k].id.clone();
+                    for p in procs.iter_mut() {
+                        let _ = p.child.kill();
+                        let _ = p.child.wait();
+                    }
+                    let log =
+                        std::fs::read_to_string(logs.join(format!("{id}.log"))).unwrap_or_default();
+                    let tail: Vec<&str> = log.lines().rev().take(12).collect();
+                    let tail: Vec<&str> = tail.into_iter().rev().collect();
+                    bail!(
+                        "{id} exited during startup ({st}); its log ({}):\n{}",
+                        logs.join(format!("{id}.log")).display(),
+                        tail.join("\n")
+                    );
+                }
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
     } else {
         let endpoint = peer_net[1].clone();
         let mut bus = skein_core::bus::BusConfig::client(&endpoint, a.zenoh_connect.is_none());

@@ -116,6 +116,33 @@ fn lqr_needs_the_autopilot_and_unknown_modes_are_errors() {
         "{}",
         o.stderr
     );
+    // A grid the agent's own model cannot trim: distributed, the launcher reports the agent's
+    // error at once instead of waiting out the world's startup timeout.
+    let p = scenario_variant(
+        &dir,
+        PATROL,
+        "bad-grid.toml",
+        &[(
+            "r_lat = [1.0, 1.0, 1.0, 1.0]",
+            "r_lat = [1.0, 1.0, 1.0, 1.0]\nclimb_rates = [-3.0, 0.0, 3.0]",
+        )],
+    );
+    let (ps, out) = (
+        p.display().to_string(),
+        dir.join("bad-grid").display().to_string(),
+    );
+    let t0 = std::time::Instant::now();
+    let o = common::run(
+        &["run", &ps, "--no-plots", "--no-recording", "--out", &out],
+        std::time::Duration::from_secs(50),
+    );
+    assert_ne!(o.code, Some(0), "{}", o.describe());
+    assert!(
+        o.stderr.contains("airship1 exited during startup") && o.stderr.contains("do not trim"),
+        "{}",
+        o.stderr
+    );
+    assert!(t0.elapsed().as_secs_f64() < 20.0, "{:?}", t0.elapsed());
     // A mission cut short: its unflown steps have no data, so their criteria fail.
     let out = dir.join("short");
     let o = run_inproc(&common::root().join(PATROL), &out, Some("30"));
