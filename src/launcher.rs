@@ -454,9 +454,10 @@ fn distributed(
 
     let mut killed: Vec<u32> = Vec::new();
     let status = if scn.raw.faults.is_empty() {
-        // Until the world has started, a process that fails to come up (an agent whose own
-        // model does not build, say) is the run's error: report it now, not at the world's
-        // startup timeout. After the start, a process that dies is a fault the run survives.
+        // Until every process is up (the world's `run_started`), a process that fails to come
+        // up by itself (an error exit: an agent whose own model does not build, say) is the
+        // run's error: report it now, not at the world's startup timeout. A process killed by
+        // a signal, or one that dies after the start, is a fault the run survives.
         let events = out.join("events.log");
         let mut started = false;
         loop {
@@ -464,15 +465,14 @@ fn distributed(
                 break st;
             }
             if !started {
-                started =
-                    std::fs::read_to_string(&events).is_ok_and(|e| e.contains("world_started"));
+                started = std::fs::read_to_string(&events).is_ok_and(|e| e.contains("run_started"));
             }
             if !started {
                 for k in 1..procs.len() {
                     let Some(st) = procs[k].child.try_wait()? else {
                         continue;
                     };
-                    if st.success() {
+                    if st.code().is_none_or(|c| c == 0) {
                         continue;
                     }
                     let id = procs[k].id.clone();

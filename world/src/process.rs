@@ -278,6 +278,9 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         startup_ms = t0.elapsed().as_millis() as u64,
         "all processes up; running"
     );
+    // Flushed at once: the launcher reads it to tell a failed start from a fault in flight.
+    out.events.write(0.0, "run_started");
+    out.events.flush();
     let _ = clock_pub.send(&ClockMsg {
         version: WIRE_VERSION,
         want: 0,
