@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use nalgebra::DMatrix;
 use plotters::prelude::*;
+use skein_agent::flight::airship::lqr::design;
 use skein_core::scenario_autopilot::LqrSpec;
-use skein_models::linear::care::solve_care;
 use skein_world::airship::linearize::linearize;
 use skein_world::airship::trim::{sweep, TrimDemand, TrimPoint};
 use skein_world::airship::{Airship, AirshipParams};
@@ -97,37 +97,21 @@ fn to_d<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> DMa
     DMatrix::from_fn(R, C, |a, b| m[(a, b)])
 }
 
-fn diag(w: &[f64]) -> DMatrix<f64> {
-    DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(w))
-}
-
 /// Open and closed loop (lon, lat) eigenvalues at a trim point.
 type Poles = [Vec<(f64, f64)>; 4];
 
+/// Open loop from the linearisation; closed loop from the flight software's own design.
 fn poles(model: &Airship, t: &TrimPoint, w: &LqrSpec) -> Result<Poles> {
     let lin = linearize(model, t);
-    let (al, bl) = lin.longitudinal();
-    let (at, bt) = lin.lateral();
-    let (al, bl, at, bt) = (to_d(&al), to_d(&bl), to_d(&at), to_d(&bt));
-    // The flight software's design: the actuators' lags as states (agent lqr.rs).
-    use skein_agent::flight::airship::lqr::{augment, lag_of};
-    use skein_world::airship::linearize::{LAT_INPUTS, LON_INPUTS};
-    let lags = |idx: &[usize]| -> Vec<f64> { idx.iter().map(|&k| lag_of(&model.p, k)).collect() };
-    let (ala, bla) = augment(&al, &bl, &lags(&LON_INPUTS));
-    let (ata, bta) = augment(&at, &bt, &lags(&LAT_INPUTS));
-    let pad = |q: &[f64], m: usize| {
-        let mut d = q.to_vec();
-        d.resize(q.len() + m, 0.0);
-        diag(&d)
+    let d = design(model, t, w)?;
+    let ri = |e: &[nalgebra::Complex<f64>]| -> Vec<(f64, f64)> {
+        e.iter().map(|z| (z.re, z.im)).collect()
     };
-    let lon = solve_care(&ala, &bla, &pad(&w.q_lon, 5), &diag(&w.r_lon))?;
-    let lat = solve_care(&ata, &bta, &pad(&w.q_lat, 4), &diag(&w.r_lat))?;
-    let cl = |a: &DMatrix<f64>, b: &DMatrix<f64>, k: &DMatrix<f64>| eigs(&(a - b * k));
     Ok([
-        eigs(&al),
-        eigs(&at),
-        cl(&ala, &bla, &lon.k),
-        cl(&ata, &bta, &lat.k),
+        eigs(&to_d(&lin.longitudinal().0)),
+        eigs(&to_d(&lin.lateral().0)),
+        ri(&d.lon.closed_loop_eigs),
+        ri(&d.lat.closed_loop_eigs),
     ])
 }
 

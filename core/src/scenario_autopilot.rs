@@ -4,6 +4,10 @@
 
 use serde::Deserialize;
 
+/// While the autopilot flies step k, the airship reports mode `MODE_BASE + k` (below it: the
+/// take-off/landing guidance's modes); the world's metrics read the steps from it.
+pub const MODE_BASE: u8 = 32;
+
 /// A mission of autopilot steps, started in trimmed straight-and-level flight (the
 /// dissertation's missions leave out take-off and landing).
 #[derive(Debug, Clone, Deserialize)]

@@ -16,7 +16,7 @@ use skein_core::scenario_autopilot::{AutopilotSpec, StepSpec};
 use super::metrics::{wrap, Row};
 use super::AirshipParams;
 
-const BASE: u8 = 32;
+use skein_core::scenario_autopilot::MODE_BASE as BASE;
 /// A reversal: the command retreats from its running extreme by this fraction of its range.
 const REVERSAL: f64 = 0.05;
 

@@ -76,7 +76,6 @@ pub struct Autopilot {
     home: Option<Vec3>,
     settled_since: Option<f64>,
     yaw_rate_prev: f64,
-    started: bool,
 }
 
 impl Autopilot {
@@ -93,7 +92,6 @@ impl Autopilot {
             home: None,
             settled_since: None,
             yaw_rate_prev: 0.0,
-            started: false,
         }
     }
 
@@ -149,34 +147,39 @@ impl Autopilot {
 
     /// One tick: the demand, advancing through the steps.
     pub fn update(&mut self, nav: &Nav, dt: f64) -> Demand {
-        let home = *self.home.get_or_insert(nav.pos);
-        if !self.started {
-            self.started = true;
+        // The first update: home is here, and step 0 starts.
+        if self.home.is_none() {
+            self.home = Some(nav.pos);
             self.enter(0, nav);
         }
+        let home = self.home.unwrap_or(nav.pos);
         let since = nav.t - self.t_switch;
         // Only a step with a target times out: a mission or return ends at its waypoint.
         let targeted = matches!(
             self.steps.get(self.step),
-            Some(StepSpec::Airspeed { .. } | StepSpec::Heading { .. } | StepSpec::Altitude { .. })
+            Some(&StepSpec::Airspeed { .. } | StepSpec::Heading { .. } | StepSpec::Altitude { .. })
         );
         let timed_out = targeted && since >= self.g.timeout;
+        // Holding a heading: PD inside the turn zone, the fastest turn (a 1 m radius, clamped
+        // to the yaw-rate limit below) outside it.
         let hold_turn = |me: &Self| me.heading_rate(nav, me.hold_psi, 1.0, 0);
         let r_max = self.g.yaw_rate_max_deg.to_radians();
-        let (v_c, r_c, zd_c, done) = match self.steps.get(self.step).cloned() {
+        // Taken for the match (no clone of a mission's waypoints per tick), put back after it.
+        let steps = std::mem::take(&mut self.steps);
+        let (v_c, r_c, zd_c, done) = match steps.get(self.step) {
             None => (
                 self.hold_v,
                 hold_turn(self),
                 self.altitude_rate(nav, self.hold_alt),
                 false,
             ),
-            Some(StepSpec::Hold { duration }) => (
+            Some(&StepSpec::Hold { duration }) => (
                 self.hold_v,
                 hold_turn(self),
                 self.altitude_rate(nav, self.hold_alt),
                 since >= duration,
             ),
-            Some(StepSpec::Airspeed { airspeed, tau }) => {
+            Some(&StepSpec::Airspeed { airspeed, tau }) => {
                 let ok = (nav.airspeed - airspeed).abs() < self.g.airspeed_tol;
                 let done = since >= 10.0 * tau && self.settled(nav.t, ok);
                 (
@@ -186,7 +189,7 @@ impl Autopilot {
                     done,
                 )
             }
-            Some(StepSpec::Heading {
+            Some(&StepSpec::Heading {
                 heading_deg,
                 radius,
                 direction,
@@ -201,7 +204,7 @@ impl Autopilot {
                     done,
                 )
             }
-            Some(StepSpec::Altitude { altitude }) => {
+            Some(&StepSpec::Altitude { altitude }) => {
                 let ok = (-nav.pos.z - altitude).abs() < self.g.altitude_tol;
                 let done = self.settled(nav.t, ok);
                 (
@@ -211,7 +214,7 @@ impl Autopilot {
                     done,
                 )
             }
-            Some(StepSpec::Loiter {
+            Some(&StepSpec::Loiter {
                 radius,
                 direction,
                 duration,
@@ -238,13 +241,13 @@ impl Autopilot {
                     }
                 }
                 (
-                    sigmoid(self.hold_v, airspeed, 2.0, since),
+                    sigmoid(self.hold_v, *airspeed, 2.0, since),
                     pn_yaw_rate(self.g.pn_n, &nav.pos, &nav.vel, &target, r_max),
                     self.altitude_rate(nav, w[2]),
                     done,
                 )
             }
-            Some(StepSpec::ReturnToBase { airspeed }) => {
+            Some(&StepSpec::ReturnToBase { airspeed }) => {
                 let target = Vec3::new(home.x, home.y, -self.hold_alt);
                 let d = ((target.x - nav.pos.x).powi(2) + (target.y - nav.pos.y).powi(2)).sqrt();
                 (
@@ -255,6 +258,7 @@ impl Autopilot {
                 )
             }
         };
+        self.steps = steps;
         let mut r_c = r_c.clamp(-r_max, r_max);
         if self.g.yaw_accel_max_deg > 0.0 {
             let a = self.g.yaw_accel_max_deg.to_radians() * dt;

@@ -16,9 +16,10 @@ use skein_core::scenario_autopilot::LqrSpec;
 use skein_core::SkeinError;
 use skein_models::airship::linearize::{linearize, LAT_INPUTS, LAT_STATES, LON_INPUTS, LON_STATES};
 use skein_models::airship::mixer::mix;
-use skein_models::airship::trim::{sweep, TrimDemand};
+use skein_models::airship::trim::{sweep, TrimDemand, TrimPoint};
 use skein_models::airship::Airship;
-use skein_models::linear::care::solve_care;
+use skein_models::linear::care::{solve_care, Care};
+use skein_models::linear::LinearError;
 
 use super::autopilot::Demand;
 
@@ -44,7 +45,7 @@ fn integrate(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &[Vec<f64>]) -> (DMatrix<f64
 
 /// The design model with its inputs' first-order lags τ as states: ẋ = A x + B a,
 /// ȧ = (u − a)/τ.
-pub fn augment(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+fn augment(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
     let (n, m) = (a.nrows(), b.ncols());
     let mut aa = DMatrix::zeros(n + m, n + m);
     let mut bb = DMatrix::zeros(n + m, m);
@@ -58,7 +59,7 @@ pub fn augment(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: &[f64]) -> (DMatrix<f64>
 }
 
 /// The lag of each normalised input: motors (thrust, tilt) or fins.
-pub fn lag_of(p: &skein_models::airship::AirshipParams, k: usize) -> f64 {
+fn lag_of(p: &skein_models::airship::AirshipParams, k: usize) -> f64 {
     if k >= skein_models::airship::mixer::DELTA_A {
         p.tau_fin
     } else {
@@ -73,8 +74,73 @@ pub struct Node {
     pub eta0: [f64; 9],
     pub k_lon: KLon,
     pub k_lat: KLat,
-    /// Closed-loop eigenvalues' largest real part, lon and lat (for the report).
-    pub max_re: [f64; 2],
+}
+
+/// One node's design: its trim and gains, and the two CAREs (with their closed-loop poles).
+pub struct Design {
+    pub node: Node,
+    pub lon: Care,
+    pub lat: Care,
+}
+
+/// The design at trim point `t` of `model`: linearise, add the actuators' lags (and, with
+/// `k_i`, the LQI integral states), and solve the longitudinal and lateral CAREs.
+pub fn design(model: &Airship, t: &TrimPoint, spec: &LqrSpec) -> Result<Design, LinearError> {
+    let lqi = spec.k_i > 0.0;
+    let weights = |q: &[f64], m: usize, k: usize| {
+        let mut d = q.to_vec();
+        d.resize(q.len() + m, 0.0);
+        if lqi {
+            d.resize(q.len() + m + k, spec.k_i);
+        }
+        diag(&d)
+    };
+    let lags = |idx: &[usize]| -> Vec<f64> { idx.iter().map(|&k| lag_of(&model.p, k)).collect() };
+    let lin = linearize(model, t);
+    let (a_lon, b_lon) = lin.longitudinal();
+    let (a_lat, b_lat) = lin.lateral();
+    let (u0, w0, phi0, th0) = (t.xi[3], t.xi[5], t.xi[6], t.xi[7]);
+    let (q0, r0, v0) = (t.xi[10], t.xi[11], t.demand.airspeed);
+    let (aa, bb) = augment(&to_d(&a_lon), &to_d(&b_lon), &lags(&LON_INPUTS));
+    // LQI: ż ≈ −u sin θ + w cos θ and V ≈ (u u0 + w w0)/V0 about the trim.
+    let (aa, bb) = if lqi {
+        integrate(
+            &aa,
+            &bb,
+            &[
+                vec![-th0.sin(), th0.cos(), -u0 * th0.cos() - w0 * th0.sin()],
+                vec![u0 / v0, w0 / v0],
+            ],
+        )
+    } else {
+        (aa, bb)
+    };
+    let lon = solve_care(&aa, &bb, &weights(&spec.q_lon, 5, 2), &diag(&spec.r_lon))?;
+    let (aa, bb) = augment(&to_d(&a_lat), &to_d(&b_lat), &lags(&LAT_INPUTS));
+    // LQI: ψ̇ = (q sin φ + r cos φ)/cos θ about the trim.
+    let (aa, bb) = if lqi {
+        integrate(
+            &aa,
+            &bb,
+            &[vec![
+                0.0,
+                (q0 * phi0.cos() - r0 * phi0.sin()) / th0.cos(),
+                0.0,
+                phi0.cos() / th0.cos(),
+            ]],
+        )
+    } else {
+        (aa, bb)
+    };
+    let lat = solve_care(&aa, &bb, &weights(&spec.q_lat, 4, 1), &diag(&spec.r_lat))?;
+    let node = Node {
+        xi0: t.xi,
+        eta0: t.eta,
+        // Without LQI the integral columns stay zero.
+        k_lon: KLon::from_fn(|a, b| lon.k.get((a, b)).copied().unwrap_or(0.0)),
+        k_lat: KLat::from_fn(|a, b| lat.k.get((a, b)).copied().unwrap_or(0.0)),
+    };
+    Ok(Design { node, lon, lat })
 }
 
 /// The measured state the loop feeds back.
@@ -129,20 +195,6 @@ impl Lqr {
     /// Trim, linearise and solve at every node of the grid for `model` (the flight
     /// software's own). Any node that does not trim, or whose CARE fails, is an error naming it.
     pub fn new(model: &Airship, spec: &LqrSpec) -> Result<Self, SkeinError> {
-        let lqi = spec.k_i > 0.0;
-        let pad = |q: &[f64], m: usize, k: usize| {
-            let mut d = q.to_vec();
-            d.resize(q.len() + m, 0.0);
-            if lqi {
-                d.resize(q.len() + m + k, spec.k_i);
-            }
-            diag(&d)
-        };
-        let (q_lon, r_lon) = (pad(&spec.q_lon, 5, 2), diag(&spec.r_lon));
-        let (q_lat, r_lat) = (pad(&spec.q_lat, 4, 1), diag(&spec.r_lat));
-        let lags: [f64; 9] = std::array::from_fn(|k| lag_of(&model.p, k));
-        let lon_lags: Vec<f64> = LON_INPUTS.iter().map(|&k| lags[k]).collect();
-        let lat_lags: Vec<f64> = LAT_INPUTS.iter().map(|&k| lags[k]).collect();
         let r: Vec<f64> = spec.yaw_rates_deg.iter().map(|d| d.to_radians()).collect();
         let (nv, nr, nc) = (spec.airspeeds.len(), r.len(), spec.climb_rates.len());
         let mut nodes = vec![None; nv * nr * nc];
@@ -170,58 +222,9 @@ impl Lqr {
                             continue;
                         }
                     };
-                    let lin = linearize(model, &t);
-                    let (a_lon, b_lon) = lin.longitudinal();
-                    let (a_lat, b_lat) = lin.lateral();
-
-                    let (aa, bb) = augment(&to_d(&a_lon), &to_d(&b_lon), &lon_lags);
-                    // LQI: ż ≈ −u sin θ + w cos θ and V ≈ (u u0 + w w0)/V0 about the trim.
-                    let (u0, w0, th0) = (t.xi[3], t.xi[5], t.xi[7]);
-                    let v0 = t.demand.airspeed;
-                    let (aa, bb) = if lqi {
-                        integrate(
-                            &aa,
-                            &bb,
-                            &[
-                                vec![-th0.sin(), th0.cos(), -u0 * th0.cos() - w0 * th0.sin()],
-                                vec![u0 / v0, w0 / v0],
-                            ],
-                        )
-                    } else {
-                        (aa, bb)
-                    };
-                    let lon = solve_care(&aa, &bb, &q_lon, &r_lon).map_err(|e| {
-                        SkeinError::Other(format!("{name}: longitudinal CARE: {e}"))
-                    })?;
-                    let (aa, bb) = augment(&to_d(&a_lat), &to_d(&b_lat), &lat_lags);
-                    // LQI: ψ̇ = (q sin φ + r cos φ)/cos θ about the trim.
-                    let (phi0, q0, r0) = (t.xi[6], t.xi[10], t.xi[11]);
-                    let (aa, bb) = if lqi {
-                        integrate(
-                            &aa,
-                            &bb,
-                            &[vec![
-                                0.0,
-                                (q0 * phi0.cos() - r0 * phi0.sin()) / th0.cos(),
-                                0.0,
-                                phi0.cos() / th0.cos(),
-                            ]],
-                        )
-                    } else {
-                        (aa, bb)
-                    };
-                    let lat = solve_care(&aa, &bb, &q_lat, &r_lat)
-                        .map_err(|e| SkeinError::Other(format!("{name}: lateral CARE: {e}")))?;
-                    let max_re = |e: &[nalgebra::Complex<f64>]| {
-                        e.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
-                    };
-                    nodes[(i * nr + j) * nc + k] = Some(Node {
-                        xi0: t.xi,
-                        eta0: t.eta,
-                        k_lon: KLon::from_fn(|a, b| lon.k.get((a, b)).copied().unwrap_or(0.0)),
-                        k_lat: KLat::from_fn(|a, b| lat.k.get((a, b)).copied().unwrap_or(0.0)),
-                        max_re: [max_re(&lon.closed_loop_eigs), max_re(&lat.closed_loop_eigs)],
-                    });
+                    let d = design(model, &t, spec)
+                        .map_err(|e| SkeinError::Other(format!("{name}: CARE: {e}")))?;
+                    nodes[(i * nr + j) * nc + k] = Some(d.node);
                 }
             }
         }
@@ -242,14 +245,10 @@ impl Lqr {
                 .map(|n| n.expect("every node set"))
                 .collect(),
             integ: [0.0; 3],
-            lqi,
+            lqi: spec.k_i > 0.0,
             eta_act: None,
-            lags,
+            lags: std::array::from_fn(|k| lag_of(&model.p, k)),
         })
-    }
-
-    pub fn nodes(&self) -> &[Node] {
-        &self.nodes
     }
 
     /// The trim and gains at a scheduling point, trilinear between the grid nodes.
@@ -263,7 +262,6 @@ impl Lqr {
             eta0: [0.0; 9],
             k_lon: KLon::zeros(),
             k_lat: KLat::zeros(),
-            max_re: [f64::NEG_INFINITY; 2],
         };
         for (dv, wv) in [(0, 1.0 - fv), (1, fv)] {
             for (dr, wr) in [(0, 1.0 - fr), (1, fr)] {
@@ -281,23 +279,14 @@ impl Lqr {
                     }
                     out.k_lon += n.k_lon * w;
                     out.k_lat += n.k_lat * w;
-                    for s in 0..2 {
-                        out.max_re[s] = out.max_re[s].max(n.max_re[s]);
-                    }
                 }
             }
         }
         out
     }
 
-    /// One tick: the normalised inputs η̄ for the demand, and the 12 actuator commands.
-    pub fn update(
-        &mut self,
-        model: &Airship,
-        d: &Demand,
-        x: &LqrState,
-        dt: f64,
-    ) -> ([f64; 9], [f64; 12]) {
+    /// One tick: the 12 actuator commands for the demand.
+    pub fn update(&mut self, model: &Airship, d: &Demand, x: &LqrState, dt: f64) -> [f64; 12] {
         let n = self.interpolate(d.airspeed, d.yaw_rate, d.climb_rate);
         if self.lqi {
             // Bounded (anti-windup): 25 m of altitude, 25 m of along-track distance, 0.5 rad.
@@ -350,7 +339,7 @@ impl Lqr {
                 _ => c.clamp(-p.fin_max, p.fin_max),
             };
         }
-        (eta, cmd)
+        cmd
     }
 }
 

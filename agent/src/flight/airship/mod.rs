@@ -44,9 +44,6 @@ fn own_model(
     Ok((model, alloc))
 }
 
-/// With the autopilot, the reported mode is this plus the step index.
-pub const AUTOPILOT_MODE_BASE: u8 = 32;
-
 /// Guidance mode (reported with every command).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -121,8 +118,6 @@ pub struct AirshipFlight {
     lqr: Option<lqr::Lqr>,
     /// The reported mode while the autopilot flies.
     ap_mode: Option<u8>,
-    /// The LQR's last normalised inputs η̄ (for logging).
-    pub eta: [f64; 9],
 }
 
 impl AirshipFlight {
@@ -191,7 +186,6 @@ impl AirshipFlight {
             autopilot,
             lqr,
             ap_mode: None,
-            eta: [0.0; 9],
             index,
             ndi: {
                 let mut n = Ndi::new(c.k_zeta, c.omega_zeta);
@@ -402,7 +396,9 @@ impl AirshipFlight {
             };
             let ap = self.autopilot.as_mut().expect("checked");
             let d = ap.update(&nav, self.dt);
-            self.ap_mode = Some(AUTOPILOT_MODE_BASE.saturating_add(d.step.min(200) as u8));
+            self.ap_mode = Some(
+                skein_core::scenario_autopilot::MODE_BASE.saturating_add(d.step.min(200) as u8),
+            );
             self.leg = d.leg;
             self.signals.zeta_c = [d.airspeed, d.climb_rate, 0.0, 0.0, d.yaw_rate];
             out = match self.lqr.as_mut() {
@@ -416,8 +412,7 @@ impl AirshipFlight {
                         climb_rate: vel.z,
                         yaw_rate,
                     };
-                    let (eta, cmd) = l.update(&self.model, &d, &x, self.dt);
-                    self.eta = eta;
+                    let cmd = l.update(&self.model, &d, &x, self.dt);
                     self.signals.zeta_d = [d.airspeed, d.climb_rate, 0.0, 0.0, d.yaw_rate];
                     cmd
                 }
