@@ -51,6 +51,10 @@ pub struct RunArgs {
     /// Don't write PNG plots at the end.
     #[arg(long)]
     pub no_plots: bool,
+    /// Start every process but this agent's and wait for it to join by hand (Python flight
+    /// software: `skein.Agent(run_dir, id).run(update)`). Repeatable.
+    #[arg(long = "external", value_name = "ID")]
+    pub external: Vec<String>,
 }
 
 /// A spawned child with its role id.
@@ -210,6 +214,17 @@ pub fn run(a: RunArgs) -> Result<u8> {
         },
         out.display()
     );
+    for id in &a.external {
+        if scn.topology.index_of(id).is_none() {
+            bail!(
+                "--external {id}: not a node of {}",
+                scn.topology.file.display()
+            );
+        }
+    }
+    if a.inproc && !a.external.is_empty() {
+        bail!("--external joins a distributed run; it cannot be combined with --inproc");
+    }
     let t0 = Instant::now();
     let world_ok = if a.inproc {
         let viz = VizConfig {
@@ -246,7 +261,11 @@ fn distributed(
     let exe = std::env::current_exe().context("locating the skein binary")?;
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs)?;
-    let scen = a.scenario.display().to_string();
+    // Absolute, so that a process joining by hand from anywhere finds it.
+    let scen = std::fs::canonicalize(&a.scenario)
+        .unwrap_or_else(|_| a.scenario.clone())
+        .display()
+        .to_string();
     let (world_net, peer_net): (Vec<String>, Vec<String>) = match &a.zenoh_connect {
         Some(ep) => (
             vec!["--zenoh-connect".into(), ep.clone()],
@@ -375,10 +394,11 @@ fn distributed(
     std::fs::write(
         out.join("run.toml"),
         format!(
-            "# join this run by hand: skein agent --id <id> --scenario {scen} --run-id {run_id} --zenoh-connect {endpoint}{} --key-file {}\nrun_id = {run_id:?}\nzenoh = {endpoint:?}\nlowlatency = {}\nscenario = {scen:?}\n",
+            "# join this run by hand: skein agent --id <id> --scenario {scen} --run-id {run_id} --zenoh-connect {endpoint}{} --key-file {}\nrun_id = {run_id:?}\nzenoh = {endpoint:?}\nlowlatency = {}\nscenario = {scen:?}\nrealtime = {}\n",
             if a.zenoh_connect.is_none() && !a.secure { " --lowlatency" } else { "" },
             out.join("secrets.toml").display(),
             a.zenoh_connect.is_none() && !a.secure,
+            a.realtime.is_some(),
         ),
     )?;
     let ptoml = out.join("processes.toml");
@@ -443,7 +463,32 @@ fn distributed(
         })
     };
     for id in &scn.topology.nodes {
+        if a.external.contains(id) {
+            continue;
+        }
         procs.push(spawn_agent(id, 0)?);
+    }
+    // External agents join by hand; in a --secure run each gets its zenoh user in a file only
+    // its owner reads (the key is in secrets.toml, as for every agent).
+    for id in &a.external {
+        if let Some(p) = passwords.get(id) {
+            use std::io::Write as _;
+            use std::os::unix::fs::OpenOptionsExt as _;
+            let dir = out.join("external");
+            std::fs::create_dir_all(&dir)?;
+            let mut f = std::fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .truncate(true)
+                .mode(0o600)
+                .open(dir.join(format!("{id}.toml")))?;
+            writeln!(f, "user = {id:?}\npassword = {p:?}")?;
+        }
+        println!(
+            "waiting for external agent {id}: python -c \"import skein; skein.Agent({:?}, {id:?}).run(update)\" (the world waits {} s for it)",
+            out.display(),
+            scn.raw.time.startup_timeout
+        );
     }
     write_processes(&ptoml, &procs, Some(scn))?;
     println!("processes ({}):", ptoml.display());

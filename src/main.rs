@@ -14,7 +14,7 @@ mod bench_cable;
 mod check;
 mod faults;
 mod inject;
-mod inproc;
+use skein::inproc;
 mod inspect;
 mod inspect_trim;
 mod launcher;

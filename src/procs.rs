@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 use skein_core::bus::{BusConfig, Role};
 use skein_core::scenario::Scenario;
@@ -157,42 +157,7 @@ pub fn positive_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-pub fn load(path: &std::path::Path, duration: Option<f64>) -> Result<Scenario> {
-    use skein_core::scenario_analysis::ScenarioFile;
-    let mut scn = match ScenarioFile::load(path)? {
-        ScenarioFile::Run(s) => *s,
-        ScenarioFile::Analysis(_) => {
-            bail!(
-                "{}: an analysis has no world or agents; run it with `skein run`",
-                path.display()
-            )
-        }
-    };
-    if let Some(d) = duration {
-        if !(d > 0.0 && d.is_finite()) {
-            bail!("--duration must be > 0, got {d}");
-        }
-        scn.raw.duration = d;
-        scn.ticks = (d / scn.raw.time.control_dt).round() as u64;
-    }
-    // An autopilot mission starts trimmed: a start the world's airship cannot trim at is the
-    // file's error, before any process starts.
-    if let Some(a) = &scn.raw.airship {
-        if let Some(ap) = &a.autopilot {
-            use skein_world::airship::{trimmed_state, Airship, AirshipParams};
-            let model = Airship::new(AirshipParams::from_spec(&a.model), false)?;
-            if let Err(e) = trimmed_state(&model, [0.0, 0.0, -50.0], 0.0, ap.initial_airspeed) {
-                bail!(
-                    "{}: airship.autopilot.initial_airspeed = {} m/s: the airship cannot trim \
-                     there: {e}",
-                    path.display(),
-                    ap.initial_airspeed
-                );
-            }
-        }
-    }
-    Ok(scn)
-}
+pub use skein::load::load;
 
 fn run_id(net: &NetOpts, scn: &Scenario) -> String {
     net.run_id.clone().unwrap_or_else(|| scn.raw.name.clone())

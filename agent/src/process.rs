@@ -243,16 +243,28 @@ fn now_ms() -> u64 {
         .map_or(0, |d| d.as_millis() as u64)
 }
 
-/// Run one agent until the world ends the run or disappears.
-pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
-    let scn = &args.scenario;
-    let index = scn.topology.index_of(&args.id).ok_or_else(|| {
+/// The topology index of agent `id`.
+pub fn index_of(scn: &Scenario, id: &str) -> Result<usize, SkeinError> {
+    scn.topology.index_of(id).ok_or_else(|| {
         SkeinError::Other(format!(
-            "agent id {:?} is not a node of {}",
-            args.id,
+            "agent id {id:?} is not a node of {}",
             scn.topology.file.display()
         ))
-    })?;
+    })
+}
+
+/// Run one agent until the world ends the run or disappears.
+pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
+    let index = index_of(&args.scenario, &args.id)?;
+    let flight = crate::flight::build(&args.scenario, index)?;
+    run_with(args, flight)
+}
+
+/// [`run`] with flight software of the caller's (a Python controller through the extension):
+/// the same subscriptions, lockstep, keys and liveliness as every agent.
+pub fn run_with(args: AgentArgs, flight: Box<dyn Flight>) -> Result<AgentExit, SkeinError> {
+    let scn = &args.scenario;
+    let index = index_of(scn, &args.id)?;
     let keys = Keys::new(&args.run_id);
     let bus = Bus::open(&args.bus)?;
     let nbhd = Neighbourhood::new(scn, index);
@@ -262,7 +274,7 @@ pub fn run(args: AgentArgs) -> Result<AgentExit, SkeinError> {
     let n = scn.n_agents();
     let via_world = scn.raw.network.shares == skein_core::scenario::ShareRoute::World;
     let state = Arc::new(Mutex::new(Loop {
-        flight: crate::flight::build(scn, index)?,
+        flight,
         nbhd,
         pending: None,
         shares: vec![[None; RING]; n],

@@ -9,11 +9,13 @@
 //! - `open_loop.rs`: the constant-thrust law of the §2.2.3 cable studies;
 //! - `carrier.rs`: suspended-payload control of a cable-team vehicle (§3.1.2, §4.1.2);
 //! - `lq_game.rs`: the LQ differential game's hover stabiliser of a slung load (§3.1.1).
+//! - `external.rs`: actions from outside Rust (Python) flown through the vehicle's own stack.
 
 #[macro_use]
 mod macros {}
 pub mod airship;
 pub mod carrier;
+pub mod external;
 pub mod lq_game;
 pub mod multirotor;
 pub mod open_loop;

@@ -5,11 +5,13 @@
 //! call the same `update`.
 
 use skein_core::math::{Quat, UnitQuat, Vec3};
-use skein_core::msg::{Actuation, CmdMsg, LeaderMsg, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::msg::{
+    Actuation, CmdMsg, LeaderMsg, Report, RigidSensed, ShareMsg, StateMsg, WIRE_VERSION,
+};
 use skein_core::scenario::Scenario;
 
 use crate::control::allocation::Allocator;
-use crate::control::se3::{Se3Controller, Se3Gains};
+use crate::control::se3::{Se3Controller, Se3Gains, Wrench};
 use crate::guidance::consensus::ConsensusGuidance;
 
 /// Internal signals of one update, for logging.
@@ -83,57 +85,26 @@ impl MultirotorFlight {
         self.guidance.nbhd.pinned(phase)
     }
 
-    /// One control tick. `shares` holds the share(k−1) of in-neighbours that contributed
-    /// (any order); `leader` is leader(k) when heard.
-    pub fn update(
-        &mut self,
-        st: &StateMsg,
-        shares: &[ShareMsg],
-        leader: Option<&LeaderMsg>,
-    ) -> (CmdMsg, ShareMsg) {
-        // On on-board sensors it flies on its own estimate: the rest of the flight software
-        // sees the estimate where the sensed state would be.
-        let est;
-        let st = match (&mut self.eskf, &st.sensors) {
-            (Some(f), Some(o)) => {
-                est = StateMsg {
-                    sensed: f.step(o),
-                    ..*st
-                };
-                &est
-            }
-            _ => st,
-        };
-        let (est_pv, est_var) = match &self.eskf {
-            Some(f) => {
-                let mut pv = [0.0; 6];
-                pv[..3].copy_from_slice(&st.sensed.pos);
-                pv[3..].copy_from_slice(&st.sensed.vel);
-                (pv, f.pv_var())
-            }
-            None => ([0.0; 6], [0.0; 6]),
-        };
-        let s = &st.sensed;
-        if st.docked {
-            // Riding on a host: motors stopped, guidance not running; it starts at release.
-            let share = ShareMsg::new(st.tick, self.index as u16, s.pos, s.vel);
-            let cmd = CmdMsg {
-                version: WIRE_VERSION,
-                tick: st.tick,
-                agent: self.index as u16,
-                act: Actuation::Rotors([0.0; 4]),
-                share,
-                report: Default::default(),
-                request: skein_core::msg::Request::None,
-                tag: 0,
-            };
-            return (cmd, share);
-        }
+    /// On on-board sensors, one step of the navigation filter: the estimate the flight
+    /// software flies on in place of the (empty) sensed state, with the estimated position and
+    /// velocity and their variances for the report. `None` without a filter: it flies on the
+    /// sensed state. Call once per tick.
+    pub fn navigate(&mut self, st: &StateMsg) -> Option<(RigidSensed, [f64; 6], [f64; 6])> {
+        let (f, o) = (self.eskf.as_mut()?, st.sensors.as_ref()?);
+        let sensed = f.step(o);
+        let mut pv = [0.0; 6];
+        pv[..3].copy_from_slice(&sensed.pos);
+        pv[3..].copy_from_slice(&sensed.vel);
+        Some((sensed, pv, f.pv_var()))
+    }
+
+    /// SE(3) attitude control and allocation for thrust-acceleration `u` (NED, m/s², eq. 4.5's
+    /// virtual input): rotor speeds and the wrench. Records the specific force the allocated
+    /// thrust produces, the ESO's known input next tick.
+    pub fn actuate(&mut self, s: &RigidSensed, u: &Vec3) -> ([f64; 4], Wrench) {
         let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
         let omega = Vec3::from(s.omega);
-        let g = self.guidance.update(st, shares, leader, &self.applied);
-        let (u, acc, ex, ev, d_hat) = (g.u, g.acc, g.e_x, g.e_v, g.d_hat);
-        let w = self.se3.update(&u, self.yaw, &q, &omega);
+        let w = self.se3.update(u, self.yaw, &q, &omega);
         // Upset: the body axis more than 60° from the commanded one (e.g. after a stretch of
         // held commands while this process was stopped).
         let b3 = q.to_rotation_matrix() * skein_core::math::e3();
@@ -144,6 +115,68 @@ impl MultirotorFlight {
         // rotor limits are then not mistaken for disturbance (which would feed back via d̂).
         self.applied =
             Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - b3 * (thrust / self.se3.mass);
+        (rpm, w)
+    }
+
+    /// Body-rate control and allocation for collective thrust `f` (N, along −b3) and body
+    /// rates `rates` (FRD, rad/s): the SE(3) controller's rate loop with Ω_c = `rates`,
+    /// M = J(−k_Ω (Ω − Ω_c)) + Ω × JΩ.
+    pub fn actuate_rates(&mut self, s: &RigidSensed, f: f64, rates: &Vec3) -> [f64; 4] {
+        let q = UnitQuat::new_normalize(Quat::new(s.quat[0], s.quat[1], s.quat[2], s.quat[3]));
+        let omega = Vec3::from(s.omega);
+        let g = &self.se3.gains;
+        let kw = Vec3::new(g.k_omega, g.k_omega, g.k_omega_yaw);
+        let j = &self.se3.j;
+        let m = j * (-kw.component_mul(&(omega - rates))) + omega.cross(&(j * omega));
+        let (rpm, thrust) = self.alloc.rotor_speeds(f, &m, false);
+        let b3 = q.to_rotation_matrix() * skein_core::math::e3();
+        self.applied =
+            Vec3::new(0.0, 0.0, skein_core::math::GRAVITY) - b3 * (thrust / self.se3.mass);
+        rpm
+    }
+
+    /// The command and share for `act`, from the state flown on.
+    pub fn command(&self, nav: &StateMsg, act: Actuation, report: Report) -> (CmdMsg, ShareMsg) {
+        let s = &nav.sensed;
+        let share = ShareMsg::new(nav.tick, self.index as u16, s.pos, s.vel);
+        let cmd = CmdMsg {
+            version: WIRE_VERSION,
+            tick: nav.tick,
+            agent: self.index as u16,
+            act,
+            share,
+            report,
+            request: skein_core::msg::Request::None,
+            tag: 0,
+        };
+        (cmd, share)
+    }
+
+    /// One control tick. `shares` holds the share(k−1) of in-neighbours that contributed
+    /// (any order); `leader` is leader(k) when heard.
+    pub fn update(
+        &mut self,
+        st: &StateMsg,
+        shares: &[ShareMsg],
+        leader: Option<&LeaderMsg>,
+    ) -> (CmdMsg, ShareMsg) {
+        // On on-board sensors it flies on its own estimate: the rest of the flight software
+        // sees the estimate where the sensed state would be.
+        let est_st;
+        let (nav, est, est_var) = match self.navigate(st) {
+            Some((sensed, pv, var)) => {
+                est_st = StateMsg { sensed, ..*st };
+                (&est_st, pv, var)
+            }
+            None => (st, [0.0; 6], [0.0; 6]),
+        };
+        if nav.docked {
+            // Riding on a host: motors stopped, guidance not running; it starts at release.
+            return self.command(nav, Actuation::Rotors([0.0; 4]), Report::default());
+        }
+        let g = self.guidance.update(nav, shares, leader, &self.applied);
+        let (u, acc, ex, ev, d_hat) = (g.u, g.acc, g.e_x, g.e_v, g.d_hat);
+        let (rpm, w) = self.actuate(&nav.sensed, &u);
         self.signals = Signals {
             e_x: ex,
             e_v: ev,
@@ -152,33 +185,22 @@ impl MultirotorFlight {
             leader_extrapolated: g.leader_extrapolated,
             d_hat,
         };
-        let share = ShareMsg::new(st.tick, self.index as u16, s.pos, s.vel);
-        let cmd = CmdMsg {
-            version: WIRE_VERSION,
-            tick: st.tick,
-            agent: self.index as u16,
-            act: Actuation::Rotors(rpm),
-            share,
-            report: skein_core::msg::Report {
-                acc_cmd: acc.into(),
-                d_hat: d_hat.into(),
-                e_x: ex.into(),
-                e_v: ev.into(),
-                est: est_pv,
-                est_var,
-                e_r: w.e_r.into(),
-            },
-            request: skein_core::msg::Request::None,
-            tag: 0,
+        let report = Report {
+            acc_cmd: acc.into(),
+            d_hat: d_hat.into(),
+            e_x: ex.into(),
+            e_v: ev.into(),
+            est,
+            est_var,
+            e_r: w.e_r.into(),
         };
-        (cmd, share)
+        self.command(nav, Actuation::Rotors(rpm), report)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skein_core::msg::RigidSensed;
 
     fn scenario(extra_control: &str) -> Scenario {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");

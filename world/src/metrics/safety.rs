@@ -101,6 +101,11 @@ impl Safety {
         }
     }
 
+    /// Vehicle `i` has struck the terrain since the start (the rule above).
+    pub fn struck(&self, i: usize) -> bool {
+        self.collisions[i] > 0
+    }
+
     /// Per vehicle and over all: the smallest clearance while airborne (NaN when none flew)
     /// and the collision count.
     pub fn finish(&self, world: &WorldCore) -> Vec<(String, f64)> {
