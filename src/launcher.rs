@@ -389,18 +389,24 @@ fn distributed(
         id: "world".into(),
         child: spawn_env(&exe, &wargs, &logs.join("world.log"), &creds("world"))?,
     }];
-    // How to join this run by hand (restart an agent, attach a tool).
-    let endpoint = peer_net[1].clone();
-    std::fs::write(
-        out.join("run.toml"),
-        format!(
-            "# join this run by hand: skein agent --id <id> --scenario {scen} --run-id {run_id} --zenoh-connect {endpoint}{} --key-file {}\nrun_id = {run_id:?}\nzenoh = {endpoint:?}\nlowlatency = {}\nscenario = {scen:?}\nrealtime = {}\n",
-            if a.zenoh_connect.is_none() && !a.secure { " --lowlatency" } else { "" },
-            out.join("secrets.toml").display(),
-            a.zenoh_connect.is_none() && !a.secure,
-            a.realtime.is_some(),
-        ),
-    )?;
+    // External agents join by hand; in a --secure run each gets its zenoh user in a file only
+    // its owner reads (the key is in secrets.toml, as for every agent). Written before
+    // run.toml, which a joining agent waits for.
+    for id in &a.external {
+        if let Some(p) = passwords.get(id) {
+            use std::io::Write as _;
+            use std::os::unix::fs::OpenOptionsExt as _;
+            let dir = out.join("external");
+            std::fs::create_dir_all(&dir)?;
+            let mut f = std::fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .truncate(true)
+                .mode(0o600)
+                .open(dir.join(format!("{id}.toml")))?;
+            writeln!(f, "user = {id:?}\npassword = {p:?}")?;
+        }
+    }
     let ptoml = out.join("processes.toml");
     write_processes(&ptoml, &procs, Some(scn))?;
     if a.zenoh_connect.is_none() && !a.secure {
@@ -414,6 +420,20 @@ fn distributed(
             return Err(e);
         }
     }
+    // How to join this run by hand (restart an agent, attach a tool), once the endpoint is
+    // up: an external agent starts when it appears.
+    let endpoint = peer_net[1].clone();
+    std::fs::write(
+        out.join("run.toml"),
+        format!(
+            "# join this run by hand: skein agent --id <id> --scenario {scen} --run-id {run_id} --zenoh-connect {endpoint}{} --key-file {}\nrun_id = {run_id:?}\nzenoh = {endpoint:?}\nlowlatency = {}\nscenario = {scen:?}\nrealtime = {}\nsecure = {}\n",
+            if a.zenoh_connect.is_none() && !a.secure { " --lowlatency" } else { "" },
+            out.join("secrets.toml").display(),
+            a.zenoh_connect.is_none() && !a.secure,
+            a.realtime.is_some(),
+            a.secure,
+        ),
+    )?;
     let mut largs: Vec<String> = vec!["leader".into()];
     common(&mut largs);
     largs.extend(peer_net.iter().cloned());
@@ -468,22 +488,7 @@ fn distributed(
         }
         procs.push(spawn_agent(id, 0)?);
     }
-    // External agents join by hand; in a --secure run each gets its zenoh user in a file only
-    // its owner reads (the key is in secrets.toml, as for every agent).
     for id in &a.external {
-        if let Some(p) = passwords.get(id) {
-            use std::io::Write as _;
-            use std::os::unix::fs::OpenOptionsExt as _;
-            let dir = out.join("external");
-            std::fs::create_dir_all(&dir)?;
-            let mut f = std::fs::OpenOptions::new()
-                .write(true)
-                .create(true)
-                .truncate(true)
-                .mode(0o600)
-                .open(dir.join(format!("{id}.toml")))?;
-            writeln!(f, "user = {id:?}\npassword = {p:?}")?;
-        }
         println!(
             "waiting for external agent {id}: python -c \"import skein; skein.Agent({:?}, {id:?}).run(update)\" (the world waits {} s for it)",
             out.display(),

@@ -30,6 +30,8 @@ struct RunFile {
     scenario: PathBuf,
     #[serde(default)]
     realtime: bool,
+    #[serde(default)]
+    secure: bool,
 }
 
 /// An external agent's zenoh credentials in a `--secure` run (`external/<id>.toml`).
@@ -155,7 +157,13 @@ pub fn run_agent(
         ExternalFlight::new(&scn, index, kind).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let mut bus = BusConfig::client(&run.zenoh, run.lowlatency);
     let cred = run_dir.join("external").join(format!("{id}.toml"));
-    if cred.exists() {
+    if run.secure {
+        if !cred.exists() {
+            return Err(PyValueError::new_err(format!(
+                "{}: a --secure run, and no zenoh user for {id}: was it started with --external {id}?",
+                cred.display()
+            )));
+        }
         let c: Credentials = read_toml(&cred)?;
         bus.credentials = Some((c.user, c.password));
     }
