@@ -74,6 +74,10 @@ pub struct BenchArgs {
     /// to their two ring neighbours (the share traffic of a ring run, without any work).
     #[arg(long)]
     pub floor_shares: bool,
+    /// The transport of the distributed runs and the floor: `tcp` (127.0.0.1) or `unixsock`
+    /// (Unix-domain sockets), as `skein run --transport`.
+    #[arg(long, default_value = "tcp", value_parser = ["tcp", "unixsock"])]
+    pub transport: String,
     /// Cable physics instead: µs per step, VI vs RK4 (Table 4.1 system; 1-40 links).
     #[arg(long)]
     pub cable: bool,
@@ -307,7 +311,7 @@ pub fn run(a: BenchArgs) -> Result<u8> {
 
         if !a.no_floor && !floors.contains_key(&c.n) {
             pb.set_message(format!("N={}: zenoh floor", c.n));
-            let f = floor_us(&exe, c.n, ticks, &work, a.floor_shares)?;
+            let f = floor_us(&exe, c.n, ticks, &work, a.floor_shares, &a.transport)?;
             pb.inc(1);
             note(format!("N={}: floor {f:.1} µs/tick", c.n));
             floors.insert(c.n, f);
@@ -318,7 +322,7 @@ pub fn run(a: BenchArgs) -> Result<u8> {
             (f64::NAN, "skipped".to_string())
         } else {
             pb.set_message(format!("{label}: distributed"));
-            let r = distributed_us(&exe, c, ticks, &out)?;
+            let r = distributed_us(&exe, c, ticks, &out, &a.transport)?;
             pb.inc(1);
             note(format!("{label}: distributed {:.1} µs/tick ({})", r.0, r.1));
             r
@@ -446,7 +450,13 @@ fn inproc_us(scenario: &Path, ticks: u64) -> Result<f64> {
 // Distributed
 
 /// One `skein run`: (summary wall_time_s, startup_ms from the world log if present).
-fn skein_run(exe: &Path, scenario: &Path, ticks: u64, dir: &Path) -> Result<(f64, Option<f64>)> {
+fn skein_run(
+    exe: &Path,
+    scenario: &Path,
+    ticks: u64,
+    dir: &Path,
+    transport: &str,
+) -> Result<(f64, Option<f64>)> {
     if dir.exists() {
         std::fs::remove_dir_all(dir)?;
     }
@@ -457,7 +467,8 @@ fn skein_run(exe: &Path, scenario: &Path, ticks: u64, dir: &Path) -> Result<(f64
     let st = Command::new(exe)
         .arg("run")
         .arg(scenario)
-        .args(["--duration", &dur, "--no-plots", "--no-recording", "--out"])
+        .args(["--duration", &dur, "--no-plots", "--no-recording"])
+        .args(["--transport", transport, "--out"])
         .arg(dir)
         // The same filter as the default, without colours so the world log parses.
         .env("RUST_LOG", "info,zenoh=warn,zenoh_transport=error,re_=warn")
@@ -520,9 +531,15 @@ fn startup_ms(log: &str) -> Option<f64> {
     digits.parse().ok()
 }
 
-fn distributed_us(exe: &Path, c: &Case, ticks: u64, out: &Path) -> Result<(f64, String)> {
+fn distributed_us(
+    exe: &Path,
+    c: &Case,
+    ticks: u64,
+    out: &Path,
+    transport: &str,
+) -> Result<(f64, String)> {
     let dir = out.join("runs").join(format!("{}{}", c.graph.name(), c.n));
-    let (wall, startup) = skein_run(exe, &c.scenario, ticks, &dir)?;
+    let (wall, startup) = skein_run(exe, &c.scenario, ticks, &dir, transport)?;
     if let Some(ms) = startup {
         let loop_s = wall - ms / 1000.0;
         return Ok((
@@ -543,7 +560,7 @@ fn distributed_us(exe: &Path, c: &Case, ticks: u64, out: &Path) -> Result<(f64, 
     let dir2 = out
         .join("runs")
         .join(format!("{}{}-2x", c.graph.name(), c.n));
-    let (wall2, _) = skein_run(exe, &scn2, 2 * ticks, &dir2)?;
+    let (wall2, _) = skein_run(exe, &scn2, 2 * ticks, &dir2, transport)?;
     Ok((
         (wall2 - wall) * 1e6 / ticks as f64,
         "wall_time_s(2T) - wall_time_s(T)".into(),
@@ -566,9 +583,21 @@ fn kill_children(children: &mut [Child]) {
     }
 }
 
-fn floor_us(exe: &Path, n: usize, ticks: u64, work: &Path, shares: bool) -> Result<f64> {
-    let port = crate::launcher::free_port()?;
-    let ep = format!("tcp/127.0.0.1:{port}");
+fn floor_us(
+    exe: &Path,
+    n: usize,
+    ticks: u64,
+    work: &Path,
+    shares: bool,
+    transport: &str,
+) -> Result<f64> {
+    let ep = if transport == "unixsock" {
+        let p = work.join(format!("floor-{n}.sock"));
+        let _ = std::fs::remove_file(&p);
+        format!("unixsock-stream/{}", p.display())
+    } else {
+        format!("tcp/127.0.0.1:{}", crate::launcher::free_port()?)
+    };
     let prefix = format!("skein-bench/floor-{}-{n}", std::process::id());
     let bus = Bus::open(&BusConfig::router(&ep, true))?;
     let hub = Arc::new((

@@ -51,6 +51,11 @@ pub struct RunArgs {
     /// Don't write PNG plots at the end.
     #[arg(long)]
     pub no_plots: bool,
+    /// The embedded endpoint's transport on this machine: `tcp` (127.0.0.1, the default) or
+    /// `unixsock` (a Unix-domain socket in the temp folder). Ignored with --zenoh-connect and
+    /// --secure, which stay on TCP.
+    #[arg(long, default_value = "tcp", value_parser = ["tcp", "unixsock"])]
+    pub transport: String,
     /// Start every process but this agent's and wait for it to join by hand (Python flight
     /// software: `skein.Agent(run_dir, id).run(update)`). Repeatable.
     #[arg(long = "external", value_name = "ID")]
@@ -150,6 +155,30 @@ pub fn write_processes(
         }
     }
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Wait until the world accepts connections on `endpoint` (`tcp/127.0.0.1:PORT` or
+/// `unixsock-stream/PATH`).
+pub(crate) fn wait_endpoint(endpoint: &str, world: &mut Child, timeout: Duration) -> Result<()> {
+    let Some(path) = endpoint.strip_prefix("unixsock-stream/") else {
+        let port: u16 = endpoint
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(0);
+        return wait_port(port, world, timeout);
+    };
+    let t0 = Instant::now();
+    while t0.elapsed() < timeout {
+        if let Some(st) = world.try_wait()? {
+            bail!("world exited during startup with {st}");
+        }
+        if std::os::unix::net::UnixStream::connect(path).is_ok() {
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    bail!("world did not open {path} within {timeout:?}")
 }
 
 pub(crate) fn wait_port(port: u16, world: &mut Child, timeout: Duration) -> Result<()> {
@@ -283,7 +312,15 @@ fn distributed(
         }
         None => {
             let port = free_port()?;
-            let ep = format!("tcp/127.0.0.1:{port}");
+            let ep = if a.transport == "unixsock" {
+                // A short path: a Unix socket's is limited to 107 bytes.
+                let p =
+                    std::env::temp_dir().join(format!("skein-{}-{port}.sock", std::process::id()));
+                let _ = std::fs::remove_file(&p);
+                format!("unixsock-stream/{}", p.display())
+            } else {
+                format!("tcp/127.0.0.1:{port}")
+            };
             (
                 vec!["--zenoh-listen".into(), ep.clone(), "--lowlatency".into()],
                 vec!["--zenoh-connect".into(), ep, "--lowlatency".into()],
@@ -410,12 +447,7 @@ fn distributed(
     let ptoml = out.join("processes.toml");
     write_processes(&ptoml, &procs, Some(scn))?;
     if a.zenoh_connect.is_none() && !a.secure {
-        let port: u16 = world_net[1]
-            .rsplit(':')
-            .next()
-            .and_then(|p| p.parse().ok())
-            .unwrap_or(0);
-        if let Err(e) = wait_port(port, &mut procs[0].child, Duration::from_secs(30)) {
+        if let Err(e) = wait_endpoint(&world_net[1], &mut procs[0].child, Duration::from_secs(30)) {
             kill_all(&mut procs);
             return Err(e);
         }
@@ -627,6 +659,9 @@ fn distributed(
         .collect();
     if !bad.is_empty() {
         eprintln!("processes that did not finish cleanly: {}", bad.join(" "));
+    }
+    if let Some(p) = world_net[1].strip_prefix("unixsock-stream/") {
+        let _ = std::fs::remove_file(p);
     }
     match status.code() {
         Some(0) | Some(1) => Ok(true),

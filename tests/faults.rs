@@ -80,10 +80,29 @@ fn median(v: &[i128]) -> i128 {
 /// 50 ms of the kill (wall clock), and finishes the run with uav1 alone.
 #[test]
 fn kill_detection_latency() {
+    kill_detection(&[]);
+}
+
+/// Case 1 on the Unix-domain-socket transport (`--transport unixsock`): liveliness over it
+/// notices a SIGKILL within the same 50 ms.
+#[test]
+fn kill_detection_latency_unixsock() {
+    kill_detection(&["--transport", "unixsock"]);
+}
+
+fn kill_detection(args: &[&str]) {
     let _g = heavy_lock();
     let dir = TempDir::new("fault-detect");
-    let mut r = start(&dir, "", 120.0, false, &[]);
+    let mut r = common::start_hover8(&dir, "", 120.0, false, args, &[]);
     let procs = r.wait_processes(10, Duration::from_secs(30));
+    if args.contains(&"unixsock") {
+        let info = read_run_info(&r.out);
+        assert!(
+            info.zenoh.starts_with("unixsock-stream/"),
+            "the run is on a Unix socket: {}",
+            info.zenoh
+        );
+    }
     r.wait_stepping(Duration::from_secs(20));
     let victims: Vec<String> = (2..=8).map(|i| format!("uav{i}")).collect();
     let mut kills: Vec<(String, u128)> = Vec::new();
