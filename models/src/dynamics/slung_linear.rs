@@ -757,4 +757,107 @@ mod tests {
         eprintln!("C_ξ: {c0:.4} → {c5:.3e} at t = 5 s ({:.2}%), |δx(5)| = {:.3e} m, peak |δf_B| = {peak_thrust:.3} N", 100.0 * c5 / c0, s.rows(IX, 3).norm());
         assert!(c5 < 0.1 * c0, "C_ξ(5) = {c5}, C_ξ(0) = {c0}");
     }
+    /// The three controllers of §3.1.1.1 on one plant, the full 10-link linear model, from the
+    /// 30° straight-cable start: each sees its own part of s (none: the vehicle's 12 states;
+    /// virtual: those and the payload direction, which to first order is the links' mean,
+    /// ξ_P = Σ ξ_i / n, δω_P = Σ δω_i / n). The ∫C_ξ order of the nonlinear runs (none >
+    /// full > virtual) comes out here too, without the world, its sensing or the motors: it
+    /// is the weights' and γ's. The virtual case leads because its γ = 7 sits just above the
+    /// game's conjugate point (6.73): the maximiser's δf_wC makes its gains on the link the
+    /// most aggressive. Far from it (γ = 1000, the virtual model's LQR) it falls behind full.
+    #[test]
+    fn three_cases_on_the_full_linear_plant() {
+        let p = SlungParams::dissertation();
+        let n = p.n;
+        let plant = hover_linearisation(&p, Feedback::Full);
+        let dt = 1e-3;
+        let th = 30f64.to_radians();
+        let qi = Vec3::new(th.sin(), 0.0, th.cos());
+        let mut s0 = DVector::zeros(0);
+        let links = vec![(qi, Vec3::zeros()); n];
+        hover_error_state(
+            Feedback::Full,
+            Vec3::zeros(),
+            Vec3::zeros(),
+            &Mat3::identity(),
+            Vec3::zeros(),
+            &links,
+            None,
+            Vec3::zeros(),
+            &mut s0,
+        )
+        .expect("state");
+        // What each controller sees of the full state: s_fb = C s.
+        let view = |fb: Feedback| -> DMatrix<f64> {
+            let ns = fb.state_dim(n);
+            let mut c = DMatrix::zeros(ns, 12 + 6 * n);
+            for r in 0..12 {
+                c[(r, r)] = 1.0;
+            }
+            match fb {
+                Feedback::None => {}
+                Feedback::Virtual => {
+                    for i in 0..n {
+                        for r in 0..3 {
+                            c[(ICABLE + r, ICABLE + 3 * i + r)] = 1.0 / n as f64;
+                            c[(ICABLE + 3 + r, ICABLE + 3 * n + 3 * i + r)] = 1.0 / n as f64;
+                        }
+                    }
+                }
+                Feedback::Full => {
+                    for r in 12..ns {
+                        c[(r, r)] = 1.0;
+                    }
+                }
+            }
+            c
+        };
+        let c_xi = |s: &DVector<f64>| (s.rows(ICABLE, 3 * n).norm_squared() / n as f64).sqrt();
+        let mut ints = Vec::new();
+        for (fb, gamma) in [
+            (Feedback::None, 1.5),
+            (Feedback::Virtual, 7.0),
+            (Feedback::Full, 1.0),
+            (Feedback::Virtual, 1000.0),
+        ] {
+            let g = hover_linearisation(&p, fb);
+            let (q, qf, r_q, r_w, _, tf) = dissertation_weights(&p, fb);
+            let ks = solve_dre_gains(
+                &g.a,
+                &g.b_q,
+                g.b_w.as_ref(),
+                &q,
+                &r_q,
+                r_w.as_ref(),
+                gamma,
+                &qf,
+                tf,
+                dt,
+            )
+            .expect("solves");
+            let c = view(fb);
+            let mut s = s0.clone();
+            let mut int = 0.0;
+            let steps = (tf / dt).round() as usize;
+            for k in 0..steps {
+                let t = k as f64 * dt;
+                int += c_xi(&s) * dt;
+                let u = -(ks.gain_at(t) * (&c * &s));
+                let bu = &plant.b_q * u;
+                let f = |s: &DVector<f64>| &plant.a * s + &bu;
+                let k1 = f(&s);
+                let k2 = f(&(&s + &k1 * (0.5 * dt)));
+                let k3 = f(&(&s + &k2 * (0.5 * dt)));
+                let k4 = f(&(&s + &k3 * dt));
+                s += (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
+            }
+            eprintln!(
+                "{fb:?} (γ {gamma}): ∫C_ξ = {int:.4} s, C_ξ(tf) = {:.4}",
+                c_xi(&s)
+            );
+            ints.push(int);
+        }
+        assert!(ints[0] > ints[2] && ints[2] > ints[1], "{ints:?}");
+        assert!(ints[3] > ints[2], "{ints:?}");
+    }
 }
