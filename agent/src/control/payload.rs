@@ -286,12 +286,6 @@ impl PayloadLaw {
         let n_alive = alive.iter().filter(|a| **a).count().max(1) as f64;
         let d_off = self.end_offset_rate(&mu, &(df_p / n_alive));
         let v_qd = p.v + p.r * p.w.cross(&rho) + d_off;
-        if std::env::var("SKEIN_DBG").is_ok() && self.me == 0 {
-            eprintln!(
-                "dbg w={:.3?} doff={:.3?} mu={:.3?} dfp={:.3?} ap={:.3?} vq={:.3?} vqd={:.3?}",
-                p.w, d_off, mu, df_p, a_p, v_q, v_qd
-            );
-        }
         // The virtual link (measured, filtered: §4.1.2.4) and its desired direction and rate.
         let rel = x_q - x_att;
         let q_meas = if rel.norm() > 1e-6 {
