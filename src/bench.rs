@@ -74,10 +74,23 @@ pub struct BenchArgs {
     /// to their two ring neighbours (the share traffic of a ring run, without any work).
     #[arg(long)]
     pub floor_shares: bool,
+    /// Diagnostic: floor agents reply from their own thread (the subscriber callback hands
+    /// the tick over a channel) instead of from inside zenoh's callback.
+    #[arg(long)]
+    pub floor_reply_thread: bool,
+    /// Diagnostic: run the floor's agents under `taskset -c LIST` (the hub is this process:
+    /// pin it with `taskset -c` on the bench itself).
+    #[arg(long)]
+    pub floor_agent_cpus: Option<String>,
     /// The transport of the distributed runs and the floor: `tcp` (127.0.0.1) or `unixsock`
     /// (Unix-domain sockets), as `skein run --transport`.
     #[arg(long, default_value = "tcp", value_parser = ["tcp", "unixsock"])]
     pub transport: String,
+    /// zenoh's thread pools in the floor's agents and in every process of a distributed run,
+    /// each measured in turn on the same cases: `compact` (one worker, Skein's default) and/or
+    /// `zenoh` (zenoh's own 6 workers). The floor's hub, this process, keeps its own.
+    #[arg(long, value_delimiter = ',', default_value = "compact", value_parser = ["compact", "zenoh"])]
+    pub zenoh_runtime: Vec<String>,
     /// Cable physics instead: µs per step, VI vs RK4 (Table 4.1 system; 1-40 links).
     #[arg(long)]
     pub cable: bool,
@@ -97,6 +110,9 @@ pub struct FloorArgs {
     /// Ring size: publish a share to, and hear shares from, the two ring neighbours.
     #[arg(long)]
     pub ring: Option<usize>,
+    /// Reply from this process's own thread, not from zenoh's callback.
+    #[arg(long)]
+    pub reply_thread: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -119,6 +135,8 @@ impl Graph {
 struct Row {
     graph: Graph,
     agents: usize,
+    /// zenoh's thread pools (`--zenoh-runtime`).
+    zenoh_runtime: String,
     distributed_us_per_tick: f64,
     distributed_rt: f64,
     inproc_us_per_tick: f64,
@@ -279,8 +297,9 @@ pub fn run(a: BenchArgs) -> Result<u8> {
     let mut floor_ns: Vec<usize> = cases.iter().map(|c| c.n).collect();
     floor_ns.sort_unstable();
     floor_ns.dedup();
-    let steps = cases.len() * (1 + usize::from(!a.no_distributed))
-        + if a.no_floor { 0 } else { floor_ns.len() };
+    let nrt = a.zenoh_runtime.len();
+    let steps = cases.len() * (1 + nrt * usize::from(!a.no_distributed))
+        + if a.no_floor { 0 } else { floor_ns.len() * nrt };
     let pb = ProgressBar::new(steps as u64);
     pb.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
@@ -300,7 +319,7 @@ pub fn run(a: BenchArgs) -> Result<u8> {
             pb.println(s);
         }
     };
-    let mut floors: BTreeMap<usize, f64> = BTreeMap::new();
+    let mut floors: BTreeMap<(usize, String), f64> = BTreeMap::new();
     let mut rows = Vec::new();
     for c in &cases {
         let label = format!("{} N={}", c.graph.name(), c.n);
@@ -309,37 +328,44 @@ pub fn run(a: BenchArgs) -> Result<u8> {
         pb.inc(1);
         note(format!("{label}: in-process {inproc:.1} µs/tick"));
 
-        if !a.no_floor && !floors.contains_key(&c.n) {
-            pb.set_message(format!("N={}: zenoh floor", c.n));
-            let f = floor_us(&exe, c.n, ticks, &work, a.floor_shares, &a.transport)?;
-            pb.inc(1);
-            note(format!("N={}: floor {f:.1} µs/tick", c.n));
-            floors.insert(c.n, f);
-        }
-        let floor = floors.get(&c.n).copied().unwrap_or(f64::NAN);
+        for rt in &a.zenoh_runtime {
+            let key = (c.n, rt.clone());
+            if !a.no_floor && !floors.contains_key(&key) {
+                pb.set_message(format!("N={} {rt}: zenoh floor", c.n));
+                let f = floor_us(&exe, c.n, ticks, &work, &a, rt)?;
+                pb.inc(1);
+                note(format!("N={} {rt}: floor {f:.1} µs/tick", c.n));
+                floors.insert(key.clone(), f);
+            }
+            let floor = floors.get(&key).copied().unwrap_or(f64::NAN);
 
-        let (dist, method) = if a.no_distributed {
-            (f64::NAN, "skipped".to_string())
-        } else {
-            pb.set_message(format!("{label}: distributed"));
-            let r = distributed_us(&exe, c, ticks, &out, &a.transport)?;
-            pb.inc(1);
-            note(format!("{label}: distributed {:.1} µs/tick ({})", r.0, r.1));
-            r
-        };
-        let rt = |us: f64| 10_000.0 / us;
-        rows.push(Row {
-            graph: c.graph,
-            agents: c.n,
-            distributed_us_per_tick: dist,
-            distributed_rt: rt(dist),
-            inproc_us_per_tick: inproc,
-            inproc_rt: rt(inproc),
-            floor_us_per_tick: floor,
-            distributed_over_floor: dist / floor,
-            distributed_over_inproc: dist / inproc,
-            distributed_method: method,
-        });
+            let (dist, method) = if a.no_distributed {
+                (f64::NAN, "skipped".to_string())
+            } else {
+                pb.set_message(format!("{label} {rt}: distributed"));
+                let r = distributed_us(&exe, c, ticks, &out, &a.transport, rt)?;
+                pb.inc(1);
+                note(format!(
+                    "{label} {rt}: distributed {:.1} µs/tick ({})",
+                    r.0, r.1
+                ));
+                r
+            };
+            let rtf = |us: f64| 10_000.0 / us;
+            rows.push(Row {
+                graph: c.graph,
+                agents: c.n,
+                zenoh_runtime: rt.clone(),
+                distributed_us_per_tick: dist,
+                distributed_rt: rtf(dist),
+                inproc_us_per_tick: inproc,
+                inproc_rt: rtf(inproc),
+                floor_us_per_tick: floor,
+                distributed_over_floor: dist / floor,
+                distributed_over_inproc: dist / inproc,
+                distributed_method: method,
+            });
+        }
     }
     pb.finish_and_clear();
 
@@ -401,9 +427,10 @@ fn render(rows: &[Row], ticks: u64) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<5} {:>4} {:>11} {:>8} {:>11} {:>8} {:>10} {:>10} {:>11}",
+        "{:<5} {:>4} {:>8} {:>11} {:>8} {:>11} {:>8} {:>10} {:>10} {:>11}",
         "graph",
         "N",
+        "zenoh rt",
         "dist µs",
         "dist RT",
         "inproc µs",
@@ -415,9 +442,10 @@ fn render(rows: &[Row], ticks: u64) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<5} {:>4} {:>11} {:>8} {:>11} {:>8} {:>10} {:>10} {:>11}",
+            "{:<5} {:>4} {:>8} {:>11} {:>8} {:>11} {:>8} {:>10} {:>10} {:>11}",
             r.graph.name(),
             r.agents,
+            r.zenoh_runtime,
             f(r.distributed_us_per_tick, 0),
             f(r.distributed_rt, 1),
             f(r.inproc_us_per_tick, 1),
@@ -456,6 +484,7 @@ fn skein_run(
     ticks: u64,
     dir: &Path,
     transport: &str,
+    rt: &str,
 ) -> Result<(f64, Option<f64>)> {
     if dir.exists() {
         std::fs::remove_dir_all(dir)?;
@@ -473,6 +502,7 @@ fn skein_run(
         // The same filter as the default, without colours so the world log parses.
         .env("RUST_LOG", "info,zenoh=warn,zenoh_transport=error,re_=warn")
         .env("NO_COLOR", "1")
+        .env("ZENOH_RUNTIME", runtime_env(rt))
         .stdin(Stdio::null())
         .stdout(Stdio::from(log))
         .stderr(Stdio::from(log2))
@@ -537,9 +567,12 @@ fn distributed_us(
     ticks: u64,
     out: &Path,
     transport: &str,
+    rt: &str,
 ) -> Result<(f64, String)> {
-    let dir = out.join("runs").join(format!("{}{}", c.graph.name(), c.n));
-    let (wall, startup) = skein_run(exe, &c.scenario, ticks, &dir, transport)?;
+    let dir = out
+        .join("runs")
+        .join(format!("{}{}-{rt}", c.graph.name(), c.n));
+    let (wall, startup) = skein_run(exe, &c.scenario, ticks, &dir, transport, rt)?;
     if let Some(ms) = startup {
         let loop_s = wall - ms / 1000.0;
         return Ok((
@@ -559,12 +592,20 @@ fn distributed_us(
     std::fs::write(&scn2, toml::to_string(&t)?)?;
     let dir2 = out
         .join("runs")
-        .join(format!("{}{}-2x", c.graph.name(), c.n));
-    let (wall2, _) = skein_run(exe, &scn2, 2 * ticks, &dir2, transport)?;
+        .join(format!("{}{}-{rt}-2x", c.graph.name(), c.n));
+    let (wall2, _) = skein_run(exe, &scn2, 2 * ticks, &dir2, transport, rt)?;
     Ok((
         (wall2 - wall) * 1e6 / ticks as f64,
         "wall_time_s(2T) - wall_time_s(T)".into(),
     ))
+}
+
+/// The `ZENOH_RUNTIME` a child gets for a `--zenoh-runtime` name.
+fn runtime_env(name: &str) -> &'static str {
+    match name {
+        "zenoh" => "()",
+        _ => skein_core::bus::COMPACT_RUNTIME,
+    }
 }
 
 // ------------------------------------------------------------------------------------------
@@ -583,15 +624,8 @@ fn kill_children(children: &mut [Child]) {
     }
 }
 
-fn floor_us(
-    exe: &Path,
-    n: usize,
-    ticks: u64,
-    work: &Path,
-    shares: bool,
-    transport: &str,
-) -> Result<f64> {
-    let ep = if transport == "unixsock" {
+fn floor_us(exe: &Path, n: usize, ticks: u64, work: &Path, a: &BenchArgs, rt: &str) -> Result<f64> {
+    let ep = if a.transport == "unixsock" {
         let p = work.join(format!("floor-{n}.sock"));
         let _ = std::fs::remove_file(&p);
         format!("unixsock-stream/{}", p.display())
@@ -648,14 +682,24 @@ fn floor_us(
     for i in 0..n {
         let log = File::create(work.join(format!("floor{n}-agent{i}.log")))?;
         let log2 = log.try_clone()?;
-        let child = Command::new(exe)
+        let mut cmd = match &a.floor_agent_cpus {
+            Some(cpus) => {
+                let mut c = Command::new("taskset");
+                c.args(["-c", cpus]).arg(exe);
+                c
+            }
+            None => Command::new(exe),
+        };
+        let child = cmd
             .args(["bench-floor-agent", "--connect", &ep, "--prefix", &prefix])
             .args(["--index", &i.to_string()])
-            .args(if shares {
+            .args(if a.floor_shares {
                 vec!["--ring".to_string(), n.to_string()]
             } else {
                 vec![]
             })
+            .args(a.floor_reply_thread.then_some("--reply-thread"))
+            .env("ZENOH_RUNTIME", runtime_env(rt))
             .env("NO_COLOR", "1")
             .stdin(Stdio::null())
             .stdout(Stdio::from(log))
@@ -739,18 +783,41 @@ fn floor_us(
     result
 }
 
+/// One floor agent's replies: the command and, in ring mode, the share.
+struct FloorReply {
+    cmd: skein_core::bus::Pub,
+    share: Option<skein_core::bus::Pub>,
+    buf: [u8; FLOOR_REPLY_BYTES],
+}
+
+impl FloorReply {
+    fn send(&mut self, k: &[u8]) {
+        self.buf[..8].copy_from_slice(k);
+        if let Some(s) = &self.share {
+            let _ = s.send_raw(&self.buf[..]);
+        }
+        let _ = self.cmd.send_raw(&self.buf[..]);
+    }
+}
+
+/// What wakes a floor agent's own thread.
+enum FloorWake {
+    Tick([u8; 8]),
+    End,
+}
+
 /// `skein bench-floor-agent`: answer every state with one reply until the hub says end.
 pub fn floor_agent(a: FloorArgs) -> Result<u8> {
     let bus = Bus::open(&BusConfig::client(&a.connect, true))?;
-    let reply = Mutex::new((
-        bus.publisher(format!("{}/c/{}", a.prefix, a.index))?,
-        [0u8; FLOOR_REPLY_BYTES],
-    ));
-    let share = match a.ring {
-        Some(n) if n > 1 => Some(bus.publisher(format!("{}/sh/{}", a.prefix, a.index))?),
-        _ => None,
-    };
-    let (tx, rx) = mpsc::channel::<()>();
+    let reply = Arc::new(Mutex::new(FloorReply {
+        cmd: bus.publisher(format!("{}/c/{}", a.prefix, a.index))?,
+        share: match a.ring {
+            Some(n) if n > 1 => Some(bus.publisher(format!("{}/sh/{}", a.prefix, a.index))?),
+            _ => None,
+        },
+        buf: [0u8; FLOOR_REPLY_BYTES],
+    }));
+    let (tx, rx) = mpsc::channel::<FloorWake>();
     let mut subs = Vec::new();
     if let Some(n) = a.ring.filter(|&n| n > 1) {
         let mut nbrs = vec![(a.index + 1) % n, (a.index + n - 1) % n];
@@ -761,33 +828,37 @@ pub fn floor_agent(a: FloorArgs) -> Result<u8> {
             })?);
         }
     }
-    subs.push(
-        bus.subscribe(format!("{}/s/{}", a.prefix, a.index), move |_, bytes| {
-            let mut r = reply.lock().unwrap_or_else(|p| p.into_inner());
-            let (p, buf) = &mut *r;
-            if let Some(k) = bytes.get(..8) {
-                buf[..8].copy_from_slice(k);
-                if let Some(s) = &share {
-                    let _ = s.send_raw(&buf[..]);
+    {
+        let (reply, tx, own) = (reply.clone(), tx.clone(), a.reply_thread);
+        subs.push(
+            bus.subscribe(format!("{}/s/{}", a.prefix, a.index), move |_, bytes| {
+                let Some(k) = bytes.get(..8).and_then(|k| <[u8; 8]>::try_from(k).ok()) else {
+                    return;
+                };
+                if own {
+                    let _ = tx.send(FloorWake::Tick(k));
+                } else {
+                    reply.lock().unwrap_or_else(|p| p.into_inner()).send(&k);
                 }
-                let _ = p.send_raw(&buf[..]);
-            }
-        })?,
-    );
+            })?,
+        );
+    }
     {
         let tx = tx.clone();
         subs.push(bus.subscribe(format!("{}/end", a.prefix), move |_, _| {
-            let _ = tx.send(());
+            let _ = tx.send(FloorWake::End);
         })?);
     }
     subs.push(bus.watch(format!("{}/hub", a.prefix), move |_, alive| {
         if !alive {
-            let _ = tx.send(());
+            let _ = tx.send(FloorWake::End);
         }
     })?);
     let _token = bus.token(format!("{}/alive/{}", a.prefix, a.index))?;
     // The hub ends the run, or disappears; never outlive it by more than 10 minutes.
-    let _ = rx.recv_timeout(Duration::from_secs(600));
+    while let Ok(FloorWake::Tick(k)) = rx.recv_timeout(Duration::from_secs(600)) {
+        reply.lock().unwrap_or_else(|p| p.into_inner()).send(&k);
+    }
     drop(subs);
     bus.close();
     Ok(0)

@@ -107,6 +107,15 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // Before any thread exists. A secure process: a `run --secure` (it hosts the router), an
+    // `inject` with credentials, or one the launcher gave zenoh credentials.
+    let secure = match &cli.cmd {
+        Cmd::Run(a) => a.secure,
+        Cmd::Inject(a) => a.user.is_some(),
+        _ => false,
+    } || std::env::var_os("SKEIN_ZENOH_PASSWORD").is_some();
+    skein_core::bus::init_runtime(secure);
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
@@ -115,7 +124,6 @@ fn main() -> ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
     // The world's own failure (an output it could not write, a bus error) must not look like
     // a failed criterion (exit 1) to the launcher that waits for it.
     let world_error = u8::from(matches!(cli.cmd, Cmd::World(_))) * 2 + 1;

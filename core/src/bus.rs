@@ -147,6 +147,32 @@ pub struct Token {
     _inner: zenoh::liveliness::LivelinessToken,
 }
 
+/// zenoh's thread pools in every Skein process unless the user sets `ZENOH_RUNTIME`: one
+/// worker thread, every pool handed over to it. zenoh's defaults (6 workers: rx 2, tx, app,
+/// acc, net) cost a lockstep tick 5.2–6.2 context switches per agent on 2 cores, this 3.2–3.4
+/// (README, Benchmark). `ZENOH_RUNTIME='()'` restores zenoh's defaults.
+pub const COMPACT_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx), \
+    app: (handover: rx), net: (handover: rx), acc: (handover: rx))";
+
+/// [`COMPACT_RUNTIME`] for `--secure` runs: with tx and app handed over to rx, zenoh's usrpwd
+/// handshake never completes (the clients time out), so only net joins the one rx worker.
+pub const COMPACT_SECURE_RUNTIME: &str = "(rx: (worker_threads: 1), net: (handover: rx))";
+
+/// Give zenoh [`COMPACT_RUNTIME`] (or [`COMPACT_SECURE_RUNTIME`]) unless the user set
+/// `ZENOH_RUNTIME`. Call it first thing in `main`, before any thread exists: it sets an
+/// environment variable, which children inherit, and zenoh builds its pools lazily, from that
+/// variable, at the first session.
+pub fn init_runtime(secure: bool) {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        let v = if secure {
+            COMPACT_SECURE_RUNTIME
+        } else {
+            COMPACT_RUNTIME
+        };
+        std::env::set_var("ZENOH_RUNTIME", v);
+    }
+}
+
 impl Bus {
     pub fn open(cfg: &BusConfig) -> Result<Self, SkeinError> {
         let mut extra = cfg.clone();
