@@ -43,8 +43,17 @@ fn finished_ok(r: &mut BgRun, timeout: Duration) -> common::Out {
     o
 }
 
+/// Messages behind the matching lines: refused traffic is logged in aggregate, `count=N`.
 fn count(ev: &[Ev], name: &str, args: &str) -> usize {
-    ev.iter().filter(|e| e.is(name, args)).count()
+    ev.iter()
+        .filter(|e| e.is(name, args))
+        .map(|e| {
+            e.args
+                .split_whitespace()
+                .find_map(|w| w.strip_prefix("count=")?.parse().ok())
+                .unwrap_or(1)
+        })
+        .sum()
 }
 
 fn first<'a>(ev: &'a [Ev], name: &str, args: &str) -> &'a Ev {
@@ -463,15 +472,12 @@ fn forged_traffic_rejected() {
     r.wait_stepping(Duration::from_secs(20));
     let info = read_run_info(&r.out);
     assert!(info.lowlatency, "normal runs use lowlatency");
-    let mut windows = Vec::new();
     for (kind, word) in [
         ("spoof", "sent"),
         ("garbage", "sent"),
         ("wrong-version", "sent"),
     ] {
-        let a = now_ms();
         let o = inject(&info, "uav3", 2, kind, 20, 3.0, None);
-        let b = now_ms();
         assert_eq!(o.code, Some(0), "inject {kind}: {}", o.describe());
         assert_eq!(
             inject_count(&o, word),
@@ -479,7 +485,6 @@ fn forged_traffic_rejected() {
             "inject {kind}: {}",
             o.describe()
         );
-        windows.push((kind, a, b));
     }
     assert!(
         r.launcher_running(),
@@ -498,27 +503,24 @@ fn forged_traffic_rejected() {
         20,
         "no other command rejected"
     );
-    let in_window = |k: usize, args: &str| {
-        let (_, a, b) = windows[k];
-        ev.iter()
-            .filter(|e| e.is("message_dropped", args) && e.wall >= a && e.wall <= b)
-            .count()
-    };
-    let (garbage, wrongv) = (in_window(1, ""), in_window(2, "cmd_wrong_version"));
-    println!("message_dropped: garbage {garbage}/20, wrong-version {wrongv}/20");
+    // Refused traffic is logged in aggregate (at most a line a second per reason, with its
+    // count), so a burst's line may come later than the burst: judge the counts.
+    let wrongv = count(&ev, "message_dropped", "cmd_wrong_version");
+    let dropped = count(&ev, "message_dropped", "");
+    println!("message_dropped: {dropped} in all, cmd_wrong_version {wrongv}");
     assert!(
-        garbage >= 1,
-        "garbage: no message_dropped during the injection"
+        wrongv >= 20,
+        "wrong-version: {wrongv} of 20 counted as cmd_wrong_version"
     );
     assert!(
-        wrongv >= 1,
-        "wrong-version: no message_dropped cmd_wrong_version during the injection"
+        dropped >= 40,
+        "garbage + wrong-version: {dropped} of 40 dropped"
     );
     let s = read_summary(&r.out);
-    assert_eq!(metric(&s, "commands_rejected"), 20.0);
-    let dropped = count(&ev, "message_dropped", "");
+    // The spoofs are unauthenticated traffic, not uav3's own rejected commands.
+    assert_eq!(metric(&s, "commands_unauthenticated"), 20.0);
+    assert_eq!(metric(&s, "commands_rejected"), 0.0);
     assert_eq!(metric(&s, "messages_dropped"), dropped as f64);
-    assert!(dropped >= garbage + wrongv);
     assert_eq!(metric(&s, "agents_alive"), 8.0);
     assert_stays_in_formation(&r.out, "uav3", 10.0);
 }

@@ -25,8 +25,17 @@ fn passwords(out: &Path) -> HashMap<String, String> {
         .collect()
 }
 
+/// Messages behind the matching lines: refused traffic is logged in aggregate, `count=N`.
 fn count(ev: &[Ev], name: &str, args: &str) -> usize {
-    ev.iter().filter(|e| e.is(name, args)).count()
+    ev.iter()
+        .filter(|e| e.is(name, args))
+        .map(|e| {
+            e.args
+                .split_whitespace()
+                .find_map(|w| w.strip_prefix("count=")?.parse().ok())
+                .unwrap_or(1)
+        })
+        .sum()
 }
 
 #[test]
@@ -134,7 +143,8 @@ fn secure_access_control() {
     // uav3 unaffected: no loss, in formation throughout.
     let s = read_summary(&r.out);
     assert_eq!(metric(&s, "agents_alive"), 8.0, "{}", all());
-    assert_eq!(metric(&s, "commands_rejected"), 20.0, "{}", all());
+    assert_eq!(metric(&s, "commands_unauthenticated"), 20.0, "{}", all());
+    assert_eq!(metric(&s, "commands_rejected"), 0.0, "{}", all());
     assert_stays_in_formation(&r.out, "uav3", 10.0);
 }
 

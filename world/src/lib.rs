@@ -3,6 +3,7 @@
 
 pub mod airship;
 pub mod assembly;
+pub mod droplog;
 pub mod links;
 pub mod metrics;
 pub mod outputs;

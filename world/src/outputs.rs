@@ -477,6 +477,10 @@ impl Outputs {
             ),
             ("agents_alive".into(), live.len() as f64),
             ("commands_rejected".into(), c.commands_rejected as f64),
+            (
+                "commands_unauthenticated".into(),
+                c.commands_unauthenticated as f64,
+            ),
             ("messages_dropped".into(), c.messages_dropped as f64),
             ("late_commands".into(), c.late_commands as f64),
             ("physics_diverged".into(), c.physics_diverged as f64),

@@ -8,6 +8,8 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Condvar, Mutex};
+
+use crate::droplog::DropLog;
 use std::time::{Duration, Instant};
 
 use skein_core::bus::{Bus, BusConfig, Pub};
@@ -235,6 +237,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         None
     };
     let mut out = Outputs::create(&args.out, &world, viz)?;
+    let mut drops = DropLog::default();
     out.events.write(
         0.0,
         &format!("world_started run={} agents={n}", args.run_id),
@@ -311,7 +314,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                     .unwrap_or_else(|p| p.into_inner())
                     .0;
             }
-            apply_changes(&mut b, &mut world, &mut out);
+            apply_changes(&mut b, &mut world, &mut out, &mut drops);
             b.leader[slot].take().filter(|l| l.tick == k)
         };
         if leader.is_none() && k > 0 && world.leader_state().is_some_and(|l| l.tick + 1 == k) {
@@ -378,7 +381,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             }
             b.got = AgentSet::default();
             b.tick = k + 1;
-            apply_changes(&mut b, &mut world, &mut out);
+            apply_changes(&mut b, &mut world, &mut out, &mut drops);
         }
         for (i, c) in cmds.iter().enumerate() {
             if let Some(c) = c {
@@ -403,6 +406,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         tick: world.tick,
         reason: EndReason::Finished,
     });
+    drops.flush(&mut out.events, world.t());
     let pass = out.finish(&mut world, &[])?;
     out.events.write(world.t(), "world_finished");
     out.flush();
@@ -412,7 +416,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
 }
 
 /// Apply liveliness changes and dropped-message counts at a tick boundary.
-fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
+fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs, drops: &mut DropLog) {
     let changes: Vec<(usize, bool, u128)> = b.changes.drain(..).collect();
     for (i, alive, wall) in changes {
         if alive && b.alive[i] {
@@ -484,16 +488,31 @@ fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs) {
         };
         out.events.write_at(world.t(), e.wall_ms as u128, &text);
     }
+    // Aggregated: a flood of refused traffic costs a line a second, not a line a message.
+    let t = world.t();
+    let mut by_why: [(&'static str, u64); 8] = [("", 0); 8];
     for why in b.dropped.drain(..) {
         world.counters.messages_dropped += 1;
-        out.events
-            .write(world.t(), &format!("message_dropped {why}"));
+        if let Some(slot) = by_why.iter_mut().find(|(w, n)| *n > 0 && *w == why) {
+            slot.1 += 1;
+        } else if let Some(slot) = by_why.iter_mut().find(|(_, n)| *n == 0) {
+            *slot = (why, 1);
+        } else {
+            drops.add(&mut out.events, t, &format!("message_dropped {why}"), 1);
+        }
     }
-    for i in std::mem::take(&mut b.spoofed) {
-        world.counters.commands_rejected += 1;
-        out.events.write(
-            world.t(),
-            &format!("command_rejected {} not_from_agent", name(i)),
-        );
+    for (why, n) in by_why.iter().filter(|(_, n)| *n > 0) {
+        drops.add(&mut out.events, t, &format!("message_dropped {why}"), *n);
+    }
+    // Commands on an agent's key that it did not send: counted apart from the agent's own
+    // rejected commands (a NaN), which a scenario's criterion judges.
+    let spoofed = std::mem::take(&mut b.spoofed);
+    for i in 0..b.alive.len() {
+        let n = spoofed.iter().filter(|&&j| j == i).count() as u64;
+        if n > 0 {
+            world.counters.commands_unauthenticated += n;
+            let text = format!("command_rejected {} not_from_agent", name(i));
+            drops.add(&mut out.events, t, &text, n);
+        }
     }
 }

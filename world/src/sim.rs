@@ -47,6 +47,8 @@ impl Reject {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Counters {
     pub commands_rejected: u64,
+    /// Commands on an agent's key that did not come from it (wrong id or key tag).
+    pub commands_unauthenticated: u64,
     pub messages_dropped: u64,
     pub late_commands: u64,
     /// Vehicles whose integrated state stopped being finite (frozen where they were).
