@@ -7,7 +7,7 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    assert_stays_in_formation, fault_toml, heavy_lock, inject, inject_count, metric, now_ms,
+    assert_stays_in_formation, count, fault_toml, heavy_lock, inject, inject_count, metric, now_ms,
     pid_alive, read_events, read_pid_lines, read_processes, read_run_info, read_summary, rrd_stats,
     show_events, signal, start_hover8, BgRun, Ev, Metrics, TempDir,
 };
@@ -41,19 +41,6 @@ fn finished_ok(r: &mut BgRun, timeout: Duration) -> common::Out {
     );
     assert!(!o.stderr.contains("panicked"), "{}", o.describe());
     o
-}
-
-/// Messages behind the matching lines: refused traffic is logged in aggregate, `count=N`.
-fn count(ev: &[Ev], name: &str, args: &str) -> usize {
-    ev.iter()
-        .filter(|e| e.is(name, args))
-        .map(|e| {
-            e.args
-                .split_whitespace()
-                .find_map(|w| w.strip_prefix("count=")?.parse().ok())
-                .unwrap_or(1)
-        })
-        .sum()
 }
 
 fn first<'a>(ev: &'a [Ev], name: &str, args: &str) -> &'a Ev {

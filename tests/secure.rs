@@ -11,8 +11,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use common::{
-    assert_stays_in_formation, heavy_lock, inject, inject_count, metric, read_events,
-    read_run_info, read_summary, show_events, start_hover8, Ev, Out, TempDir,
+    assert_stays_in_formation, count, heavy_lock, inject, inject_count, metric, read_events,
+    read_run_info, read_summary, show_events, start_hover8, Out, TempDir,
 };
 
 /// `<out>/secure-dictionary.txt`: `user:password` lines.
@@ -23,19 +23,6 @@ fn passwords(out: &Path) -> HashMap<String, String> {
         .filter_map(|l| l.split_once(':'))
         .map(|(u, p)| (u.to_string(), p.to_string()))
         .collect()
-}
-
-/// Messages behind the matching lines: refused traffic is logged in aggregate, `count=N`.
-fn count(ev: &[Ev], name: &str, args: &str) -> usize {
-    ev.iter()
-        .filter(|e| e.is(name, args))
-        .map(|e| {
-            e.args
-                .split_whitespace()
-                .find_map(|w| w.strip_prefix("count=")?.parse().ok())
-                .unwrap_or(1)
-        })
-        .sum()
 }
 
 #[test]

@@ -274,6 +274,19 @@ pub fn parse_ev(line: &str) -> Ev {
     }
 }
 
+/// Messages behind the matching lines: refused traffic is logged in aggregate, `count=N`.
+pub fn count(ev: &[Ev], name: &str, args: &str) -> usize {
+    ev.iter()
+        .filter(|e| e.is(name, args))
+        .map(|e| {
+            e.args
+                .split_whitespace()
+                .find_map(|w| w.strip_prefix("count=")?.parse().ok())
+                .unwrap_or(1)
+        })
+        .sum()
+}
+
 pub fn read_events(dir: &Path) -> Vec<Ev> {
     let text = std::fs::read_to_string(dir.join("events.log"))
         .unwrap_or_else(|e| panic!("{}/events.log: {e}", dir.display()));

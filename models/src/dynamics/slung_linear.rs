@@ -419,6 +419,27 @@ mod tests {
     use crate::linear::riccati::{solve_dre, solve_dre_gains};
     use skein_core::math::so3_exp;
 
+    /// The full error state of an n-link cable hanging straight, rotated `th` about the body
+    /// y axis (q_i = R_y(th) e3, ξ_i = ê3 q_i), the vehicle at rest on its trim.
+    fn straight_start(n: usize, th: f64) -> DVector<f64> {
+        let qi = Vec3::new(th.sin(), 0.0, th.cos());
+        let links = vec![(qi, Vec3::zeros()); n];
+        let mut s = DVector::zeros(0);
+        hover_error_state(
+            Feedback::Full,
+            Vec3::zeros(),
+            Vec3::zeros(),
+            &Mat3::identity(),
+            Vec3::zeros(),
+            &links,
+            None,
+            Vec3::zeros(),
+            &mut s,
+        )
+        .expect("state");
+        s
+    }
+
     /// Nonlinear state in the dissertation's variables.
     struct Nl {
         x: Vec3,
@@ -717,23 +738,8 @@ mod tests {
         let dt = 1e-3;
         let ks =
             solve_dre_gains(&g.a, &g.b_q, None, &q, &r_q, None, 1.0, &qf, tf, dt).expect("solves");
-        // Straight cable rotated 30° about the body y axis: q_i = R_y(30°) e3, ξ_i = ê3 q_i.
         let th = 30f64.to_radians();
-        let qi = Vec3::new(th.sin(), 0.0, th.cos());
-        let links = vec![(qi, Vec3::zeros()); p.n];
-        let mut s = DVector::zeros(0);
-        hover_error_state(
-            Feedback::Full,
-            Vec3::zeros(),
-            Vec3::zeros(),
-            &Mat3::identity(),
-            Vec3::zeros(),
-            &links,
-            None,
-            Vec3::zeros(),
-            &mut s,
-        )
-        .expect("state");
+        let mut s = straight_start(p.n, th);
         let c_xi = |s: &DVector<f64>| (s.rows(ICABLE, 3 * p.n).norm_squared() / p.n as f64).sqrt();
         let c0 = c_xi(&s);
         assert!((c0 - th.sin()).abs() < 1e-12);
@@ -772,21 +778,7 @@ mod tests {
         let plant = hover_linearisation(&p, Feedback::Full);
         let dt = 1e-3;
         let th = 30f64.to_radians();
-        let qi = Vec3::new(th.sin(), 0.0, th.cos());
-        let mut s0 = DVector::zeros(0);
-        let links = vec![(qi, Vec3::zeros()); n];
-        hover_error_state(
-            Feedback::Full,
-            Vec3::zeros(),
-            Vec3::zeros(),
-            &Mat3::identity(),
-            Vec3::zeros(),
-            &links,
-            None,
-            Vec3::zeros(),
-            &mut s0,
-        )
-        .expect("state");
+        let s0 = straight_start(n, th);
         // What each controller sees of the full state: s_fb = C s.
         let view = |fb: Feedback| -> DMatrix<f64> {
             let ns = fb.state_dim(n);
