@@ -38,8 +38,12 @@ pub struct InjectArgs {
     pub index: u16,
     #[arg(long, value_enum)]
     pub kind: Kind,
+    /// How many to send (0: no limit, until --seconds).
     #[arg(long, default_value_t = 50)]
     pub count: u32,
+    /// Messages per second (0: as fast as the link takes them, batched: a flood).
+    #[arg(long, default_value_t = 200.0)]
+    pub rate: f64,
     /// How long to keep going, s.
     #[arg(long, default_value_t = 1.0)]
     pub seconds: f64,
@@ -50,6 +54,12 @@ pub struct InjectArgs {
     pub user: Option<String>,
     #[arg(long)]
     pub password: Option<String>,
+    /// Mutual TLS with a certificate of this folder (`--tls-as` picks whose).
+    #[arg(long)]
+    pub tls_dir: Option<std::path::PathBuf>,
+    /// Present this process's certificate (e.g. uav5), with --tls-dir.
+    #[arg(long, requires = "tls_dir")]
+    pub tls_as: Option<String>,
 }
 
 pub fn run(a: InjectArgs) -> Result<u8> {
@@ -57,6 +67,16 @@ pub fn run(a: InjectArgs) -> Result<u8> {
     cfg.connect_timeout_ms = Some(3000);
     if let (Some(u), Some(p)) = (&a.user, &a.password) {
         cfg.credentials = Some((u.clone(), p.clone()));
+    }
+    if let (Some(dir), Some(id)) = (&a.tls_dir, &a.tls_as) {
+        cfg.tls = Some(crate::certs::files(dir, id));
+    } else if let Some(dir) = &a.tls_dir {
+        // The CA only: a client with no certificate of its own.
+        cfg.tls = Some(skein_core::bus::TlsFiles {
+            ca: dir.join("ca.pem"),
+            cert: std::path::PathBuf::new(),
+            key: std::path::PathBuf::new(),
+        });
     }
     let bus = match Bus::open(&cfg) {
         Ok(b) => b,
@@ -78,11 +98,19 @@ pub fn run(a: InjectArgs) -> Result<u8> {
             println!("received {}", n.load(Ordering::Relaxed));
         }
         kind => {
-            let p = bus.publisher(keys.cmd(&a.target))?;
+            // A flood is batched and dropped on congestion, as a rogue's would be; paced
+            // injections go one by one.
+            let flood = a.rate == 0.0 || a.rate > 1000.0;
+            let p = if flood {
+                bus.bulk_publisher(keys.cmd(&a.target))?
+            } else {
+                bus.publisher(keys.cmd(&a.target))?
+            };
             let mut buf = vec![0u8; MAX_MSG];
-            let mut sent = 0;
+            let mut sent: u64 = 0;
             let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-            while sent < a.count && Instant::now() < deadline {
+            let t0 = Instant::now();
+            while (a.count == 0 || sent < u64::from(a.count)) && Instant::now() < deadline {
                 let cmd = CmdMsg {
                     version: WIRE_VERSION,
                     tick: 0,
@@ -117,8 +145,18 @@ pub fn run(a: InjectArgs) -> Result<u8> {
                 };
                 p.send_raw(&bytes)?;
                 sent += 1;
-                std::thread::sleep(Duration::from_millis(5));
+                if a.rate > 0.0 {
+                    // Paced: sleep until this message's slot (in chunks of ≥ 1 ms at high rates).
+                    let due = t0 + Duration::from_secs_f64(sent as f64 / a.rate);
+                    if let Some(d) = due.checked_duration_since(Instant::now()) {
+                        if d >= Duration::from_millis(1) || !flood {
+                            std::thread::sleep(d);
+                        }
+                    }
+                }
             }
+            let secs = t0.elapsed().as_secs_f64();
+            println!("rate {:.0}", sent as f64 / secs.max(1e-9));
             println!("sent {sent}");
         }
     }

@@ -48,6 +48,11 @@ pub struct RunArgs {
     /// read another agent's state.
     #[arg(long)]
     pub secure: bool,
+    /// `--secure` over mutual TLS instead of user/password: a CA of the run's own, a
+    /// certificate per process (common name = its id) in `<out>/tls/`, access control by
+    /// common name. What crosses a network cannot be read or forged (implies --secure).
+    #[arg(long)]
+    pub tls: bool,
     /// Don't write PNG plots at the end.
     #[arg(long)]
     pub no_plots: bool,
@@ -195,7 +200,8 @@ pub(crate) fn wait_port(port: u16, world: &mut Child, timeout: Duration) -> Resu
     bail!("world did not open 127.0.0.1:{port} within {timeout:?}")
 }
 
-pub fn run(a: RunArgs) -> Result<u8> {
+pub fn run(mut a: RunArgs) -> Result<u8> {
+    a.secure |= a.tls;
     if let skein_core::scenario_analysis::ScenarioFile::Analysis(an) =
         skein_core::scenario_analysis::ScenarioFile::load(&a.scenario)?
     {
@@ -295,7 +301,7 @@ fn distributed(
         .unwrap_or_else(|_| a.scenario.clone())
         .display()
         .to_string();
-    let (world_net, peer_net): (Vec<String>, Vec<String>) = match &a.zenoh_connect {
+    let (world_net, mut peer_net): (Vec<String>, Vec<String>) = match &a.zenoh_connect {
         Some(ep) => (
             vec!["--zenoh-connect".into(), ep.clone()],
             vec!["--zenoh-connect".into(), ep.clone()],
@@ -304,7 +310,7 @@ fn distributed(
             // The launcher hosts the router so that every process, the world included, is an
             // authenticated remote face that access control applies to.
             let port = free_port()?;
-            let ep = format!("tcp/127.0.0.1:{port}");
+            let ep = format!("{}/127.0.0.1:{port}", if a.tls { "tls" } else { "tcp" });
             (
                 vec!["--zenoh-connect".into(), ep.clone()],
                 vec!["--zenoh-connect".into(), ep],
@@ -327,6 +333,16 @@ fn distributed(
             )
         }
     };
+    // On one machine the world's loss is final: its agents and leader exit at once.
+    peer_net.extend(["--rejoin-timeout".into(), "0".into()]);
+    let tls_dir = out.join("tls");
+    let mut world_net = world_net;
+    if a.tls {
+        crate::certs::generate(&tls_dir, &crate::certs::ids(scn))?;
+        for v in [&mut world_net, &mut peer_net] {
+            v.extend(["--tls-dir".into(), tls_dir.display().to_string()]);
+        }
+    }
     let common = |v: &mut Vec<String>| {
         v.extend([
             "--scenario".into(),
@@ -348,7 +364,7 @@ fn distributed(
         .with_context(|| format!("writing {}", secrets.display()))?;
     // --secure: one zenoh user per process, random passwords, a dictionary only the world reads.
     let mut passwords = std::collections::BTreeMap::new();
-    if a.secure {
+    if a.secure && !a.tls {
         for id in scn
             .topology
             .nodes
@@ -391,13 +407,20 @@ fn distributed(
     common(&mut wargs);
     wargs.extend(["--keys".into(), secrets.display().to_string()]);
     let _router = if a.secure && a.zenoh_connect.is_none() {
-        let dict = out.join("secure-dictionary.txt");
         let ep = world_net[1].clone();
         let mut cfg = skein_core::bus::BusConfig::router(&ep, false);
         let root = format!("skein/{run_id}");
-        cfg.secure_router = Some((
-            dict,
-            skein_core::bus::acl_json5(&root, &crate::procs::grants(scn, run_id)),
+        let subject = if a.tls {
+            cfg.tls = Some(crate::certs::files(&tls_dir, "router"));
+            skein_core::bus::Subject::CertCommonName
+        } else {
+            cfg.dictionary = Some(out.join("secure-dictionary.txt"));
+            skein_core::bus::Subject::Username
+        };
+        cfg.acl = Some(skein_core::bus::acl_json5(
+            &root,
+            &crate::procs::grants(scn, run_id),
+            subject,
         ));
         Some(skein_core::bus::Bus::open(&cfg).context("opening the secure router")?)
     } else {
@@ -458,12 +481,14 @@ fn distributed(
     std::fs::write(
         out.join("run.toml"),
         format!(
-            "# join this run by hand: skein agent --id <id> --scenario {scen} --run-id {run_id} --zenoh-connect {endpoint}{} --key-file {}\nrun_id = {run_id:?}\nzenoh = {endpoint:?}\nlowlatency = {}\nscenario = {scen:?}\nrealtime = {}\nsecure = {}\n",
+            "# join this run by hand: skein agent --id <id> --scenario {scen} --run-id {run_id} --zenoh-connect {endpoint}{}{} --key-file {}\nrun_id = {run_id:?}\nzenoh = {endpoint:?}\nlowlatency = {}\nscenario = {scen:?}\nrealtime = {}\nsecure = {}\n{}",
             if a.zenoh_connect.is_none() && !a.secure { " --lowlatency" } else { "" },
+            if a.tls { format!(" --tls-dir {}", tls_dir.display()) } else { String::new() },
             out.join("secrets.toml").display(),
             a.zenoh_connect.is_none() && !a.secure,
             a.realtime.is_some(),
             a.secure,
+            if a.tls { format!("tls_dir = {:?}\n", tls_dir.display().to_string()) } else { String::new() },
         ),
     )?;
     let mut largs: Vec<String> = vec!["leader".into()];
@@ -580,6 +605,9 @@ fn distributed(
         let mut bus = skein_core::bus::BusConfig::client(&endpoint, a.zenoh_connect.is_none());
         if let Some(p) = passwords.get("launcher") {
             bus.credentials = Some(("launcher".into(), p.clone()));
+        }
+        if a.tls {
+            bus.tls = Some(crate::certs::files(&tls_dir, "launcher"));
         }
         let mut runner = crate::faults::FaultRunner::new(scn, run_id, &bus)?;
         let mut gens: std::collections::HashMap<String, usize> = Default::default();

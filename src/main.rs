@@ -1,6 +1,6 @@
 //! `skein`: the command-line front end. `run` launches a scenario (one process per vehicle,
 //! or in-process), `check` validates files, `world`/`agent`/`leader` run one process by hand,
-//! `plot` draws a run's metrics, `bench` measures the runtime.
+//! `router` routes between hosts, `plot` draws a run's metrics, `bench` measures the runtime.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,6 +11,7 @@ mod analysis;
 mod batch;
 mod bench;
 mod bench_cable;
+mod certs;
 mod check;
 mod faults;
 mod inject;
@@ -22,6 +23,8 @@ mod plot;
 mod plot_airship;
 mod plot_cable;
 mod procs;
+mod router;
+mod soak;
 mod validate;
 
 #[derive(Parser)]
@@ -50,6 +53,15 @@ pub struct NetOpts {
     /// Run namespace: every key lives under skein/<run-id>/. Defaults to the scenario name.
     #[arg(long)]
     pub run_id: Option<String>,
+    /// Seconds to ride out a lost router: an agent or the leader waits this long for the
+    /// world to return, the world holds time this long for its router (0: give up at once;
+    /// the launcher's processes on one machine use 0).
+    #[arg(long, default_value_t = 30.0, value_parser = procs::non_negative_seconds)]
+    pub rejoin_timeout: f64,
+    /// Mutual TLS (`tls/` endpoints): the folder of `skein certs` (ca.pem and this process's
+    /// <id>.pem and <id>.key).
+    #[arg(long)]
+    pub tls_dir: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -69,6 +81,13 @@ enum Cmd {
     Agent(procs::AgentCmd),
     /// Run the leader process by hand.
     Leader(procs::LeaderCmd),
+    /// A zenoh router (for several hosts, when zenohd is not installed).
+    Router(router::RouterArgs),
+    /// A long seeded chaos run across three loopback "hosts" (kills, stops, restarts, router
+    /// restarts) that checks detection, hangs, orphans, outputs and memory.
+    Soak(soak::SoakArgs),
+    /// Write a run's TLS material for `--tls-dir`: a CA and a certificate per process.
+    Certs(certs::CertsArgs),
     /// Write PNG time-series plots of a run's metrics.csv (an airship run: also give a second
     /// run, e.g. `skein plot out/calm out/wind`, for the calm-vs-wind trajectory figure).
     Plot {
@@ -108,14 +127,19 @@ enum Cmd {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    // Before any thread exists. A secure process: a `run --secure` (it hosts the router), an
-    // `inject` with credentials, or one the launcher gave zenoh credentials.
-    let secure = match &cli.cmd {
-        Cmd::Run(a) => a.secure,
-        Cmd::Inject(a) => a.user.is_some(),
-        _ => false,
-    } || std::env::var_os("SKEIN_ZENOH_PASSWORD").is_some();
-    skein_core::bus::init_runtime(secure);
+    // Before any thread exists. Only a process whose every session is low-latency (no
+    // transmission queue) hands zenoh's tx over to its one worker: the launcher of a plain
+    // one-machine run and the processes it starts (`--lowlatency`).
+    let lowlatency = match &cli.cmd {
+        Cmd::Run(a) => !(a.secure || a.tls) && a.zenoh_connect.is_none(),
+        Cmd::World(a) => a.net.lowlatency,
+        Cmd::Agent(a) => a.net.lowlatency,
+        Cmd::Leader(a) => a.net.lowlatency,
+        Cmd::Inject(a) => a.lowlatency,
+        Cmd::Router(_) | Cmd::Soak(_) => false,
+        _ => true,
+    } && std::env::var_os("SKEIN_ZENOH_PASSWORD").is_none();
+    skein_core::bus::init_runtime(lowlatency);
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
@@ -133,6 +157,9 @@ fn main() -> ExitCode {
         Cmd::World(a) => procs::world(a),
         Cmd::Agent(a) => procs::agent(a),
         Cmd::Leader(a) => procs::leader(a),
+        Cmd::Router(a) => router::run(a),
+        Cmd::Certs(a) => certs::run(a),
+        Cmd::Soak(a) => soak::run(a),
         Cmd::Inspect {
             vehicle,
             trim,

@@ -79,8 +79,9 @@ pub struct LeaderCmd {
     pub net: NetOpts,
 }
 
-/// Zenoh settings from the flags; loopback unless the user passes endpoints.
-pub fn bus_config(net: &NetOpts, default_listen: bool) -> Result<BusConfig> {
+/// Zenoh settings from the flags; loopback unless the user passes endpoints. `identity` names
+/// the process's certificate in `--tls-dir`.
+pub fn bus_config(net: &NetOpts, default_listen: bool, identity: &str) -> Result<BusConfig> {
     let mut cfg = match (&net.zenoh_listen, &net.zenoh_connect) {
         (Some(l), _) => BusConfig::router(l, net.lowlatency),
         (None, Some(c)) => BusConfig::client(c, net.lowlatency),
@@ -97,6 +98,19 @@ pub fn bus_config(net: &NetOpts, default_listen: bool) -> Result<BusConfig> {
         std::env::var("SKEIN_ZENOH_PASSWORD"),
     ) {
         cfg.credentials = Some((u, p));
+    }
+    if let Some(dir) = &net.tls_dir {
+        let f = crate::certs::files(dir, identity);
+        for p in [&f.ca, &f.cert, &f.key] {
+            if !p.is_file() {
+                anyhow::bail!(
+                    "--tls-dir {}: no {} (write them with `skein certs`)",
+                    dir.display(),
+                    p.display()
+                );
+            }
+        }
+        cfg.tls = Some(f);
     }
     Ok(cfg)
 }
@@ -144,6 +158,12 @@ pub fn grants(scn: &Scenario, run_id: &str) -> Vec<skein_core::bus::Grant> {
         publish: vec![k.fault()],
         subscribe: vec![k.clock()],
     });
+    // Routers between hosts (`--tls`) forward everything of the run.
+    g.push(Grant {
+        user: "router".into(),
+        publish: vec![k.all()],
+        subscribe: vec![k.all()],
+    });
     g
 }
 
@@ -153,6 +173,16 @@ pub fn positive_seconds(s: &str) -> Result<f64, String> {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!(
             "expected a finite number of seconds > 0, got {s:?}"
+        )),
+    }
+}
+
+/// Clap parser for a finite number of seconds ≥ 0.
+pub fn non_negative_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!(
+            "expected a finite number of seconds >= 0, got {s:?}"
         )),
     }
 }
@@ -177,12 +207,21 @@ pub fn world(a: WorldCmd) -> Result<u8> {
         connect: a.connect.clone(),
         recording_id: run_id.clone(),
     };
-    let mut bus = bus_config(&a.net, true)?;
+    let mut bus = bus_config(&a.net, true, "world")?;
+    let root = format!("skein/{run_id}");
     if let Some(dict) = &a.secure_dict {
-        let root = format!("skein/{run_id}");
-        bus.secure_router = Some((
-            dict.clone(),
-            skein_core::bus::acl_json5(&root, &grants(&scn, &run_id)),
+        bus.dictionary = Some(dict.clone());
+        bus.acl = Some(skein_core::bus::acl_json5(
+            &root,
+            &grants(&scn, &run_id),
+            skein_core::bus::Subject::Username,
+        ));
+    } else if bus.tls.is_some() && bus.role == Role::Router {
+        // Routing for the others over mutual TLS: grant by certificate.
+        bus.acl = Some(skein_core::bus::acl_json5(
+            &root,
+            &grants(&scn, &run_id),
+            skein_core::bus::Subject::CertCommonName,
         ));
     }
     let keys = match &a.keys {
@@ -209,6 +248,7 @@ pub fn world(a: WorldCmd) -> Result<u8> {
         bus,
         realtime,
         viz,
+        link_timeout: std::time::Duration::from_secs_f64(a.net.rejoin_timeout),
     })?;
     Ok(if pass { 0 } else { 1 })
 }
@@ -237,7 +277,7 @@ pub fn agent(a: AgentCmd) -> Result<u8> {
     let exit = skein_agent::process::run(skein_agent::process::AgentArgs {
         nan_at,
         key,
-        bus: bus_config(&a.net, false)?,
+        bus: bus_config(&a.net, false, &a.id)?,
         scenario: scn,
         id: a.id.clone(),
         telemetry: skein_agent::telemetry::TelemetryConfig {
@@ -248,6 +288,7 @@ pub fn agent(a: AgentCmd) -> Result<u8> {
         },
         run_id,
         realtime,
+        rejoin: std::time::Duration::from_secs_f64(a.net.rejoin_timeout),
     })?;
     use skein_agent::process::AgentExit;
     match exit {
@@ -270,9 +311,10 @@ pub fn leader(a: LeaderCmd) -> Result<u8> {
     let scn = load(&a.scenario, None)?;
     let run_id = run_id(&a.net, &scn);
     let exit = skein_leader::process::run(skein_leader::process::LeaderArgs {
-        bus: bus_config(&a.net, false)?,
+        bus: bus_config(&a.net, false, "leader")?,
         scenario: scn,
         run_id,
+        rejoin: std::time::Duration::from_secs_f64(a.net.rejoin_timeout),
     })?;
     use skein_leader::process::LeaderExit;
     match exit {

@@ -11,8 +11,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use common::{
-    assert_stays_in_formation, count, heavy_lock, inject, inject_count, metric, read_events,
-    read_run_info, read_summary, show_events, start_hover8, Out, TempDir,
+    assert_stays_in_formation, count, heavy_lock, inject, inject_count, inject_with, metric,
+    read_events, read_run_info, read_summary, show_events, start_hover8, Out, TempDir,
 };
 
 /// `<out>/secure-dictionary.txt`: `user:password` lines.
@@ -131,6 +131,129 @@ fn secure_access_control() {
     let s = read_summary(&r.out);
     assert_eq!(metric(&s, "agents_alive"), 8.0, "{}", all());
     assert_eq!(metric(&s, "commands_unauthenticated"), 20.0, "{}", all());
+    assert_eq!(metric(&s, "commands_rejected"), 0.0, "{}", all());
+    assert_stays_in_formation(&r.out, "uav3", 10.0);
+}
+
+/// `--secure --tls`: mutual TLS with a per-run CA and a certificate per process; access
+/// control keyed on the certificate's common name. A client with no certificate is refused,
+/// uav5's certificate can neither command uav3 nor read its state (but works on its own
+/// keys), and a plain-TCP client cannot connect to the TLS endpoint at all.
+#[test]
+fn tls_access_control() {
+    let _g = heavy_lock();
+    let dir = TempDir::new("secure-tls");
+    let mut r = start_hover8(&dir, "", 100.0, false, &["--tls"], &[]);
+    r.wait_processes(10, Duration::from_secs(30));
+    r.wait_stepping(Duration::from_secs(30));
+    let info = read_run_info(&r.out);
+    assert!(info.zenoh.starts_with("tls/127.0.0.1:"), "{}", info.zenoh);
+    let tls = r.out.join("tls");
+    for id in ["world", "leader", "launcher", "router", "uav3", "uav5"] {
+        use std::os::unix::fs::PermissionsExt as _;
+        let key = tls.join(format!("{id}.key"));
+        let mode = std::fs::metadata(&key)
+            .unwrap_or_else(|e| panic!("{}: {e}", key.display()))
+            .permissions()
+            .mode();
+        assert_eq!(
+            mode & 0o077,
+            0,
+            "{} is readable by its owner only",
+            key.display()
+        );
+        assert!(tls.join(format!("{id}.pem")).is_file());
+    }
+    assert!(
+        !r.out.join("secure-dictionary.txt").exists(),
+        "no passwords in a TLS run"
+    );
+    let dir_arg = tls.display().to_string();
+    let as5 = vec![
+        "--tls-dir".to_string(),
+        dir_arg.clone(),
+        "--tls-as".into(),
+        "uav5".into(),
+    ];
+    let ca_only = vec!["--tls-dir".to_string(), dir_arg.clone()];
+    let plain_ep = info.zenoh.replacen("tls/", "tcp/", 1);
+    let (a, b, b_own, c3, c5, d) = std::thread::scope(|s| {
+        let (info, as5, ca_only, plain_ep) = (&info, &as5, &ca_only, &plain_ep);
+        let ep = &info.zenoh;
+        let a = s.spawn(move || inject_with(info, ep, "uav3", 2, "spoof", 20, 2.0, ca_only));
+        let b = s.spawn(move || inject_with(info, ep, "uav3", 2, "spoof", 20, 2.0, as5));
+        let b_own = s.spawn(move || inject_with(info, ep, "uav5", 4, "spoof", 20, 2.0, as5));
+        let c3 = s.spawn(move || inject_with(info, ep, "uav3", 2, "eavesdrop", 0, 1.5, as5));
+        let c5 = s.spawn(move || inject_with(info, ep, "uav5", 4, "eavesdrop", 0, 1.5, as5));
+        let d = s.spawn(move || inject_with(info, plain_ep, "uav3", 2, "spoof", 20, 2.0, &[]));
+        let j = |h: std::thread::ScopedJoinHandle<'_, Out>| h.join().expect("inject thread");
+        (j(a), j(b), j(b_own), j(c3), j(c5), j(d))
+    });
+    for (what, o) in [
+        ("no certificate", &a),
+        ("uav5 -> cmd/uav3", &b),
+        ("uav5 -> cmd/uav5", &b_own),
+        ("uav5 reads state/uav3", &c3),
+        ("uav5 reads state/uav5", &c5),
+        ("plain TCP", &d),
+    ] {
+        assert_eq!(o.code, Some(0), "inject ({what}): {}", o.describe());
+        println!(
+            "inject ({what}): {}",
+            o.stdout.lines().last().unwrap_or("<nothing>")
+        );
+    }
+    assert!(
+        r.launcher_running(),
+        "the run ended before the injections were done: the test would prove nothing"
+    );
+    let o = r.finish(Duration::from_secs(90));
+    assert!(!o.timed_out, "{}", o.describe());
+    assert!(matches!(o.code, Some(0) | Some(1)), "{}", o.describe());
+    let ev = read_events(&r.out);
+    let all = || format!("{}\n{}", show_events(&ev), o.describe());
+    assert!(
+        a.stdout.contains("connect_refused"),
+        "a client with no certificate is refused: {}",
+        a.describe()
+    );
+    assert!(
+        d.stdout.contains("connect_refused"),
+        "a plain-TCP client cannot connect to the TLS endpoint: {}",
+        d.describe()
+    );
+    assert_eq!(inject_count(&b, "sent"), Some(20), "{}", b.describe());
+    assert_eq!(
+        count(&ev, "command_rejected", "uav3"),
+        0,
+        "nothing uav5 sent on cmd/uav3 reached the world:\n{}",
+        all()
+    );
+    assert_eq!(
+        inject_count(&b_own, "sent"),
+        Some(20),
+        "{}",
+        b_own.describe()
+    );
+    assert_eq!(
+        count(&ev, "command_rejected", "uav5 not_from_agent"),
+        20,
+        "uav5's certificate works on cmd/uav5 (the world rejects 20 untagged commands):\n{}",
+        all()
+    );
+    assert_eq!(
+        inject_count(&c3, "received"),
+        Some(0),
+        "uav5 read state/uav3: {}",
+        c3.describe()
+    );
+    assert!(
+        inject_count(&c5, "received").unwrap_or(0) > 0,
+        "uav5 reads its own state with its certificate: {}",
+        c5.describe()
+    );
+    let s = read_summary(&r.out);
+    assert_eq!(metric(&s, "agents_alive"), 8.0, "{}", all());
     assert_eq!(metric(&s, "commands_rejected"), 0.0, "{}", all());
     assert_stays_in_formation(&r.out, "uav3", 10.0);
 }

@@ -11,7 +11,7 @@
 
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use skein_core::bus::{Bus, BusConfig, Pub, WorldSignal};
 use skein_core::keys::Keys;
@@ -114,6 +114,8 @@ pub struct AgentArgs {
     pub key: Option<skein_core::auth::AgentKey>,
     /// Fault injection: send a NaN command at this tick.
     pub nan_at: Option<u64>,
+    /// How long to wait for a lost world to return before exiting (zero: exit at once).
+    pub rejoin: Duration,
 }
 
 struct Loop {
@@ -146,7 +148,8 @@ struct Loop {
 
 /// What wakes the agent's main thread.
 enum Wake {
-    Exit(AgentExit),
+    /// The world's liveliness or end message.
+    World(WorldSignal),
     /// The tick reached the next change of the share subscriptions.
     Resub(u64),
 }
@@ -367,19 +370,10 @@ pub fn run_with(args: AgentArgs, flight: Box<dyn Flight>) -> Result<AgentExit, S
             }
         })?);
     }
-    let (seen_tx, seen_rx) = mpsc::channel::<()>();
     {
         let tx = tx.clone();
-        subs.extend(bus.follow_world(&keys, move |s| match s {
-            WorldSignal::Up => {
-                let _ = seen_tx.send(());
-            }
-            WorldSignal::Ended => {
-                let _ = tx.send(Wake::Exit(AgentExit::Finished));
-            }
-            WorldSignal::Lost => {
-                let _ = tx.send(Wake::Exit(AgentExit::WorldLost));
-            }
+        subs.extend(bus.follow_world(&keys, move |s| {
+            let _ = tx.send(Wake::World(s));
         })?);
     }
     // Link watch: report dropped and restored in-neighbour edges (and a lost leader) to the
@@ -436,37 +430,63 @@ pub fn run_with(args: AgentArgs, flight: Box<dyn Flight>) -> Result<AgentExit, S
     let _token = bus.token(keys.alive("agent", &args.id))?;
     tracing::info!(id = %args.id, index, neighbours = ?nbrs, pinned, "agent up");
 
-    let startup = Duration::from_secs_f64(scn.raw.time.startup_timeout);
-    let exit = match seen_rx.recv_timeout(startup) {
-        Ok(()) => loop {
-            // Topology schedule: re-subscribe here, outside the zenoh callbacks.
-            match rx.recv() {
-                Ok(Wake::Exit(e)) => break e,
+    let startup = Instant::now() + Duration::from_secs_f64(scn.raw.time.startup_timeout);
+    // Across hosts the world's token also vanishes when a router between us dies: with a
+    // rejoin window the agent waits for it to come back instead of exiting.
+    let (mut up, mut lost_since) = (false, None::<Instant>);
+    let exit = loop {
+        let deadline = if up {
+            lost_since.map(|t| t + args.rejoin)
+        } else {
+            Some(startup)
+        };
+        let wake = match deadline {
+            Some(d) => match rx.recv_timeout(d.saturating_duration_since(Instant::now())) {
+                Ok(w) => w,
+                Err(mpsc::RecvTimeoutError::Timeout) if !up => break AgentExit::NoWorld,
                 Err(_) => break AgentExit::WorldLost,
-                Ok(Wake::Resub(k)) => {
-                    let (phase, since) = state.lock().unwrap_or_else(|p| p.into_inner()).phase_seen;
-                    let (want, next) = plan.want(k, phase, since);
-                    if !via_world {
-                        // Outside the lock: declaring a subscriber may run callbacks.
-                        match apply_plan(&want, &mut share_subs) {
-                            Ok(true) => {
-                                tracing::info!(id = %args.id, tick = k, phase, subs = ?want, "share subscriptions changed")
-                            }
-                            Ok(false) => {}
-                            Err(e) => tracing::error!(id = %args.id, "re-subscribing failed: {e}"),
-                        }
-                    }
-                    let mut l = state.lock().unwrap_or_else(|p| p.into_inner());
-                    // Already past `next` (or the phase changed meanwhile): redo on the next tick.
-                    l.resub_at = if l.phase_seen != (phase, since) {
-                        k
-                    } else {
-                        next.max(k + 1)
-                    };
+            },
+            None => match rx.recv() {
+                Ok(w) => w,
+                Err(_) => break AgentExit::WorldLost,
+            },
+        };
+        match wake {
+            Wake::World(WorldSignal::Up) => {
+                up = true;
+                if let Some(t) = lost_since.take() {
+                    tracing::info!(id = %args.id, after_ms = t.elapsed().as_millis() as u64, "world back; rejoining");
                 }
             }
-        },
-        Err(_) => AgentExit::NoWorld,
+            Wake::World(WorldSignal::Ended) => break AgentExit::Finished,
+            Wake::World(WorldSignal::Lost) if args.rejoin.is_zero() => break AgentExit::WorldLost,
+            Wake::World(WorldSignal::Lost) => {
+                tracing::warn!(id = %args.id, rejoin_s = args.rejoin.as_secs_f64(), "world lost; waiting for it to return");
+                lost_since.get_or_insert_with(Instant::now);
+            }
+            Wake::Resub(k) => {
+                up = true;
+                let (phase, since) = state.lock().unwrap_or_else(|p| p.into_inner()).phase_seen;
+                let (want, next) = plan.want(k, phase, since);
+                if !via_world {
+                    // Outside the lock: declaring a subscriber may run callbacks.
+                    match apply_plan(&want, &mut share_subs) {
+                        Ok(true) => {
+                            tracing::info!(id = %args.id, tick = k, phase, subs = ?want, "share subscriptions changed")
+                        }
+                        Ok(false) => {}
+                        Err(e) => tracing::error!(id = %args.id, "re-subscribing failed: {e}"),
+                    }
+                }
+                let mut l = state.lock().unwrap_or_else(|p| p.into_inner());
+                // Already past `next` (or the phase changed meanwhile): redo on the next tick.
+                l.resub_at = if l.phase_seen != (phase, since) {
+                    k
+                } else {
+                    next.max(k + 1)
+                };
+            }
+        }
     };
     let (ticks, dropped) = {
         let mut l = state.lock().unwrap_or_else(|p| p.into_inner());

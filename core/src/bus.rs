@@ -33,11 +33,23 @@ pub struct BusConfig {
     pub lowlatency: bool,
     /// User name and password for zenoh's usrpwd authentication.
     pub credentials: Option<(String, String)>,
-    /// Router side of `--secure`: the `user:password` dictionary and the access-control
-    /// JSON5 object (see [`acl_json5`]).
-    pub secure_router: Option<(std::path::PathBuf, String)>,
+    /// Router side of `--secure`: the `user:password` dictionary.
+    pub dictionary: Option<std::path::PathBuf>,
+    /// Router side of `--secure`: the access-control JSON5 object (see [`acl_json5`]).
+    pub acl: Option<String>,
     /// Give up connecting after this long, ms (`None`: keep retrying).
     pub connect_timeout_ms: Option<u64>,
+    /// Mutual TLS on `tls/` endpoints: this process's certificate and the run's CA.
+    pub tls: Option<TlsFiles>,
+}
+
+/// A process's TLS material (PEM files): the run's CA, and its own certificate, whose common
+/// name is its id (`world`, `leader`, `uav3`, `router`), and private key.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TlsFiles {
+    pub ca: std::path::PathBuf,
+    pub cert: std::path::PathBuf,
+    pub key: std::path::PathBuf,
 }
 
 impl BusConfig {
@@ -49,8 +61,10 @@ impl BusConfig {
             connect: vec![endpoint.to_string()],
             lowlatency,
             credentials: None,
-            secure_router: None,
+            dictionary: None,
+            acl: None,
             connect_timeout_ms: None,
+            tls: None,
         }
     }
     /// A router listening on `endpoint`.
@@ -61,8 +75,10 @@ impl BusConfig {
             connect: vec![],
             lowlatency,
             credentials: None,
-            secure_router: None,
+            dictionary: None,
+            acl: None,
             connect_timeout_ms: None,
+            tls: None,
         }
     }
 
@@ -85,8 +101,8 @@ impl BusConfig {
         } else {
             ""
         };
-        let auth = match (&self.credentials, &self.secure_router) {
-            (_, Some((dict, _))) => format!(
+        let auth = match (&self.credentials, &self.dictionary) {
+            (_, Some(dict)) => format!(
                 "auth: {{ usrpwd: {{ user: null, password: null, dictionary_file: {:?} }} }},",
                 dict.display().to_string()
             ),
@@ -95,23 +111,56 @@ impl BusConfig {
             ),
             (None, None) => String::new(),
         };
-        let acl = match &self.secure_router {
-            Some((_, acl)) => format!("access_control: {acl},"),
+        // Both sides present a certificate and check the other's against the run's CA; the
+        // name in it is not checked against the address (hosts are IPs the CA never saw):
+        // identity is the common name, which access control keys on.
+        let tls = match &self.tls {
+            Some(t) => {
+                let ca = t.ca.display().to_string();
+                // No certificate of its own (only tests' rogues): the CA alone.
+                let own = if t.cert.as_os_str().is_empty() {
+                    String::new()
+                } else {
+                    let (cert, key) = (t.cert.display().to_string(), t.key.display().to_string());
+                    format!(
+                        "listen_private_key: {key:?}, listen_certificate: {cert:?}, \
+                         connect_private_key: {key:?}, connect_certificate: {cert:?},"
+                    )
+                };
+                format!(
+                    "link: {{ tls: {{ root_ca_certificate: {ca:?}, {own} enable_mtls: true, \
+                     verify_name_on_connect: false }} }},"
+                )
+            }
+            None => String::new(),
+        };
+        let acl = match &self.acl {
+            Some(acl) => format!("access_control: {acl},"),
             None => String::new(),
         };
         format!(
             "{{ mode: {mode:?},
                listen: {{ endpoints: [{}] }},
-               connect: {{ endpoints: [{}], timeout_ms: {}, exit_on_failure: true }},
+               connect: {{ endpoints: [{}], timeout_ms: {}, exit_on_failure: {}, {RETRY} }},
                scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
                {acl}
-               transport: {{ {transport} {auth} }} }}",
+               transport: {{ {transport} {auth} {tls} }} }}",
             list(&self.listen),
             list(&self.connect),
             self.connect_timeout_ms.map_or(-1, |t| t as i64),
+            // A router serves its own side while it retries the others in the background; a
+            // client waits for its router.
+            self.role != Role::Router,
+            RETRY = RECONNECT,
         )
     }
 }
+
+/// How fast a process retries a lost (or not yet up) router: from 100 ms, doubling, at most
+/// 500 ms apart, so a router back after an outage is rejoined within about half a second
+/// (zenoh's default backs off to 4 s).
+const RECONNECT: &str =
+    "retry: { period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2.0 }";
 
 fn bus_err(e: impl std::fmt::Display) -> SkeinError {
     SkeinError::Bus(e.to_string())
@@ -121,6 +170,7 @@ fn bus_err(e: impl std::fmt::Display) -> SkeinError {
 #[derive(Clone)]
 pub struct Bus {
     session: zenoh::Session,
+    client: bool,
 }
 
 /// A publisher with its own encode buffer.
@@ -154,20 +204,24 @@ pub struct Token {
 pub const COMPACT_RUNTIME: &str = "(rx: (worker_threads: 1), tx: (handover: rx), \
     app: (handover: rx), net: (handover: rx), acc: (handover: rx))";
 
-/// [`COMPACT_RUNTIME`] for `--secure` runs: with tx and app handed over to rx, zenoh's usrpwd
-/// handshake never completes (the clients time out), so only net joins the one rx worker.
-pub const COMPACT_SECURE_RUNTIME: &str = "(rx: (worker_threads: 1), net: (handover: rx))";
+/// [`COMPACT_RUNTIME`] for sessions whose transport queues what it sends (no `--lowlatency`:
+/// `--secure`, TLS, several hosts, `skein router`): tx and app keep threads of their own. With
+/// them handed over to rx, a blocking put from a subscriber callback waits on the very thread
+/// that drains the queue (zenoh closes the link after 5 s), and zenoh's usrpwd handshake never
+/// completes. Only net joins the one rx worker.
+pub const QUEUED_RUNTIME: &str = "(rx: (worker_threads: 1), net: (handover: rx))";
 
-/// Give zenoh [`COMPACT_RUNTIME`] (or [`COMPACT_SECURE_RUNTIME`]) unless the user set
-/// `ZENOH_RUNTIME`. Call it first thing in `main`, before any thread exists: it sets an
-/// environment variable, which children inherit, and zenoh builds its pools lazily, from that
-/// variable, at the first session.
-pub fn init_runtime(secure: bool) {
+/// Give zenoh [`COMPACT_RUNTIME`] when every session of the process is low-latency (no
+/// transmission queue), else [`QUEUED_RUNTIME`], unless the user set `ZENOH_RUNTIME`. Call it
+/// first thing in `main`, before any thread exists: it sets an environment variable, which
+/// children inherit, and zenoh builds its pools lazily, from that variable, at the first
+/// session.
+pub fn init_runtime(lowlatency: bool) {
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
-        let v = if secure {
-            COMPACT_SECURE_RUNTIME
-        } else {
+        let v = if lowlatency {
             COMPACT_RUNTIME
+        } else {
+            QUEUED_RUNTIME
         };
         std::env::set_var("ZENOH_RUNTIME", v);
     }
@@ -181,7 +235,10 @@ impl Bus {
         }
         let config = zenoh::Config::from_json5(&extra.json5()).map_err(bus_err)?;
         let session = zenoh::open(config).wait().map_err(bus_err)?;
-        Ok(Self { session })
+        Ok(Self {
+            session,
+            client: cfg.role == Role::Client,
+        })
     }
 
     /// Express, reliable, blocking-congestion publisher: lockstep never loses a message to
@@ -192,6 +249,22 @@ impl Bus {
             .declare_publisher(key)
             .express(true)
             .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(bus_err)?;
+        Ok(Pub {
+            inner,
+            buf: vec![0; MAX_MSG].into_boxed_slice(),
+        })
+    }
+
+    /// A batched publisher that drops on congestion (bulk or hostile traffic: `skein inject`'s
+    /// flood), never used for the run's own messages.
+    pub fn bulk_publisher(&self, key: String) -> Result<Pub, SkeinError> {
+        let inner = self
+            .session
+            .declare_publisher(key)
+            .express(false)
+            .congestion_control(CongestionControl::Drop)
             .wait()
             .map_err(bus_err)?;
         Ok(Pub {
@@ -268,6 +341,18 @@ impl Bus {
         Ok(Sub { _inner: inner })
     }
 
+    /// Whether this session reaches the zenoh network: a client has a router, a router or
+    /// peer is the network. The world asks it when everyone vanishes at once, to tell its own
+    /// link's loss from theirs.
+    pub fn linked(&self) -> bool {
+        !self.client || self.session.info().routers_zid().wait().next().is_some()
+    }
+
+    /// A client of a router (not the router itself).
+    pub fn is_client(&self) -> bool {
+        self.client
+    }
+
     pub fn close(&self) {
         let _ = self.session.close().wait();
     }
@@ -299,6 +384,14 @@ impl Pub {
     }
 }
 
+/// What identifies a process to access control: its zenoh user name (`--secure`) or its TLS
+/// certificate's common name (`--secure --tls`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Subject {
+    Username,
+    CertCommonName,
+}
+
 /// One process's grants for `--secure`: which keys it may publish and subscribe to.
 pub struct Grant {
     pub user: String,
@@ -308,7 +401,7 @@ pub struct Grant {
 
 /// Zenoh access control for a run: deny by default; each user may put only on its own keys
 /// and receive only what it is granted; liveliness is open within the run's namespace.
-pub fn acl_json5(run_root: &str, grants: &[Grant]) -> String {
+pub fn acl_json5(run_root: &str, grants: &[Grant], subject: Subject) -> String {
     let q = |v: &[String]| {
         v.iter()
             .map(|k| format!("{k:?}"))
@@ -338,7 +431,11 @@ pub fn acl_json5(run_root: &str, grants: &[Grant]) -> String {
             "{{ id: \"decl{k}\", messages: [\"declare_subscriber\"], flows: [\"egress\"], permission: \"allow\", key_exprs: [{}] }}",
             q(&g.publish)
         ));
-        subjects.push(format!("{{ id: \"s{k}\", usernames: [{:?}] }}", g.user));
+        let by = match subject {
+            Subject::Username => "usernames",
+            Subject::CertCommonName => "cert_common_names",
+        };
+        subjects.push(format!("{{ id: \"s{k}\", {by}: [{:?}] }}", g.user));
         policies.push(format!(
             "{{ id: \"p{k}\", rules: [\"liveliness\", \"pub{k}\", \"sub{k}\", \"recv{k}\", \"decl{k}\"], subjects: [\"s{k}\"] }}"
         ));

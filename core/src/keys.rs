@@ -12,6 +12,10 @@ impl Keys {
             root: format!("skein/{run_id}"),
         }
     }
+    /// Every key of the run (what a router between hosts forwards).
+    pub fn all(&self) -> String {
+        format!("{}/**", self.root)
+    }
     /// World → agent sensed state.
     pub fn state(&self, id: &str) -> String {
         format!("{}/state/{id}", self.root)

@@ -3,7 +3,9 @@
 
 use toml_edit::{ImDocument, Item, Value};
 
-/// Line of `path` in `src`, or of the nearest existing ancestor. `None` for an unparsable file.
+/// Line of `path` in `src`, or of the nearest existing ancestor, or line 1 when not even its
+/// top-level table is in the file (a missing field is the whole file's). `None` for an
+/// unparsable file.
 pub fn line_of(src: &str, path: &str) -> Option<usize> {
     let doc = ImDocument::parse(src).ok()?;
     let mut best: Option<std::ops::Range<usize>> = None;
@@ -32,7 +34,7 @@ pub fn line_of(src: &str, path: &str) -> Option<usize> {
         }
         node = n;
     }
-    best.map(|s| offset_to_line(src, s.start))
+    Some(best.map_or(1, |s| offset_to_line(src, s.start)))
 }
 
 #[derive(Clone, Copy)]

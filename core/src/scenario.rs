@@ -862,13 +862,21 @@ impl TerrainGrid {
     /// Read and validate a height-field file; errors name the file, line and field.
     pub fn load(path: &Path) -> Result<Self, FileError> {
         let src = crate::locate::read_source(path)?;
-        let g: Self = toml::from_str(&src).map_err(|e| toml_error(path, &src, &e))?;
+        Self::parse(&src, path)
+    }
+
+    /// [`TerrainGrid::load`] of `src` as if read from `path`.
+    pub fn parse(src: &str, path: &Path) -> Result<Self, FileError> {
+        let g: Self = toml::from_str(src).map_err(|e| toml_error(path, src, &e))?;
         let err = |field: &str, message: String| FileError {
             file: path.to_path_buf(),
-            line: line_of(&src, field),
+            line: line_of(src, field),
             field: field.to_string(),
             message,
         };
+        if let Some(k) = g.origin.iter().position(|v| !v.is_finite()) {
+            return Err(err("origin", format!("origin[{k}] is not finite")));
+        }
         if !(g.spacing.is_finite() && g.spacing > 0.0) {
             return Err(err("spacing", format!("must be > 0, got {}", g.spacing)));
         }

@@ -25,13 +25,19 @@ impl ScenarioFile {
     /// Load a file of the one schema: an `[analysis]` section makes it an analysis.
     pub fn load(path: &Path) -> Result<Self, FileError> {
         let src = crate::locate::read_source(path)?;
+        Self::parse(&src, path)
+    }
+
+    /// [`ScenarioFile::load`] of `src` as if read from `path` (which relative references
+    /// resolve against).
+    pub fn parse(src: &str, path: &Path) -> Result<Self, FileError> {
         let is_analysis = src
             .parse::<toml::Table>()
             .is_ok_and(|t| t.contains_key("analysis"));
         Ok(if is_analysis {
-            Self::Analysis(Analysis::parse(&src, path)?)
+            Self::Analysis(Analysis::parse(src, path)?)
         } else {
-            Self::Run(Box::new(Scenario::parse(&src, path)?))
+            Self::Run(Box::new(Scenario::parse(src, path)?))
         })
     }
 }

@@ -3,7 +3,7 @@
 
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use skein_core::bus::{Bus, BusConfig, WorldSignal};
 use skein_core::keys::Keys;
@@ -24,6 +24,8 @@ pub struct LeaderArgs {
     pub scenario: Scenario,
     pub run_id: String,
     pub bus: BusConfig,
+    /// How long to wait for a lost world to return before exiting (zero: exit at once).
+    pub rejoin: Duration,
 }
 
 pub fn run(args: LeaderArgs) -> Result<LeaderExit, SkeinError> {
@@ -31,7 +33,7 @@ pub fn run(args: LeaderArgs) -> Result<LeaderExit, SkeinError> {
     let bus = Bus::open(&args.bus)?;
     let core = LeaderCore::new(&args.scenario);
     let publisher = Arc::new(Mutex::new(bus.publisher(keys.leader())?));
-    let (tx, rx) = mpsc::channel::<LeaderExit>();
+    let (tx, rx) = mpsc::channel::<WorldSignal>();
     let mut subs = Vec::new();
     {
         let p = publisher.clone();
@@ -46,24 +48,45 @@ pub fn run(args: LeaderArgs) -> Result<LeaderExit, SkeinError> {
             }
         })?);
     }
-    let (seen_tx, seen_rx) = mpsc::channel::<()>();
-    subs.extend(bus.follow_world(&keys, move |s| match s {
-        WorldSignal::Up => {
-            let _ = seen_tx.send(());
-        }
-        WorldSignal::Ended => {
-            let _ = tx.send(LeaderExit::Finished);
-        }
-        WorldSignal::Lost => {
-            let _ = tx.send(LeaderExit::WorldLost);
-        }
+    subs.extend(bus.follow_world(&keys, move |s| {
+        let _ = tx.send(s);
     })?);
     let _token = bus.token(keys.alive("leader", "leader"))?;
     tracing::info!("leader up");
-    let startup = Duration::from_secs_f64(args.scenario.raw.time.startup_timeout);
-    let exit = match seen_rx.recv_timeout(startup) {
-        Ok(()) => rx.recv().unwrap_or(LeaderExit::WorldLost),
-        Err(_) => LeaderExit::NoWorld,
+    let startup = Instant::now() + Duration::from_secs_f64(args.scenario.raw.time.startup_timeout);
+    // As an agent does: a router outage between us looks like the world's loss.
+    let (mut up, mut lost_since) = (false, None::<Instant>);
+    let exit = loop {
+        let deadline = if up {
+            lost_since.map(|t| t + args.rejoin)
+        } else {
+            Some(startup)
+        };
+        let signal = match deadline {
+            Some(d) => match rx.recv_timeout(d.saturating_duration_since(Instant::now())) {
+                Ok(s) => s,
+                Err(mpsc::RecvTimeoutError::Timeout) if !up => break LeaderExit::NoWorld,
+                Err(_) => break LeaderExit::WorldLost,
+            },
+            None => match rx.recv() {
+                Ok(s) => s,
+                Err(_) => break LeaderExit::WorldLost,
+            },
+        };
+        match signal {
+            WorldSignal::Up => {
+                up = true;
+                if lost_since.take().is_some() {
+                    tracing::info!("world back; rejoining");
+                }
+            }
+            WorldSignal::Ended => break LeaderExit::Finished,
+            WorldSignal::Lost if args.rejoin.is_zero() => break LeaderExit::WorldLost,
+            WorldSignal::Lost => {
+                tracing::warn!("world lost; waiting for it to return");
+                lost_since.get_or_insert_with(Instant::now);
+            }
+        }
     };
     skein_core::bus::shutdown((subs, publisher, _token), bus, Duration::from_secs(2));
     Ok(exit)

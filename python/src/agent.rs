@@ -32,6 +32,9 @@ struct RunFile {
     realtime: bool,
     #[serde(default)]
     secure: bool,
+    /// `--tls` runs: the folder of the run's CA and its certificates.
+    #[serde(default)]
+    tls_dir: Option<PathBuf>,
 }
 
 /// An external agent's zenoh credentials in a `--secure` run (`external/<id>.toml`).
@@ -157,7 +160,14 @@ pub fn run_agent(
         ExternalFlight::new(&scn, index, kind).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let mut bus = BusConfig::client(&run.zenoh, run.lowlatency);
     let cred = run_dir.join("external").join(format!("{id}.toml"));
-    if run.secure {
+    if let Some(dir) = &run.tls_dir {
+        // Mutual TLS: this agent's certificate is its identity.
+        bus.tls = Some(skein_core::bus::TlsFiles {
+            ca: dir.join("ca.pem"),
+            cert: dir.join(format!("{id}.pem")),
+            key: dir.join(format!("{id}.key")),
+        });
+    } else if run.secure {
         if !cred.exists() {
             return Err(PyValueError::new_err(format!(
                 "{}: a --secure run, and no zenoh user for {id}: was it started with --external {id}?",
@@ -196,6 +206,8 @@ pub fn run_agent(
         realtime,
         key,
         nan_at: None,
+        // Launched beside the world on one machine: its loss is final.
+        rejoin: std::time::Duration::ZERO,
     };
     let exit = py
         .detach(|| skein_agent::process::run_with(args, flight))

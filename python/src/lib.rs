@@ -536,9 +536,9 @@ impl VecWorld {
 
 #[pymodule]
 fn _skein(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    // A Python agent's zenoh gets a Rust agent's thread pools (the secure form: it may join
-    // a --secure run).
-    skein_core::bus::init_runtime(true);
+    // A Python agent's zenoh gets a Rust agent's thread pools, the queued form: it may join a
+    // --secure or --tls run.
+    skein_core::bus::init_runtime(false);
     m.add_class::<World>()?;
     m.add_class::<VecWorld>()?;
     m.add_function(wrap_pyfunction!(agent::run_agent, m)?)?;

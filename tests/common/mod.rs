@@ -458,13 +458,41 @@ pub fn inject(
     seconds: f64,
     creds: Option<(&str, &str)>,
 ) -> Out {
+    let mut extra: Vec<String> = Vec::new();
+    if let Some((u, p)) = creds {
+        extra.extend(["--user".into(), u.into(), "--password".into(), p.into()]);
+    }
+    inject_with(
+        info,
+        &info.zenoh,
+        target,
+        index,
+        kind,
+        count,
+        seconds,
+        &extra,
+    )
+}
+
+/// [`inject`] on `endpoint` with more flags (`--tls-dir`, `--tls-as`).
+#[allow(clippy::too_many_arguments)]
+pub fn inject_with(
+    info: &RunInfo,
+    endpoint: &str,
+    target: &str,
+    index: u16,
+    kind: &str,
+    count: u32,
+    seconds: f64,
+    extra: &[String],
+) -> Out {
     let idx = index.to_string();
     let cnt = count.to_string();
     let secs = seconds.to_string();
     let mut args = vec![
         "inject",
         "--zenoh-connect",
-        &info.zenoh,
+        endpoint,
         "--run-id",
         &info.run_id,
         "--target",
@@ -481,9 +509,7 @@ pub fn inject(
     if info.lowlatency {
         args.push("--lowlatency");
     }
-    if let Some((u, p)) = creds {
-        args.extend(["--user", u, "--password", p]);
-    }
+    args.extend(extra.iter().map(String::as_str));
     run(&args, Duration::from_secs_f64(seconds + 20.0))
 }
 

@@ -482,6 +482,7 @@ impl Outputs {
                 c.commands_unauthenticated as f64,
             ),
             ("messages_dropped".into(), c.messages_dropped as f64),
+            ("leader_silent_ticks".into(), c.leader_silent as f64),
             ("late_commands".into(), c.late_commands as f64),
             ("physics_diverged".into(), c.physics_diverged as f64),
             ("shares_lost".into(), world.links.lost as f64),

@@ -7,7 +7,7 @@
 
 use std::collections::HashMap;
 use std::path::PathBuf;
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
 use crate::droplog::DropLog;
 use std::time::{Duration, Instant};
@@ -36,6 +36,8 @@ pub struct WorldArgs {
     pub viz: VizConfig,
     /// Per-agent command keys (index order); commands whose tag fails are ignored.
     pub keys: Option<Vec<skein_core::auth::AgentKey>>,
+    /// How long to hold time for a lost router of the world's own before ending the run.
+    pub link_timeout: Duration,
 }
 
 /// Shared between zenoh callbacks and the world's main thread.
@@ -292,8 +294,13 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
     let agent_timeout = Duration::from_secs_f64(scn.raw.time.agent_timeout);
     let dt = scn.raw.time.control_dt;
     let pace = args.realtime.map(|f| Duration::from_secs_f64(dt / f));
-    let run_start = Instant::now();
+    let mut run_start = Instant::now();
     let mut last_wall = Instant::now();
+    let link = Link {
+        bus: bus.clone(),
+        timeout: args.link_timeout,
+        rejoin: startup,
+    };
 
     while !world.done() {
         let k = world.tick;
@@ -301,10 +308,13 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         let leader = {
             let (m, cv) = &*inbox;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
-            let deadline = Instant::now() + agent_timeout;
+            // Lockstep waits for the leader; real time waits at most half a tick, which keeps
+            // pace and gives the leader (one tick ahead, so normally already here) precedence
+            // over a backlog of other traffic.
+            let deadline = Instant::now() + pace.map_or(agent_timeout, |p| p / 2);
             let slot = (k % 4) as usize;
             let have = |b: &Inbox| b.leader[slot].is_some_and(|l| l.tick == k);
-            while pace.is_none() && !have(&b) && b.leader_alive {
+            while !have(&b) && b.leader_alive {
                 let left = deadline.saturating_duration_since(Instant::now());
                 if left.is_zero() {
                     break;
@@ -314,11 +324,16 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
                     .unwrap_or_else(|p| p.into_inner())
                     .0;
             }
+            let (g, held) = hold_for_link(b, cv, &link, &mut world, &mut out, &mut clock_pub)?;
+            b = g;
+            run_start += held;
             apply_changes(&mut b, &mut world, &mut out, &mut drops);
             b.leader[slot].take().filter(|l| l.tick == k)
         };
         if leader.is_none() && k > 0 && world.leader_state().is_some_and(|l| l.tick + 1 == k) {
-            out.events.write(world.t(), "leader_silent");
+            // In aggregate, like refused traffic: a starved leader must not fill the log.
+            world.counters.leader_silent += 1;
+            drops.add(&mut out.events, world.t(), "leader_silent", 1);
         }
         world.begin_tick(leader);
 
@@ -381,6 +396,9 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             }
             b.got = AgentSet::default();
             b.tick = k + 1;
+            let (g, held) = hold_for_link(b, cv, &link, &mut world, &mut out, &mut clock_pub)?;
+            b = g;
+            run_start += held;
             apply_changes(&mut b, &mut world, &mut out, &mut drops);
         }
         for (i, c) in cmds.iter().enumerate() {
@@ -413,6 +431,114 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
     let parts = (subs, state_pubs, clock_pub, end_pub, _token);
     skein_core::bus::shutdown(parts, bus, Duration::from_secs(2));
     Ok(pass)
+}
+
+/// The world's own zenoh link, for [`hold_for_link`].
+struct Link {
+    bus: Bus,
+    /// How long to wait for the router to come back.
+    timeout: Duration,
+    /// Then, how long to wait for the processes that vanished with it to rejoin.
+    rejoin: Duration,
+}
+
+/// When processes vanish because the world's own router did (a client with no router left),
+/// hold time: log `link_lost`, wait for the router, then for everyone who was up to rejoin,
+/// and log `link_restored`. Their vanishing is then not an `agent_lost`. After
+/// `link.timeout` without a router the run ends with an error, its outputs written. Returns
+/// the guard and how long time was held (real-time pacing shifts by it).
+fn hold_for_link<'a>(
+    mut b: MutexGuard<'a, Inbox>,
+    cv: &Condvar,
+    link: &Link,
+    world: &mut WorldCore,
+    out: &mut Outputs,
+    clock_pub: &mut Pub,
+) -> Result<(MutexGuard<'a, Inbox>, Duration), SkeinError> {
+    let lost = b.changes.iter().any(|c| !c.1) || b.leader_changes.iter().any(|c| !c.0);
+    if !lost || !link.bus.is_client() {
+        return Ok((b, Duration::ZERO));
+    }
+    // Everyone gone at once may be our own router going: zenoh drops the tokens behind a
+    // closing link before it forgets the link, so look again for a moment.
+    let everyone_gone = !b.leader_alive && b.alive.iter().all(|a| !a);
+    let t_check = Instant::now();
+    while link.bus.linked() {
+        if !everyone_gone || t_check.elapsed() >= Duration::from_millis(300) {
+            return Ok((b, Duration::ZERO));
+        }
+        b = cv
+            .wait_timeout(b, Duration::from_millis(10))
+            .unwrap_or_else(|p| p.into_inner())
+            .0;
+    }
+    let t0 = Instant::now();
+    let was_up: Vec<bool> = (0..b.alive.len())
+        .map(|i| world.status[i] == AgentStatus::Alive)
+        .collect();
+    let leader_was_up = b.leader_changes.first().is_some_and(|c| !c.0) || b.leader_alive;
+    let first = b.changes.iter().map(|c| c.2).min().unwrap_or_else(wall_ms);
+    out.events.write_at(world.t(), first, "link_lost");
+    out.events.flush();
+    tracing::warn!(
+        timeout_s = link.timeout.as_secs_f64(),
+        "the world lost its zenoh router; holding time"
+    );
+    while !link.bus.linked() {
+        if t0.elapsed() >= link.timeout {
+            drop(b);
+            let msg = format!(
+                "the world's zenoh router was gone for {:.1} s (rejoin timeout)",
+                link.timeout.as_secs_f64()
+            );
+            out.events.write(world.t(), &format!("aborted {msg}"));
+            let _ = out.finish(world, &[]);
+            out.flush();
+            return Err(SkeinError::Other(msg));
+        }
+        b = cv
+            .wait_timeout(b, Duration::from_millis(20))
+            .unwrap_or_else(|p| p.into_inner())
+            .0;
+    }
+    let back = Instant::now();
+    let everyone = |b: &Inbox| {
+        (!leader_was_up || b.leader_alive) && (0..b.alive.len()).all(|i| !was_up[i] || b.alive[i])
+    };
+    while !everyone(&b) && back.elapsed() < link.rejoin {
+        b = cv
+            .wait_timeout(b, Duration::from_millis(20))
+            .unwrap_or_else(|p| p.into_inner())
+            .0;
+    }
+    // Whoever is back lost nothing: drop its down-and-up; the rest are lost as usual.
+    let b_ = &mut *b;
+    let alive = &b_.alive;
+    b_.changes.retain(|&(i, _, _)| !(was_up[i] && alive[i]));
+    for (i, &up) in was_up.iter().enumerate() {
+        if up && b_.alive[i] {
+            b_.expect.insert(i);
+            b_.hung.remove(i);
+        }
+    }
+    if leader_was_up && b_.leader_alive {
+        b_.leader_changes.clear();
+    }
+    let ms = t0.elapsed().as_millis();
+    out.events.write(
+        world.t(),
+        &format!(
+            "link_restored after_ms={ms} rejoined_ms={}",
+            back.elapsed().as_millis()
+        ),
+    );
+    tracing::info!(held_ms = ms as u64, "zenoh router back; resuming");
+    // The leader's answer to the clock may have been lost with the link.
+    let _ = clock_pub.send(&ClockMsg {
+        version: WIRE_VERSION,
+        want: b_.tick,
+    });
+    Ok((b, t0.elapsed()))
 }
 
 /// Apply liveliness changes and dropped-message counts at a tick boundary.

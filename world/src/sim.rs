@@ -50,6 +50,8 @@ pub struct Counters {
     /// Commands on an agent's key that did not come from it (wrong id or key tag).
     pub commands_unauthenticated: u64,
     pub messages_dropped: u64,
+    /// Ticks whose leader message had not arrived (the last one dead-reckoned).
+    pub leader_silent: u64,
     pub late_commands: u64,
     /// Vehicles whose integrated state stopped being finite (frozen where they were).
     pub physics_diverged: u64,
