@@ -1202,10 +1202,10 @@ impl Scenario {
         let dir = path.parent().unwrap_or(Path::new("."));
         let load_topo = |field: &str, rel: &Path| -> Result<Topology, FileError> {
             let p = dir.join(rel);
-            if !p.exists() {
+            if !p.is_file() {
                 return Err(err(
                     field,
-                    format!("topology file {} not found", p.display()),
+                    format!("topology file {} not found (or not a file)", p.display()),
                 ));
             }
             Topology::load(&p)
@@ -1849,10 +1849,10 @@ impl Scenario {
         let terrain = match &raw.world.terrain {
             Some(rel) => {
                 let p = dir.join(rel);
-                if !p.exists() {
+                if !p.is_file() {
                     return Err(err(
                         "world.terrain",
-                        format!("terrain file {} not found", p.display()),
+                        format!("terrain file {} not found (or not a file)", p.display()),
                     ));
                 }
                 Some(TerrainGrid::load(&p)?)

@@ -335,6 +335,12 @@ pub fn toml_error(path: &Path, src: &str, e: &toml::de::Error) -> FileError {
         .or_else(|| e.span().and_then(|s| key_before(src, s.start)))
         .or_else(|| line.and_then(|l| key_on_line(src, l)))
         .unwrap_or_else(|| "-".into());
+    // An empty key (`"" = 1`) is named as written.
+    let field = if field.is_empty() {
+        "\"\"".into()
+    } else {
+        field
+    };
     FileError {
         file: path.to_path_buf(),
         line,
