@@ -112,9 +112,9 @@ fn mixed_three_kinds_pass() {
 
 /// The cable team's vehicle is an ordinary agent: a scheduled kill is detected, a scheduled
 /// restart rejoins, and it recovers its slot with its payload (distributed, with the leader
-/// and a recording the real rerun CLI reads). Paced at 2× real time: in lockstep the world
-/// never waits for the restarted process, so its start-up time (longer on a loaded machine)
-/// would be held commands, many sim-seconds of them at the unpaced 14×.
+/// and a recording the real rerun CLI reads). Lockstep: the restarted process joined
+/// 50–60 ms of sim time after its restart (loaded machine, two busy loops beside it), so
+/// its start-up costs it little held command.
 #[test]
 fn cable_vehicle_killed_and_restarted() {
     let _g = heavy_lock();
@@ -137,8 +137,6 @@ fn cable_vehicle_killed_and_restarted() {
             "run",
             &p.display().to_string(),
             "--no-plots",
-            "--realtime",
-            "2",
             "--duration",
             "60",
             "--out",
@@ -163,11 +161,13 @@ fn cable_vehicle_killed_and_restarted() {
         joined, 2,
         "load joined at the start and after its restart:\n{ev}"
     );
-    // Back in its slot 19.5 s after the restart (the formation's 0.1 m bound is for the
-    // lockstep run; a paced run holds commands for a few ticks more).
+    // Back in its slot 19.5 s after the restart, within the formation's own 0.1 m bound
+    // (0.011 m measured). Lockstep, not paced: on a loaded 2-core machine a paced run starves
+    // flight software of CPU, and the slung-load vehicle, holding stale commands, flipped
+    // before the fault came (its cable's VI then diverged), which says nothing of a restart.
     let s = read_summary(&out);
     let e = s["metrics"]["final_formation_error"].as_float().unwrap();
-    assert!(e < 0.3, "recovered its slot: final formation error {e} m");
+    assert!(e < 0.1, "recovered its slot: final formation error {e} m");
     let (_, chunks, _) = common::rrd_stats(&out.join("recording.rrd"));
     assert!(chunks > 0, "recording.rrd: num_chunks = {chunks}");
 }

@@ -20,6 +20,9 @@ pub enum LeaderExit {
     NoWorld,
 }
 
+/// Ticks of preview after the asked one; the world keeps four (its ring of leader slots).
+pub const PREVIEW: u64 = 2;
+
 pub struct LeaderArgs {
     pub scenario: Scenario,
     pub run_id: String,
@@ -41,10 +44,14 @@ pub fn run(args: LeaderArgs) -> Result<LeaderExit, SkeinError> {
             let Ok(c) = decode::<ClockMsg>(bytes) else {
                 return;
             };
-            let msg = core.sample(c.want);
             let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
-            if let Err(e) = p.send(&msg) {
-                tracing::warn!("leader publish failed: {e}");
+            // The asked tick first, then a preview of the next ones: the trajectory is known
+            // ahead, so one late answer (a starved process, a flooded link) leaves the world
+            // the same sample already in hand instead of a silent tick.
+            for k in c.want..=c.want + PREVIEW {
+                if let Err(e) = p.send(&core.sample(k)) {
+                    tracing::warn!("leader publish failed: {e}");
+                }
             }
         })?);
     }

@@ -160,6 +160,9 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             let (m, cv) = &*ib;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
             match decode::<LeaderMsg>(bytes) {
+                // The ring holds ticks b.tick..b.tick+3 (the leader previews two ahead);
+                // an answer older than that is late and must not take a newer one's slot.
+                Ok(l) if l.tick < b.tick || l.tick >= b.tick + 4 => {}
                 Ok(l) => {
                     b.leader[(l.tick % 4) as usize] = Some(l);
                     if l.tick == b.tick {
@@ -308,13 +311,12 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
         let leader = {
             let (m, cv) = &*inbox;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
-            // Lockstep waits for the leader; real time waits at most half a tick, which keeps
-            // pace and gives the leader (one tick ahead, so normally already here) precedence
-            // over a backlog of other traffic.
-            let deadline = Instant::now() + pace.map_or(agent_timeout, |p| p / 2);
+            // Lockstep waits for the leader; real time does not (a wait would come out of the
+            // agents' time to answer): the leader's preview is normally already here.
+            let deadline = Instant::now() + agent_timeout;
             let slot = (k % 4) as usize;
             let have = |b: &Inbox| b.leader[slot].is_some_and(|l| l.tick == k);
-            while !have(&b) && b.leader_alive {
+            while pace.is_none() && !have(&b) && b.leader_alive {
                 let left = deadline.saturating_duration_since(Instant::now());
                 if left.is_zero() {
                     break;
@@ -562,7 +564,16 @@ fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs, drops:
             out.events.write_at(e.t, wall, &e.text);
         }
     }
-    for (alive, wall) in b.leader_changes.drain(..) {
+    let now = b.tick;
+    for (alive, wall) in std::mem::take(&mut b.leader_changes) {
+        if !alive {
+            // A dead leader's preview is not used: from here the agents hold its last state.
+            for l in &mut b.leader {
+                if l.is_some_and(|l| l.tick > now) {
+                    *l = None;
+                }
+            }
+        }
         out.events.write_at(
             world.t(),
             wall,
