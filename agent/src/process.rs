@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 
 use skein_core::bus::{Bus, BusConfig, Pub, WorldSignal};
 use skein_core::keys::Keys;
-use skein_core::msg::{decode, EventMsg, LeaderMsg, LinkEvent, ShareMsg, StateMsg, WIRE_VERSION};
+use skein_core::msg::{
+    decode, EventMsg, LeaderMsg, LeaderRing, LinkEvent, ShareMsg, StateMsg, WIRE_VERSION,
+};
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 
@@ -126,7 +128,7 @@ struct Loop {
     pending: Option<StateMsg>,
     /// shares[j][tick % RING]
     shares: Vec<[Option<ShareMsg>; RING]>,
-    leader: [Option<LeaderMsg>; RING],
+    leader: LeaderRing,
     scratch: Vec<ShareMsg>,
     /// Shares relayed in the state frame (`shares = "world"`).
     relayed: Vec<ShareMsg>,
@@ -225,7 +227,7 @@ impl Loop {
             }
         }
         let leader = if self.nbhd.pinned(phase) {
-            match self.leader[(k as usize) % RING].filter(|l| l.tick == k) {
+            match self.leader.get(k) {
                 Some(l) => Some(l),
                 None if st.leader_ok && !self.realtime => return,
                 None => None,
@@ -281,7 +283,7 @@ pub fn run_with(args: AgentArgs, flight: Box<dyn Flight>) -> Result<AgentExit, S
         nbhd,
         pending: None,
         shares: vec![[None; RING]; n],
-        leader: [None; RING],
+        leader: LeaderRing::default(),
         scratch: Vec::with_capacity(n),
         relayed: Vec::with_capacity(n),
         via_world,
@@ -363,7 +365,7 @@ pub fn run_with(args: AgentArgs, flight: Box<dyn Flight>) -> Result<AgentExit, S
             let mut l = st.lock().unwrap_or_else(|p| p.into_inner());
             match decode::<LeaderMsg>(bytes) {
                 Ok(m) => {
-                    l.leader[(m.tick as usize) % RING] = Some(m);
+                    l.leader.insert(m);
                     l.try_step();
                 }
                 Err(_) => l.dropped += 1,

@@ -269,6 +269,57 @@ impl ShareMsg {
     }
 }
 
+/// The leader answers the clock's `want` with tick `want` and with tick `want + LEADER_PREVIEW`:
+/// its trajectory is known ahead, so while the leader or its link is starved for up to this
+/// many ticks (8: 20 ms of wall clock at 4× real time, longer than a 2-core machine's scheduler
+/// keeps a process waiting) the world still has the very samples it would have asked for.
+pub const LEADER_PREVIEW: u64 = 8;
+
+/// Leader samples by tick, for the world and for a pinned agent that hears the leader itself:
+/// its answers (one tick ahead) and its previews, [`LEADER_PREVIEW`] ahead.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LeaderRing {
+    slots: [Option<LeaderMsg>; LEADER_RING],
+}
+
+/// Slots of a [`LeaderRing`]: room for a preview beyond the tick being stepped and its answer.
+pub const LEADER_RING: usize = 16;
+const _: () = assert!(LEADER_PREVIEW + 2 <= LEADER_RING as u64);
+
+impl LeaderRing {
+    /// Keep `m` unless its slot holds a newer tick: a late sample never takes the slot of a
+    /// preview. (A slot's previous tick is `LEADER_RING` older, long stepped.) Returns whether
+    /// it was kept.
+    pub fn insert(&mut self, m: LeaderMsg) -> bool {
+        let s = &mut self.slots[(m.tick % LEADER_RING as u64) as usize];
+        if s.is_some_and(|o| o.tick > m.tick) {
+            return false;
+        }
+        *s = Some(m);
+        true
+    }
+
+    /// The sample for tick `k`, if here.
+    pub fn get(&self, k: u64) -> Option<LeaderMsg> {
+        self.slots[(k % LEADER_RING as u64) as usize].filter(|l| l.tick == k)
+    }
+
+    /// Take the sample for tick `k`, if here.
+    pub fn take(&mut self, k: u64) -> Option<LeaderMsg> {
+        let s = &mut self.slots[(k % LEADER_RING as u64) as usize];
+        s.take_if(|l| l.tick == k)
+    }
+
+    /// Forget every sample after tick `k` (a dead leader's preview is not used).
+    pub fn discard_after(&mut self, k: u64) {
+        for s in &mut self.slots {
+            if s.is_some_and(|l| l.tick > k) {
+                *s = None;
+            }
+        }
+    }
+}
+
 /// Leader → world and pinned agents: virtual leader (x0, v0, f0) at `tick`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LeaderMsg {
@@ -420,6 +471,33 @@ pub fn decode<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, WireError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn leader_ring_keeps_previews_from_late_samples() {
+        let at = |tick| LeaderMsg {
+            version: WIRE_VERSION,
+            tick,
+            t: tick as f64 * 0.01,
+            pos: [0.0; 3],
+            vel: [0.0; 3],
+            acc: [0.0; 3],
+            yaw: 0.0,
+            phase: 0,
+        };
+        let mut r = LeaderRing::default();
+        // Answer for 10, its preview 18; a sample LEADER_RING late must not take 18's slot.
+        assert!(r.insert(at(10)) && r.insert(at(10 + LEADER_PREVIEW)));
+        assert!(!r.insert(at(10 + LEADER_PREVIEW - LEADER_RING as u64)));
+        assert_eq!(r.get(18).map(|l| l.tick), Some(18));
+        assert_eq!(r.get(2), None);
+        assert_eq!(r.take(10).map(|l| l.tick), Some(10));
+        assert_eq!(r.take(10), None);
+        // A stepped tick's slot goes to the sample LEADER_RING ahead.
+        assert!(r.insert(at(10 + LEADER_RING as u64)));
+        r.discard_after(17);
+        assert_eq!(r.get(18), None);
+        assert_eq!(r.get(26), None);
+    }
 
     #[test]
     fn roundtrip_and_rejects() {

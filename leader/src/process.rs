@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use skein_core::bus::{Bus, BusConfig, WorldSignal};
 use skein_core::keys::Keys;
-use skein_core::msg::{decode, ClockMsg};
+use skein_core::msg::{decode, ClockMsg, LEADER_PREVIEW};
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
 
@@ -19,9 +19,6 @@ pub enum LeaderExit {
     WorldLost,
     NoWorld,
 }
-
-/// Ticks of preview after the asked one; the world keeps four (its ring of leader slots).
-pub const PREVIEW: u64 = 2;
 
 pub struct LeaderArgs {
     pub scenario: Scenario,
@@ -45,10 +42,8 @@ pub fn run(args: LeaderArgs) -> Result<LeaderExit, SkeinError> {
                 return;
             };
             let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
-            // The asked tick first, then a preview of the next ones: the trajectory is known
-            // ahead, so one late answer (a starved process, a flooded link) leaves the world
-            // the same sample already in hand instead of a silent tick.
-            for k in c.want..=c.want + PREVIEW {
+            // The asked tick, then the preview (see LEADER_PREVIEW).
+            for k in [c.want, c.want + LEADER_PREVIEW] {
                 if let Err(e) = p.send(&core.sample(k)) {
                     tracing::warn!("leader publish failed: {e}");
                 }

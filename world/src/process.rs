@@ -16,7 +16,7 @@ use skein_core::bus::{Bus, BusConfig, Pub};
 use skein_core::keys::Keys;
 use skein_core::msg::{
     decode, AgentSet, ClockMsg, CmdMsg, EndMsg, EndReason, EventMsg, FaultKind, FaultMsg,
-    LeaderMsg, LinkEvent, FAULT_TARGET_LEADER, WIRE_VERSION,
+    LeaderMsg, LeaderRing, LinkEvent, FAULT_TARGET_LEADER, WIRE_VERSION,
 };
 use skein_core::scenario::Scenario;
 use skein_core::SkeinError;
@@ -47,8 +47,8 @@ struct Inbox {
     got: AgentSet,
     /// Agents the tick waits for.
     expect: AgentSet,
-    /// Leader messages by tick % 4 (the leader runs one tick ahead).
-    leader: [Option<LeaderMsg>; 4],
+    /// Leader messages: its answers (one tick ahead) and its previews.
+    leader: LeaderRing,
     leader_alive: bool,
     alive: Vec<bool>,
     /// Liveliness changes not yet applied: (index, alive, wall_ms).
@@ -92,7 +92,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             cmds: vec![None; n],
             got: AgentSet::default(),
             expect: AgentSet::default(),
-            leader: [None; 4],
+            leader: LeaderRing::default(),
             leader_alive: false,
             alive: vec![false; n],
             changes: Vec::new(),
@@ -160,11 +160,8 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             let (m, cv) = &*ib;
             let mut b = m.lock().unwrap_or_else(|p| p.into_inner());
             match decode::<LeaderMsg>(bytes) {
-                // The ring holds ticks b.tick..b.tick+3 (the leader previews two ahead);
-                // an answer older than that is late and must not take a newer one's slot.
-                Ok(l) if l.tick < b.tick || l.tick >= b.tick + 4 => {}
                 Ok(l) => {
-                    b.leader[(l.tick % 4) as usize] = Some(l);
+                    b.leader.insert(l);
                     if l.tick == b.tick {
                         cv.notify_one();
                     }
@@ -314,8 +311,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             // Lockstep waits for the leader; real time does not (a wait would come out of the
             // agents' time to answer): the leader's preview is normally already here.
             let deadline = Instant::now() + agent_timeout;
-            let slot = (k % 4) as usize;
-            let have = |b: &Inbox| b.leader[slot].is_some_and(|l| l.tick == k);
+            let have = |b: &Inbox| b.leader.get(k).is_some();
             while pace.is_none() && !have(&b) && b.leader_alive {
                 let left = deadline.saturating_duration_since(Instant::now());
                 if left.is_zero() {
@@ -330,7 +326,7 @@ pub fn run(args: WorldArgs) -> Result<bool, SkeinError> {
             b = g;
             run_start += held;
             apply_changes(&mut b, &mut world, &mut out, &mut drops);
-            b.leader[slot].take().filter(|l| l.tick == k)
+            b.leader.take(k)
         };
         if leader.is_none() && k > 0 && world.leader_state().is_some_and(|l| l.tick + 1 == k) {
             // In aggregate, like refused traffic: a starved leader must not fill the log.
@@ -568,11 +564,7 @@ fn apply_changes(b: &mut Inbox, world: &mut WorldCore, out: &mut Outputs, drops:
     for (alive, wall) in std::mem::take(&mut b.leader_changes) {
         if !alive {
             // A dead leader's preview is not used: from here the agents hold its last state.
-            for l in &mut b.leader {
-                if l.is_some_and(|l| l.tick > now) {
-                    *l = None;
-                }
-            }
+            b.leader.discard_after(now);
         }
         out.events.write_at(
             world.t(),
