@@ -267,6 +267,7 @@ pub fn run(mut a: RunArgs) -> Result<u8> {
             save: (!a.no_recording).then(|| out.join("recording.rrd")),
             connect: connect.clone(),
             recording_id: run_id.clone(),
+            footer: true,
         };
         crate::inproc::run(&scn, seed, &out, &viz).map(|_| true)?
     } else {

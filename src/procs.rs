@@ -206,6 +206,7 @@ pub fn world(a: WorldCmd) -> Result<u8> {
         save: (!a.no_recording).then(|| a.out.join("recording.rrd")),
         connect: a.connect.clone(),
         recording_id: run_id.clone(),
+        footer: realtime.is_none(),
     };
     let mut bus = bus_config(&a.net, true, "world")?;
     let root = format!("skein/{run_id}");

@@ -201,6 +201,30 @@ fn events(out: &Path) -> Vec<(u128, String, String)> {
         .collect()
 }
 
+/// Whether the world last logged `who` as joined (`agent_joined uav3`, or `leader_joined` with
+/// `who` empty). Only then can a fault's loss be expected: a process restarted a moment ago,
+/// or behind a router that just came back, may not have rejoined yet.
+fn up_in_world(ev: &[(u128, String, String)], kind: &str, who: &str) -> bool {
+    let (joined, lost) = (format!("{kind}_joined"), format!("{kind}_lost"));
+    ev.iter()
+        .rev()
+        .find(|(_, e, args)| {
+            (*e == joined || *e == lost)
+                && (who.is_empty() || args.split_whitespace().next() == Some(who))
+        })
+        .is_some_and(|(_, e, _)| *e == joined)
+}
+
+/// Whether the world is linked: no `link_lost` since its last `link_restored`. While it holds
+/// time (its router down, or back but waiting for everyone to rejoin) it sees no loss, so a
+/// fault then has no loss to expect.
+fn world_linked(ev: &[(u128, String, String)]) -> bool {
+    ev.iter()
+        .rev()
+        .find(|(_, e, _)| e == "link_lost" || e == "link_restored")
+        .is_none_or(|(_, e, _)| e == "link_restored")
+}
+
 /// The last simulation time in metrics.csv (complete rows only).
 fn last_t(out: &Path) -> f64 {
     let text = std::fs::read_to_string(out.join("metrics.csv")).unwrap_or_default();
@@ -330,8 +354,6 @@ pub fn run(a: SoakArgs) -> Result<u8> {
         }
         // The next event, on a target not already under a fault.
         if next < times.len() && now >= times[next] {
-            next += 1;
-            bar.inc(1);
             let r = rng.unit();
             let kind = match r {
                 r if r < 0.40 => Kind::KillAgent,
@@ -340,93 +362,121 @@ pub fn run(a: SoakArgs) -> Result<u8> {
                 _ => Kind::RestartRouter,
             };
             let at = now_ms();
-            match kind {
-                Kind::KillAgent | Kind::StopAgent => {
-                    let i = rng.pick(ids.len());
-                    // Behind a router that is down, the agent is already lost.
-                    if busy_agent[i] || busy_router[l.host_of(i)] {
-                        continue;
+            // A target under a fault, or not rejoined yet, is no target, and while the world
+            // holds time there is none: try again shortly.
+            let fired = 'fire: {
+                if !world_linked(&events(&l.out)) {
+                    break 'fire false;
+                }
+                match kind {
+                    Kind::KillAgent | Kind::StopAgent => {
+                        let i = rng.pick(ids.len());
+                        // Behind a router that is down, the agent is already lost; while
+                        // the world's own (A) is down, the world holds time and sees nothing.
+                        if busy_agent[i]
+                            || busy_router[l.host_of(i)]
+                            || busy_router[0]
+                            || !up_in_world(&events(&l.out), "agent", &ids[i])
+                        {
+                            break 'fire false;
+                        }
+                        let Some(c) = agents[i].as_mut() else {
+                            break 'fire false;
+                        };
+                        busy_agent[i] = true;
+                        if kind == Kind::KillAgent {
+                            let _ = c.kill();
+                            let _ = c.wait();
+                            agents[i] = None;
+                            expects.push(Expect {
+                                at,
+                                event: "agent_lost".into(),
+                                what: ids[i].clone(),
+                            });
+                            pending.push(Pending {
+                                until: Instant::now()
+                                    + Duration::from_secs_f64(rng.range(1.0, 3.0)),
+                                undo: Undo::StartAgent(i),
+                            });
+                        } else {
+                            crate::faults::signal(c.id(), libc::SIGSTOP);
+                            pending.push(Pending {
+                                until: Instant::now()
+                                    + Duration::from_secs_f64(rng.range(0.5, 2.0)),
+                                undo: Undo::Continue(i),
+                            });
+                        }
+                        done[kind as usize] += 1;
+                        true
                     }
-                    let Some(c) = agents[i].as_mut() else {
-                        continue;
-                    };
-                    busy_agent[i] = true;
-                    if kind == Kind::KillAgent {
-                        let _ = c.kill();
-                        let _ = c.wait();
-                        agents[i] = None;
+                    Kind::KillLeader => {
+                        if leader_busy
+                            || busy_router[0]
+                            || !up_in_world(&events(&l.out), "leader", "")
+                        {
+                            break 'fire false;
+                        }
+                        if let Some(mut c) = leader.take() {
+                            let _ = c.kill();
+                            let _ = c.wait();
+                        }
+                        leader_busy = true;
                         expects.push(Expect {
                             at,
-                            event: "agent_lost".into(),
-                            what: ids[i].clone(),
-                        });
-                        pending.push(Pending {
-                            until: Instant::now() + Duration::from_secs_f64(rng.range(1.0, 3.0)),
-                            undo: Undo::StartAgent(i),
-                        });
-                    } else {
-                        crate::faults::signal(c.id(), libc::SIGSTOP);
-                        pending.push(Pending {
-                            until: Instant::now() + Duration::from_secs_f64(rng.range(0.5, 2.0)),
-                            undo: Undo::Continue(i),
-                        });
-                    }
-                    done[kind as usize] += 1;
-                }
-                Kind::KillLeader => {
-                    if leader_busy || busy_router[0] {
-                        continue;
-                    }
-                    if let Some(mut c) = leader.take() {
-                        let _ = c.kill();
-                        let _ = c.wait();
-                    }
-                    leader_busy = true;
-                    expects.push(Expect {
-                        at,
-                        event: "leader_lost".into(),
-                        what: String::new(),
-                    });
-                    pending.push(Pending {
-                        until: Instant::now() + Duration::from_secs_f64(rng.range(1.0, 2.0)),
-                        undo: Undo::StartLeader,
-                    });
-                    done[2] += 1;
-                }
-                Kind::RestartRouter => {
-                    // B or C mostly; A (the world's own, which holds time) one time in five.
-                    let i = if rng.unit() < 0.2 { 0 } else { 1 + rng.pick(2) };
-                    if busy_router.iter().any(|&b| b) || (i == 0 && leader_busy) {
-                        continue;
-                    }
-                    if let Some(mut c) = routers[i].take() {
-                        let _ = c.kill();
-                        let _ = c.wait();
-                    }
-                    busy_router[i] = true;
-                    if i == 0 {
-                        expects.push(Expect {
-                            at,
-                            event: "link_lost".into(),
+                            event: "leader_lost".into(),
                             what: String::new(),
                         });
-                    } else {
-                        for (k, id) in ids.iter().enumerate() {
-                            if l.host_of(k) == i && !busy_agent[k] {
-                                expects.push(Expect {
-                                    at,
-                                    event: "agent_lost".into(),
-                                    what: id.clone(),
-                                });
+                        pending.push(Pending {
+                            until: Instant::now() + Duration::from_secs_f64(rng.range(1.0, 2.0)),
+                            undo: Undo::StartLeader,
+                        });
+                        done[2] += 1;
+                        true
+                    }
+                    Kind::RestartRouter => {
+                        // B or C mostly; A (the world's own, which holds time) one time in five.
+                        let i = if rng.unit() < 0.2 { 0 } else { 1 + rng.pick(2) };
+                        if busy_router.iter().any(|&b| b) || (i == 0 && leader_busy) {
+                            break 'fire false;
+                        }
+                        if let Some(mut c) = routers[i].take() {
+                            let _ = c.kill();
+                            let _ = c.wait();
+                        }
+                        busy_router[i] = true;
+                        if i == 0 {
+                            expects.push(Expect {
+                                at,
+                                event: "link_lost".into(),
+                                what: String::new(),
+                            });
+                        } else {
+                            let ev = events(&l.out);
+                            for (k, id) in ids.iter().enumerate() {
+                                if l.host_of(k) == i
+                                    && !busy_agent[k]
+                                    && up_in_world(&ev, "agent", id)
+                                {
+                                    expects.push(Expect {
+                                        at,
+                                        event: "agent_lost".into(),
+                                        what: id.clone(),
+                                    });
+                                }
                             }
                         }
+                        pending.push(Pending {
+                            until: Instant::now() + Duration::from_secs_f64(rng.range(2.0, 4.0)),
+                            undo: Undo::StartRouter(i),
+                        });
+                        done[3] += 1;
+                        true
                     }
-                    pending.push(Pending {
-                        until: Instant::now() + Duration::from_secs_f64(rng.range(2.0, 4.0)),
-                        undo: Undo::StartRouter(i),
-                    });
-                    done[3] += 1;
                 }
+            };
+            if fired {
+                next += 1;
+                bar.inc(1);
             }
         }
         if last_sample.elapsed() >= Duration::from_secs(1) {

@@ -492,13 +492,10 @@ fn fuzz_files(files: &[PathBuf], per_file: u64, parse: impl Fn(&str, &Path) -> O
     );
 }
 
-#[test]
-fn scenario_parser_never_panics_and_locates_errors() {
+/// The shipped scenarios and, apart, the terrain height fields that live beside them.
+fn scenario_and_terrain_files() -> (Vec<PathBuf>, Vec<PathBuf>) {
     let mut files = Vec::new();
     toml_files(&root().join("scenarios"), &mut files);
-    assert!(files.len() >= 30, "the shipped scenarios: {}", files.len());
-    let per_file = cases(150);
-    // Height fields (`terrain = "…"`) live beside the scenarios that use them.
     let is_terrain = |p: &PathBuf| {
         std::fs::read_to_string(p).is_ok_and(|s| {
             s.parse::<toml::Table>()
@@ -507,11 +504,27 @@ fn scenario_parser_never_panics_and_locates_errors() {
     };
     let (terrain, scenarios): (Vec<PathBuf>, Vec<PathBuf>) =
         files.into_iter().partition(is_terrain);
+    assert!(
+        scenarios.len() >= 30,
+        "the shipped scenarios: {}",
+        scenarios.len()
+    );
     assert!(!terrain.is_empty(), "a shipped terrain file");
-    fuzz_files(&scenarios, per_file, |src, path| {
+    (scenarios, terrain)
+}
+
+#[test]
+fn scenario_parser_never_panics_and_locates_errors() {
+    let (scenarios, _) = scenario_and_terrain_files();
+    fuzz_files(&scenarios, cases(150), |src, path| {
         ScenarioFile::parse(src, path).err()
     });
-    fuzz_files(&terrain, per_file * 10, |src, path| {
+}
+
+#[test]
+fn terrain_parser_never_panics_and_locates_errors() {
+    let (_, terrain) = scenario_and_terrain_files();
+    fuzz_files(&terrain, cases(1500), |src, path| {
         TerrainGrid::parse(src, path).err()
     });
 }

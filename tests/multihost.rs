@@ -12,8 +12,7 @@
 //!   its outputs written; the agents and the leader give up after theirs.
 //!
 //! The links queue what they send, as across real hosts (no `--lowlatency`): a lockstep tick
-//! crosses two or three routers each way, so hover8 runs at about real time here, and the
-//! runs are 30 s of simulated flight.
+//! crosses two or three routers each way.
 
 mod common;
 
@@ -104,14 +103,23 @@ struct Hosts {
     ep: [String; 3],
     scenario: PathBuf,
     zenohd: Option<PathBuf>,
+    /// Mutual TLS on every link (`skein certs`): the certificates' folder.
+    tls: Option<PathBuf>,
 }
 
 const HOSTS: [&str; 3] = ["127.0.0.2", "127.0.0.3", "127.0.0.4"];
 
 impl Hosts {
     fn new(tag: &str, duration: f64) -> Self {
+        Self::with(tag, duration, false)
+    }
+
+    /// `tls`: every process and router on zenoh's TLS transport with a certificate of its own
+    /// from `skein certs`, the routers granting by common name.
+    fn with(tag: &str, duration: f64, tls: bool) -> Self {
         let dir = TempDir::new(tag);
-        let ep = HOSTS.map(|ip| format!("tcp/{ip}:{}", free_port(ip)));
+        let proto = if tls { "tls" } else { "tcp" };
+        let ep = HOSTS.map(|ip| format!("{proto}/{ip}:{}", free_port(ip)));
         // Held open-loop (the last command) while a router is down, so the lost vehicles
         // stay up; the criteria are not what this test judges.
         let scn = common::hover8_with("")
@@ -121,7 +129,23 @@ impl Hosts {
                 "on_agent_loss = \"hold_last\"",
             );
         let scenario = dir.write("hover8-hosts.toml", &scn);
-        let zenohd = common::find_on_path("zenohd");
+        let tls = tls.then(|| {
+            let certs = dir.join("certs");
+            let o = common::run(
+                &[
+                    "certs",
+                    "--scenario",
+                    &scenario.display().to_string(),
+                    "--out",
+                    &certs.display().to_string(),
+                ],
+                Duration::from_secs(30),
+            );
+            assert_eq!(o.code, Some(0), "{}", o.describe());
+            certs
+        });
+        // zenohd would need a TLS config file of its own: over TLS the routers are skein's.
+        let zenohd = common::find_on_path("zenohd").filter(|_| tls.is_none());
         eprintln!(
             "routers: {}",
             zenohd
@@ -136,6 +160,7 @@ impl Hosts {
             ep,
             scenario,
             zenohd,
+            tls,
         };
         for i in 0..3 {
             h.start_router(i);
@@ -161,13 +186,18 @@ impl Hosts {
                 if let Some(a) = &up {
                     c.args(["--connect", a]);
                 }
+                if let Some(d) = &self.tls {
+                    c.args(["--tls-dir", &d.display().to_string()])
+                        .args(["--scenario", &self.scenario.display().to_string()])
+                        .args(["--run-id", "hosts"]);
+                }
                 c
             }
         };
         let log = self.dir.join(format!("{name}-{}.log", now_ms()));
         self.procs.spawn(&name, cmd, &log);
         // Listening before anyone connects (or reconnects) to it.
-        let addr = self.ep[i].trim_start_matches("tcp/").to_string();
+        let addr = self.ep[i].split_once('/').unwrap().1.to_string();
         let t = Instant::now();
         while std::net::TcpStream::connect(&addr).is_err() {
             assert!(
@@ -185,6 +215,9 @@ impl Hosts {
             .args(["--run-id", "hosts", "--zenoh-connect", &self.ep[host]])
             .args(["--rejoin-timeout", &rejoin.to_string()])
             .env("RUST_LOG", "info,zenoh=warn,zenoh_transport=error");
+        if let Some(d) = &self.tls {
+            c.args(["--tls-dir", &d.display().to_string()]);
+        }
         c
     }
 
@@ -272,8 +305,22 @@ fn finish(h: &mut Hosts, timeout: Duration) {
 
 #[test]
 fn router_of_an_agent_host_dies_and_returns() {
+    agent_host_router_dies_and_returns(false);
+}
+
+/// The same over mutual TLS, each process with its own certificate and the routers granting
+/// by common name, as the README's several-hosts TLS command lines.
+#[test]
+fn router_of_an_agent_host_dies_and_returns_over_tls() {
+    agent_host_router_dies_and_returns(true);
+}
+
+fn agent_host_router_dies_and_returns(tls: bool) {
     let _g = heavy_lock();
-    let mut h = Hosts::new("mh-c", 30.0);
+    // 90 s of flight: lockstep across the routers runs at 1-6x real time here (the leader's
+    // preview took it off the critical path), and the run must outlast the ~5 s of wall clock
+    // to the router's return.
+    let mut h = Hosts::with(if tls { "mh-c-tls" } else { "mh-c" }, 90.0, tls);
     h.start_run(20.0, 20.0);
     h.wait_for("run_started", Duration::from_secs(60), |e| {
         has(e, "run_started", "")
@@ -294,7 +341,7 @@ fn router_of_an_agent_host_dies_and_returns() {
         })
         .collect();
     let worst = *lost_ms.iter().max().unwrap();
-    eprintln!("router C killed: agent_lost after {lost_ms:?} ms");
+    eprintln!("router C killed (tls: {tls}): agent_lost after {lost_ms:?} ms");
     assert!(
         worst <= ROUTER_LOSS_DETECT_MS,
         "agent_lost {worst} ms after router C died (bound {ROUTER_LOSS_DETECT_MS} ms)"
@@ -325,7 +372,7 @@ fn router_of_an_agent_host_dies_and_returns() {
             e.wall.saturating_sub(restarted)
         })
         .collect();
-    eprintln!("router C back: agent_joined after {join_ms:?} ms");
+    eprintln!("router C back (tls: {tls}): agent_joined after {join_ms:?} ms");
     let worst = *join_ms.iter().max().unwrap();
     assert!(
         worst <= REJOIN_MS,

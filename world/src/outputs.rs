@@ -74,20 +74,30 @@ struct Stats {
     err_sq_sum: f64,
     err_count: u64,
     max_err_after_settle: f64,
+    /// Smallest distance between two live multi-rotors over the run.
+    min_sep: f64,
     history: Vec<TickRow>,
 }
 
-/// Per-tick aggregates kept for the phase metrics at the end.
+/// Per-tick aggregates kept for the phase metrics at the end: 32 bytes, the world's one
+/// memory that grows with the run (1.9 MB over a 10-minute soak). The worst error, which
+/// settling is judged on, stays f64; the means and the ESO sums are reported to 7 digits.
 #[derive(Debug, Clone, Copy)]
 struct TickRow {
-    t: f64,
-    phase: usize,
     emax: f64,
-    emean: f64,
-    min_sep: f64,
+    emean: f32,
     /// Σ‖d̂ − d‖ and Σ‖d‖ over live agents.
-    eso_num: f64,
-    eso_den: f64,
+    eso_num: f32,
+    eso_den: f32,
+    tick: u32,
+    phase: u16,
+}
+
+impl TickRow {
+    /// Simulation time, as `WorldCore::t` computes it.
+    fn t(&self, dt: f64) -> f64 {
+        self.tick as f64 * dt
+    }
 }
 
 /// Everything the world writes for one run.
@@ -192,6 +202,7 @@ impl Outputs {
             csv_every: world.scn.raw.recording.csv_every.max(1),
             stats: Stats {
                 history: Vec::with_capacity(world.scn.ticks as usize + 1),
+                min_sep: f64::INFINITY,
                 ..Stats::default()
             },
             line: String::with_capacity(4096),
@@ -265,14 +276,14 @@ impl Outputs {
             eso_num += (Vec3::from(world.reports[i].d_hat) - d).norm();
             eso_den += d.norm();
         }
+        self.stats.min_sep = self.stats.min_sep.min(min_sep);
         self.stats.history.push(TickRow {
-            t,
-            phase: world.phase(),
             emax,
-            emean,
-            min_sep,
-            eso_num,
-            eso_den,
+            emean: emean as f32,
+            eso_num: eso_num as f32,
+            eso_den: eso_den as f32,
+            tick: world.tick as u32,
+            phase: world.phase() as u16,
         });
         if t >= self.settle_time(world) {
             self.stats.err_sq_sum += live.iter().map(|&i| errs[i] * errs[i]).sum::<f64>();
@@ -457,7 +468,8 @@ impl Outputs {
         let c = world.counters;
         let wall = self.started.elapsed().as_secs_f64();
         let sim = world.t();
-        let mut metrics: Vec<(String, f64)> = phase_metrics(world, &self.stats.history);
+        let mut metrics: Vec<(String, f64)> =
+            phase_metrics(world, &self.stats.history, self.stats.min_sep);
         metrics.extend(vec![
             ("ticks".into(), world.tick as f64),
             ("sim_time_s".into(), sim),
@@ -660,26 +672,27 @@ impl Outputs {
 /// settling is about the transient dying out. The steady offset is the mean formation error
 /// over that tail; the ESO error there is Σ‖d̂ − d‖ / Σ‖d‖ with d the true aerodynamic
 /// disturbance. Each phase also reports its graph's λ_min(L + G) and Fiedler value.
-fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
+fn phase_metrics(world: &WorldCore, h: &[TickRow], min_sep: f64) -> Vec<(String, f64)> {
     let scn = &world.scn;
     let band = scn.raw.criteria.settle_band.unwrap_or(0.5);
     let frac = scn.raw.criteria.settle_fraction.unwrap_or(0.0);
+    let dt = scn.raw.time.control_dt;
     let mut out = Vec::new();
-    let min_sep = h.iter().map(|r| r.min_sep).fold(f64::INFINITY, f64::min);
     out.push((
         "min_separation_m".to_string(),
         if min_sep.is_finite() { min_sep } else { 0.0 },
     ));
     for (k, ph) in scn.phases.iter().enumerate() {
-        let rows: Vec<&TickRow> = h.iter().filter(|r| r.phase == k).collect();
+        let rows: Vec<&TickRow> = h.iter().filter(|r| r.phase as usize == k).collect();
         let (Some(first), Some(last)) = (rows.first(), rows.last()) else {
             continue;
         };
         let name = format!("phase{k}_{}", ph.formation);
-        let tail_start = first.t + 0.8 * (last.t - first.t);
-        let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t >= tail_start).collect();
+        let (t_first, t_last) = (first.t(dt), last.t(dt));
+        let tail_start = t_first + 0.8 * (t_last - t_first);
+        let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t(dt) >= tail_start).collect();
         let nt = tail.len().max(1) as f64;
-        let offset_mean = tail.iter().map(|r| r.emean).sum::<f64>() / nt;
+        let offset_mean = tail.iter().map(|r| r.emean as f64).sum::<f64>() / nt;
         // Formation metrics judge the worst agent: the steady offset is the tail mean of the
         // largest error, not of the mean one.
         let steady_max = tail.iter().map(|r| r.emax).sum::<f64>() / nt;
@@ -697,10 +710,10 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
             Some(p) if p + 1 < rows.len() => Some(p + 1),
             Some(_) => None,
         };
-        let settle = settled_from.map_or(f64::NAN, |p| rows[p].t - first.t);
-        let (num, den) = tail
-            .iter()
-            .fold((0.0, 0.0), |a, r| (a.0 + r.eso_num, a.1 + r.eso_den));
+        let settle = settled_from.map_or(f64::NAN, |p| rows[p].t(dt) - t_first);
+        let (num, den) = tail.iter().fold((0.0, 0.0), |a, r| {
+            (a.0 + r.eso_num as f64, a.1 + r.eso_den as f64)
+        });
         out.push((format!("{name}_settle_s"), settle));
         out.push((format!("{name}_steady_offset_m"), steady_max));
         out.push((format!("{name}_steady_offset_mean_m"), offset_mean));
@@ -709,7 +722,7 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow]) -> Vec<(String, f64)> {
         // phase before its steady tail (a limit at or past the tail cannot fail).
         let c = &scn.raw.control;
         let sigma = scn.phase_topologies[k].slowest_decay(c.k_x, c.k_v);
-        let len = last.t - first.t;
+        let len = t_last - t_first;
         let limit = scn
             .raw
             .criteria

@@ -21,6 +21,11 @@ pub struct VizConfig {
     pub connect: Option<String>,
     /// Shared recording id (the run id).
     pub recording_id: String,
+    /// Write the RRD footer (a manifest of every chunk, for random access). Its index is held
+    /// in memory until the end and grows with wall-clock time (a chunk per entity per 200 ms
+    /// flush, ~1 kB each here: +190 MB over a 10-minute real-time soak), so paced runs, which
+    /// may fly for hours, stream without it; `rerun rrd optimize` adds one afterwards.
+    pub footer: bool,
 }
 
 pub struct Viz {
@@ -146,12 +151,21 @@ impl Viz {
         let rec = match (&cfg.save, connect) {
             (Some(path), Some(url)) => {
                 let uri: rerun::external::re_uri::ProxyUri = url.parse().map_err(rr_err)?;
-                let file = rerun::sink::FileSink::new(path).map_err(rr_err)?;
+                let opts = rerun::sink::FileSinkOptions {
+                    write_footer: cfg.footer,
+                };
+                let file = rerun::sink::FileSink::with_options(path, opts).map_err(rr_err)?;
                 builder
                     .set_sinks((file, rerun::sink::GrpcSink::new(uri)))
                     .map_err(rr_err)?
             }
-            (Some(path), None) => builder.save(path).map_err(rr_err)?,
+            (Some(path), None) => {
+                let opts = rerun::sink::FileSinkOptions {
+                    write_footer: cfg.footer,
+                };
+                let file = rerun::sink::FileSink::with_options(path, opts).map_err(rr_err)?;
+                builder.set_sinks((file,)).map_err(rr_err)?
+            }
             (None, Some(url)) => builder.connect_grpc_opts(url.clone()).map_err(rr_err)?,
             (None, None) => builder.buffered().map_err(rr_err)?,
         };
