@@ -206,10 +206,8 @@ fn batch_shards_merge_bit_identical_and_runs_rerun_alone() {
 }
 
 /// The LQ differential game's three feedback cases (§3.1.1.3.3), in-process: every case
-/// attenuates the 30° swing and passes its criteria; at t_f the swing left orders as the
-/// dissertation's Fig. 3.3 does (none > virtual > full); over the run, knowing nothing of the
-/// cable costs the most. (The integral does not order virtual above full here: see the
-/// scenario files.)
+/// attenuates the swing of the bent start and passes its criteria; the swing left at t_f and
+/// its integral ∫C_ξ both order as the dissertation's Fig. 3.3 does: none > virtual > full.
 #[test]
 fn lq_game_cases_order_by_what_they_know() {
     let dir = TempDir::new("payload-lq");
@@ -239,7 +237,39 @@ fn lq_game_cases_order_by_what_they_know() {
         final_xi[0] > final_xi[1] && final_xi[1] > final_xi[2],
         "{final_xi:?}"
     );
-    assert!(int_xi[0] > int_xi[1].max(int_xi[2]), "{int_xi:?}");
+    assert!(int_xi[0] > int_xi[1] && int_xi[1] > int_xi[2], "{int_xi:?}");
+}
+
+/// The three methods of §4.1.3.3.1 on the same trajectory, each carrier under Table 4.4's
+/// noise: every file passes its criteria, and Method 1 (catenary-guided) has the calmest cables
+/// after the catch-up (Fig. 4.8) and the best payload tracking (Fig. 4.6).
+#[test]
+fn coop4_method1_has_the_calmest_cables() {
+    let dir = TempDir::new("payload-methods");
+    let mut w = Vec::new();
+    let mut h = Vec::new();
+    for m in 1..=3 {
+        let scn = scenario_variant(
+            &dir,
+            &format!("scenarios/payload/coop4-method{m}.toml"),
+            &format!("m{m}.toml"),
+            &[],
+        );
+        let out = dir.join(format!("m{m}"));
+        let r = run_inproc(&scn, &out, None);
+        assert_eq!(r.code, Some(0), "method {m}: {}", r.describe());
+        let t = read_summary(&out);
+        w.push(metric(&t, "cable_rms_w_mean"));
+        h.push(metric(&t, "payload_err_h_rms_m"));
+        println!(
+            "method {m}: cable RMS(w) {:.4} rad/s, payload RMS {:.2} cm horizontal, {:.2} cm vertical",
+            w[m - 1],
+            100.0 * h[m - 1],
+            100.0 * metric(&t, "payload_err_v_rms_m")
+        );
+    }
+    assert!(w[0] < w[1] && w[0] < w[2], "cable RMS(w) {w:?}");
+    assert!(h[0] < h[1] && h[0] < h[2], "payload RMS {h:?}");
 }
 
 /// A carrier's process is killed mid-trajectory (coop4-fault.toml, shortened): the world

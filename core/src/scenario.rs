@@ -147,6 +147,11 @@ pub struct CableTeamSpec {
     pub payload_position: Option<[f64; 3]>,
     #[serde(default = "straight_down")]
     pub elevation_deg: f64,
+    /// A bent start (one-vehicle teams): the links' elevation varies linearly along the cable,
+    /// `elevation_deg + bend_deg/2` at the vehicle's end to `elevation_deg − bend_deg/2` at the
+    /// payload's (default 0: straight).
+    #[serde(default)]
+    pub bend_deg: f64,
     #[serde(default)]
     pub vi: ViSpec,
     #[serde(default)]
@@ -1732,6 +1737,21 @@ impl Scenario {
                     &f("elevation_deg"),
                     format!("must be in (0, 90], got {}", t.elevation_deg),
                 ));
+            }
+            let (hi, lo) = (
+                t.elevation_deg + 0.5 * t.bend_deg,
+                t.elevation_deg - 0.5 * t.bend_deg,
+            );
+            if !(lo > 0.0 && hi <= 90.0) {
+                return Err(err(
+                    &f("bend_deg"),
+                    format!(
+                        "the ends' elevations elevation_deg ± bend_deg/2 must be in (0, 90], got {lo} and {hi}"
+                    ),
+                ));
+            }
+            if t.bend_deg != 0.0 && agents.len() > 1 {
+                return Err(err(&f("bend_deg"), "only for a one-vehicle team".into()));
             }
             if t.payload_position.is_none() && (agents.len() > 1 || t.elevation_deg != 90.0) {
                 return Err(err(

@@ -225,7 +225,7 @@ impl PayloadLaw {
     }
 
     /// The rate of the offset for a tension changing at `dmu`: its Jacobian (closed form for
-    /// a straight link, central differences of the catenary) times `dmu`.
+    /// a straight link, a central difference of the catenary along `dmu`) times `dmu`.
     pub fn end_offset_rate(&self, mu: &Vec3, dmu: &Vec3) -> Vec3 {
         let n = mu.norm();
         if n == 0.0 {
@@ -233,19 +233,15 @@ impl PayloadLaw {
         }
         match self.spec.method {
             PayloadMethod::Catenary => {
-                let h = 1e-6 * n;
-                let mut jac = Mat3::zeros();
-                for k in 0..3 {
-                    let mut dp = *mu;
-                    let mut dm = *mu;
-                    dp[k] += h;
-                    dm[k] -= h;
-                    jac.set_column(
-                        k,
-                        &((self.end_offset(&dp) - self.end_offset(&dm)) / (2.0 * h)),
-                    );
+                // The directional derivative along dmu (two evaluations, not the six of the
+                // whole Jacobian: the catenary was a fifth of a coop4 run).
+                let m = dmu.norm();
+                if m == 0.0 {
+                    return Vec3::zeros();
                 }
-                jac * dmu
+                let h = 1e-6 * n;
+                let e = dmu * (h / m);
+                (self.end_offset(&(mu + e)) - self.end_offset(&(mu - e))) * (m / (2.0 * h))
             }
             _ => {
                 let u = mu / n;

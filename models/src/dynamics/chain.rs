@@ -134,6 +134,8 @@ pub struct CableSystem {
     pub(crate) j_q_inv: Vec<Mat3>,
     /// First non-zero column of each row of `A` (profile Cholesky).
     pub(crate) env: Vec<usize>,
+    /// The factor's row order: row r of every cable in turn, then the base rows.
+    pub(crate) order: Vec<usize>,
 }
 
 /// Reusable buffers for one model (allocated once, reused every step).
@@ -223,6 +225,16 @@ impl CableSystem {
                 env[3 * link_off[c] + r] = 3 * link_off[c];
             }
         }
+        let mut order = Vec::with_capacity(dim);
+        let longest = cables.iter().map(|c| 3 * c.links).max().unwrap_or(0);
+        for r in 0..longest {
+            for (c, spec) in cables.iter().enumerate() {
+                if r < 3 * spec.links {
+                    order.push(3 * link_off[c] + r);
+                }
+            }
+        }
+        order.extend(3 * n_links..dim);
         Ok(Self {
             base,
             cables,
@@ -239,6 +251,7 @@ impl CableSystem {
             j_p,
             j_q_inv,
             env,
+            order,
         })
     }
 
@@ -519,10 +532,26 @@ impl CableSystem {
     /// Assembles `A` (and `d` when `with_rhs`) of `A u̇ = d` at state `s` (eq. 2.4, 2.19–2.20,
     /// 2.25–2.29, 2.31–2.36).
     pub fn assemble(&self, s: &DVector<f64>, u: &[EndInput], ws: &mut Workspace, with_rhs: bool) {
+        self.assemble_parts(s, u, ws, true, with_rhs);
+    }
+
+    /// `A` when `with_matrix`, `d` when `with_rhs`.
+    fn assemble_parts(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        ws: &mut Workspace,
+        with_matrix: bool,
+        with_rhs: bool,
+    ) {
         let a = &mut ws.a;
         let d = &mut ws.d;
-        a.fill(0.0);
-        d.fill(0.0);
+        // On the slices: `Matrix::fill` walks a strided iterator, not a memset (80% of this
+        // function at 66×66).
+        if with_matrix {
+            a.as_mut_slice().fill(0.0);
+        }
+        d.as_mut_slice().fill(0.0);
         let ge3 = e3() * self.gravity;
         let r = self.base_r(s);
         let w = self.base_w(s);
@@ -557,39 +586,41 @@ impl CableSystem {
                 let qj = self.link_q(s, gj);
                 let qh = hat(&qj);
                 let row = 3 * gj;
-                // Diagonal block, regularised along q_j so that q_j · ω̇_j = 0 (eq. 2.4).
-                for k in 0..3 {
-                    a[(row + k, row + k)] = mm[j * n + j];
-                }
-                for i in 0..j {
-                    let gi = off + i;
-                    let qi = self.link_q(s, gi);
-                    // −M_ji q̂_j q̂_i = −M_ji (q_i q_jᵀ − (q_j·q_i) I)
-                    let blk =
-                        (qi * qj.transpose() - Mat3::identity() * qj.dot(&qi)) * -mm[j * n + i];
-                    let col = 3 * gi;
-                    for rr in 0..3 {
-                        for cc in 0..3 {
-                            a[(row + rr, col + cc)] = blk[(rr, cc)];
-                            a[(col + cc, row + rr)] = blk[(rr, cc)];
+                if with_matrix {
+                    // Diagonal block, regularised along q_j so that q_j · ω̇_j = 0 (eq. 2.4).
+                    for k in 0..3 {
+                        a[(row + k, row + k)] = mm[j * n + j];
+                    }
+                    for i in 0..j {
+                        let gi = off + i;
+                        let qi = self.link_q(s, gi);
+                        // −M_ji q̂_j q̂_i = −M_ji (q_i q_jᵀ − (q_j·q_i) I)
+                        let blk =
+                            (qi * qj.transpose() - Mat3::identity() * qj.dot(&qi)) * -mm[j * n + i];
+                        let col = 3 * gi;
+                        for rr in 0..3 {
+                            for cc in 0..3 {
+                                a[(row + rr, col + cc)] = blk[(rr, cc)];
+                                a[(col + cc, row + rr)] = blk[(rr, cc)];
+                            }
                         }
                     }
-                }
-                if self.nb >= 3 {
-                    let blk = qh * m0[j];
-                    for rr in 0..3 {
-                        for cc in 0..3 {
-                            a[(row + rr, tb + cc)] = blk[(rr, cc)];
-                            a[(tb + cc, row + rr)] = blk[(rr, cc)];
+                    if self.nb >= 3 {
+                        let blk = qh * m0[j];
+                        for rr in 0..3 {
+                            for cc in 0..3 {
+                                a[(row + rr, tb + cc)] = blk[(rr, cc)];
+                                a[(tb + cc, row + rr)] = blk[(rr, cc)];
+                            }
                         }
                     }
-                }
-                if rigid {
-                    let blk = qh * rra * -m0[j];
-                    for rr in 0..3 {
-                        for cc in 0..3 {
-                            a[(row + rr, rb + cc)] = blk[(rr, cc)];
-                            a[(rb + cc, row + rr)] = blk[(rr, cc)];
+                    if rigid {
+                        let blk = qh * rra * -m0[j];
+                        for rr in 0..3 {
+                            for cc in 0..3 {
+                                a[(row + rr, rb + cc)] = blk[(rr, cc)];
+                                a[(rb + cc, row + rr)] = blk[(rr, cc)];
+                            }
                         }
                     }
                 }
@@ -608,7 +639,7 @@ impl CableSystem {
                     sum_m0a += ws.acc[gj] * m0[j];
                 }
             }
-            if rigid {
+            if with_matrix && rigid {
                 let blk = rra * -mc;
                 for rr in 0..3 {
                     for cc in 0..3 {
@@ -626,8 +657,10 @@ impl CableSystem {
             }
         }
         if self.nb >= 3 {
-            for k in 0..3 {
-                a[(tb + k, tb + k)] = self.m00;
+            if with_matrix {
+                for k in 0..3 {
+                    a[(tb + k, tb + k)] = self.m00;
+                }
             }
             if with_rhs {
                 d_t += ge3 * (self.m00 - self.cable_mass.iter().sum::<f64>());
@@ -637,9 +670,11 @@ impl CableSystem {
             }
         }
         if rigid {
-            for rr in 0..3 {
-                for cc in 0..3 {
-                    a[(rb + rr, rb + cc)] = self.a_rot[(rr, cc)];
+            if with_matrix {
+                for rr in 0..3 {
+                    for cc in 0..3 {
+                        a[(rb + rr, rb + cc)] = self.a_rot[(rr, cc)];
+                    }
                 }
             }
             if with_rhs {
@@ -651,28 +686,36 @@ impl CableSystem {
         }
     }
 
-    /// In-place profile Cholesky `A = L Lᵀ` (lower triangle overwritten).
+    /// In-place profile Cholesky `A = L Lᵀ`. `A` is symmetric, so its column `i` in nalgebra's
+    /// column-major storage is also its row `i`; row `i` of `L` overwrites it (entries
+    /// `env[i]..=i`), which keeps every inner product on contiguous memory. The diagonal holds
+    /// `1/L_ii`: a division's latency on the dependent chain of a row was 30% of the factor.
+    /// Rows go in [`Self::order`]: the cables' rows interleaved, so that consecutive rows are
+    /// independent and overlap in the pipeline (the same arithmetic as the natural order, to the
+    /// bit). Only [`Self::solve`] reads the factor.
     pub fn factor(&self, a: &mut DMatrix<f64>) -> Result<(), ChainError> {
         let n = self.dim;
-        for j in 0..n {
-            for i in j..n {
-                if self.env[i] > j {
-                    continue;
+        let tb = 3 * self.n_links;
+        let d = a.as_mut_slice();
+        for (p, &i) in self.order.iter().enumerate() {
+            let ei = self.env[i];
+            let (done, rest) = d.split_at_mut(i * n);
+            let row_i = &mut rest[..n];
+            if i < tb {
+                for j in ei..i {
+                    cholesky_entry(row_i, done, n, ei.max(self.env[j]), j);
                 }
-                let k0 = self.env[i].max(self.env[j]);
-                let mut sum = a[(i, j)];
-                for k in k0..j {
-                    sum -= a[(i, k)] * a[(j, k)];
-                }
-                if i == j {
-                    if sum <= 0.0 || !sum.is_finite() {
-                        return Err(ChainError::NotPositiveDefinite(j));
-                    }
-                    a[(j, j)] = sum.sqrt();
-                } else {
-                    a[(i, j)] = sum / a[(j, j)];
+            } else {
+                // A base row couples to every cable: its columns interleave the same way.
+                for &j in &self.order[..p] {
+                    cholesky_entry(row_i, done, n, self.env[j], j);
                 }
             }
+            let s = row_i[i] - dot(&row_i[ei..i], &row_i[ei..i]);
+            if s <= 0.0 || !s.is_finite() {
+                return Err(ChainError::NotPositiveDefinite(i));
+            }
+            row_i[i] = 1.0 / s.sqrt();
         }
         Ok(())
     }
@@ -680,21 +723,23 @@ impl CableSystem {
     /// Solves `L Lᵀ x = b` in place with the factor from [`Self::factor`].
     pub fn solve(&self, l: &DMatrix<f64>, b: &mut DVector<f64>) {
         let n = self.dim;
-        for i in 0..n {
-            let mut sum = b[i];
-            for k in self.env[i]..i {
-                sum -= l[(i, k)] * b[k];
-            }
-            b[i] = sum / l[(i, i)];
+        let l = l.as_slice();
+        let b = b.as_mut_slice();
+        for &i in &self.order {
+            let ei = self.env[i];
+            let row = &l[i * n..i * n + n];
+            let (lo, hi) = b.split_at_mut(i);
+            hi[0] = (hi[0] - dot(&row[ei..i], &lo[ei..i])) * row[i];
         }
-        for i in (0..n).rev() {
-            let mut sum = b[i];
-            for k in i + 1..n {
-                if self.env[k] <= i {
-                    sum -= l[(k, i)] * b[k];
-                }
+        for &i in self.order.iter().rev() {
+            let ei = self.env[i];
+            let row = &l[i * n..i * n + n];
+            let (lo, hi) = b.split_at_mut(i);
+            hi[0] *= row[i];
+            let x = hi[0];
+            for (bk, lk) in lo[ei..].iter_mut().zip(&row[ei..i]) {
+                *bk -= lk * x;
             }
-            b[i] = sum / l[(i, i)];
         }
     }
 
@@ -763,8 +808,34 @@ impl CableSystem {
         self.assemble(s, u, ws, true);
         self.factor(&mut ws.a)?;
         self.solve(&ws.a, &mut ws.d);
-        let d = &ws.d;
-        out.fill(0.0);
+        self.write_deriv(s, u, &ws.d, out);
+        Ok(())
+    }
+
+    /// [`Self::deriv`] with `A(q)` at `s` already factored in `l` ([`Self::factor`]): only the
+    /// right-hand side is assembled.
+    pub fn deriv_factored(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        l: &DMatrix<f64>,
+        ws: &mut Workspace,
+        out: &mut DVector<f64>,
+    ) {
+        self.assemble_parts(s, u, ws, false, true);
+        self.solve(l, &mut ws.d);
+        self.write_deriv(s, u, &ws.d, out);
+    }
+
+    /// The state derivative from the accelerations `d` of `A u̇ = d`.
+    fn write_deriv(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        d: &DVector<f64>,
+        out: &mut DVector<f64>,
+    ) {
+        out.as_mut_slice().fill(0.0);
         let tb = 3 * self.n_links;
         if self.nb >= 3 {
             put3(out, 0, &self.base_v(s));
@@ -793,7 +864,6 @@ impl CableSystem {
                 );
             }
         }
-        Ok(())
     }
 
     /// Magnitude of the force a link carries at its centre (global link order), N: the mean
@@ -807,7 +877,7 @@ impl CableSystem {
         sd: &mut DVector<f64>,
         out: &mut Vec<f64>,
     ) -> Result<(), ChainError> {
-        self.link_forces(s, u, ws, sd, out, false)
+        self.link_forces(s, u, None, ws, sd, out, false)
     }
 
     /// Axial tension at every link centre (global link order), N: the joint forces' mean
@@ -820,22 +890,42 @@ impl CableSystem {
         sd: &mut DVector<f64>,
         out: &mut Vec<f64>,
     ) -> Result<(), ChainError> {
-        self.link_forces(s, u, ws, sd, out, true)
+        self.link_forces(s, u, None, ws, sd, out, true)
+    }
+
+    /// [`Self::link_axial_tensions`] with `A(q)` at `s` already factored in `l` (the VI's
+    /// factor of the step it just took: half the cost).
+    pub fn link_axial_tensions_factored(
+        &self,
+        s: &DVector<f64>,
+        u: &[EndInput],
+        l: &DMatrix<f64>,
+        ws: &mut Workspace,
+        sd: &mut DVector<f64>,
+        out: &mut Vec<f64>,
+    ) {
+        // Infallible: only the factorisation can fail.
+        let _ = self.link_forces(s, u, Some(l), ws, sd, out, true);
     }
 
     /// The link forces from the accelerations of the continuous model: walking each cable
     /// from its end mass back to the base, the force carried across a joint is what the part
     /// beyond it needs, `F_j = F_{j+1} + m (a − g e3)`.
+    #[allow(clippy::too_many_arguments)]
     fn link_forces(
         &self,
         s: &DVector<f64>,
         u: &[EndInput],
+        factored: Option<&DMatrix<f64>>,
         ws: &mut Workspace,
         sd: &mut DVector<f64>,
         out: &mut Vec<f64>,
         axial: bool,
     ) -> Result<(), ChainError> {
-        self.deriv(s, u, ws, sd)?;
+        match factored {
+            Some(l) => self.deriv_factored(s, u, l, ws, sd),
+            None => self.deriv(s, u, ws, sd)?,
+        }
         out.clear();
         out.resize(self.n_links, 0.0);
         let ge3 = e3() * self.gravity;
@@ -908,6 +998,36 @@ impl CableSystem {
         }
         u
     }
+}
+
+/// `L_ij` of a row being factored, from the rows `done` above it (from column `k0` on).
+#[inline(always)]
+fn cholesky_entry(row_i: &mut [f64], done: &[f64], n: usize, k0: usize, j: usize) {
+    let row_j = &done[j * n..j * n + n];
+    let s = row_i[j] - dot(&row_i[k0..j], &row_j[k0..j]);
+    row_i[j] = s * row_j[j];
+}
+
+/// Inner product with four partial sums (the dependent chain of one sum is the factor's
+/// bottleneck).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
 }
 
 fn orth_err(r: &Mat3) -> f64 {

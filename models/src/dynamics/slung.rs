@@ -7,7 +7,7 @@
 use nalgebra::DVector;
 use skein_core::math::{Mat3, Vec3};
 
-use super::chain::{Base, CableSpec, CableSystem, ChainError, EndInput};
+use super::chain::{put3, Base, CableSpec, CableSystem, ChainError, EndInput, BASE_SLOTS};
 
 /// Vehicle mass properties.
 #[derive(Debug, Clone, Copy)]
@@ -67,6 +67,19 @@ pub fn up_dir(elevation: f64, psi: f64) -> Vec3 {
 /// Payload at `x`, at rest, the cable straight at `elevation` rad above the horizontal.
 pub fn initial_state(sys: &CableSystem, x: Vec3, elevation: f64) -> DVector<f64> {
     sys.straight_state(x, &[up_dir(elevation, 0.0)])
+}
+
+/// Payload at `x`, at rest, the cable bent in its vertical plane: link j's elevation (j = 0 at
+/// the payload) varies linearly along the cable, `elevation − bend/2` at the payload's end to
+/// `elevation + bend/2` at the vehicle's (rad).
+pub fn bent_state(sys: &CableSystem, x: Vec3, elevation: f64, bend: f64) -> DVector<f64> {
+    let mut s = initial_state(sys, x, elevation);
+    let n = sys.cables[0].links;
+    for j in 0..n {
+        let e = elevation - 0.5 * bend + bend * (j as f64 + 0.5) / n as f64;
+        put3(&mut s, BASE_SLOTS + 6 * j, &up_dir(e, 0.0));
+    }
+    s
 }
 
 /// Open-loop inputs: every vehicle thrusts vertically, together carrying the total weight.

@@ -767,10 +767,12 @@ mod tests {
     /// 30° straight-cable start: each sees its own part of s (none: the vehicle's 12 states;
     /// virtual: those and the payload direction, which to first order is the links' mean,
     /// ξ_P = Σ ξ_i / n, δω_P = Σ δω_i / n). The ∫C_ξ order of the nonlinear runs (none >
-    /// full > virtual) comes out here too, without the world, its sensing or the motors: it
-    /// is the weights' and γ's. The virtual case leads because its γ = 7 sits just above the
-    /// game's conjugate point (6.73): the maximiser's δf_wC makes its gains on the link the
-    /// most aggressive. Far from it (γ = 1000, the virtual model's LQR) it falls behind full.
+    /// full > virtual from a straight start, none > virtual > full from the scenarios' bent
+    /// one) comes out here too, without the world, its sensing or the motors. From the straight
+    /// start the virtual case leads because its γ = 7 sits just above the game's conjugate
+    /// point (6.73), which makes its gains on the link the most aggressive, and there is little
+    /// inter-link motion it cannot see; far from it (γ = 1000, the virtual model's LQR) it
+    /// falls behind full.
     #[test]
     fn three_cases_on_the_full_linear_plant() {
         let p = SlungParams::dissertation();
@@ -778,7 +780,27 @@ mod tests {
         let plant = hover_linearisation(&p, Feedback::Full);
         let dt = 1e-3;
         let th = 30f64.to_radians();
-        let s0 = straight_start(n, th);
+        // The scenarios' bent start: 3° from the vertical at the vehicle (link 1) to 57° at
+        // the payload, linearly along the cable; the same 30° mean as the straight one.
+        let links: Vec<(Vec3, Vec3)> = (0..n)
+            .map(|i| {
+                let a = (3.0 + 54.0 * (i as f64 + 0.5) / n as f64).to_radians();
+                (Vec3::new(a.sin(), 0.0, a.cos()), Vec3::zeros())
+            })
+            .collect();
+        let mut bent = DVector::zeros(0);
+        hover_error_state(
+            Feedback::Full,
+            Vec3::zeros(),
+            Vec3::zeros(),
+            &Mat3::identity(),
+            Vec3::zeros(),
+            &links,
+            None,
+            Vec3::zeros(),
+            &mut bent,
+        )
+        .expect("state");
         // What each controller sees of the full state: s_fb = C s.
         let view = |fb: Feedback| -> DMatrix<f64> {
             let ns = fb.state_dim(n);
@@ -805,16 +827,74 @@ mod tests {
             c
         };
         let c_xi = |s: &DVector<f64>| (s.rows(ICABLE, 3 * n).norm_squared() / n as f64).sqrt();
-        let mut ints = Vec::new();
-        for (fb, gamma) in [
-            (Feedback::None, 1.5),
-            (Feedback::Virtual, 7.0),
-            (Feedback::Full, 1.0),
-            (Feedback::Virtual, 1000.0),
-        ] {
-            let g = hover_linearisation(&p, fb);
-            let (q, qf, r_q, r_w, _, tf) = dissertation_weights(&p, fb);
-            let ks = solve_dre_gains(
+        for (start, s0) in [("straight", straight_start(n, th)), ("bent", bent)] {
+            let mut ints = Vec::new();
+            for (fb, gamma) in [
+                (Feedback::None, 1.5),
+                (Feedback::Virtual, 7.0),
+                (Feedback::Full, 1.0),
+                (Feedback::Virtual, 1000.0),
+            ] {
+                let g = hover_linearisation(&p, fb);
+                let (q, qf, r_q, r_w, _, tf) = dissertation_weights(&p, fb);
+                let ks = solve_dre_gains(
+                    &g.a,
+                    &g.b_q,
+                    g.b_w.as_ref(),
+                    &q,
+                    &r_q,
+                    r_w.as_ref(),
+                    gamma,
+                    &qf,
+                    tf,
+                    dt,
+                )
+                .expect("solves");
+                let c = view(fb);
+                let mut s = s0.clone();
+                let mut int = 0.0;
+                let steps = (tf / dt).round() as usize;
+                for k in 0..steps {
+                    let t = k as f64 * dt;
+                    int += c_xi(&s) * dt;
+                    let u = -(ks.gain_at(t) * (&c * &s));
+                    let bu = &plant.b_q * u;
+                    let f = |s: &DVector<f64>| &plant.a * s + &bu;
+                    let k1 = f(&s);
+                    let k2 = f(&(&s + &k1 * (0.5 * dt)));
+                    let k3 = f(&(&s + &k2 * (0.5 * dt)));
+                    let k4 = f(&(&s + &k3 * dt));
+                    s += (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
+                }
+                eprintln!(
+                    "{start}: {fb:?} (γ {gamma}): ∫C_ξ = {int:.4} s, C_ξ(tf) = {:.4}",
+                    c_xi(&s)
+                );
+                ints.push(int);
+            }
+            if start == "straight" {
+                // Barely any inter-link motion to see: the virtual link leads.
+                assert!(ints[0] > ints[2] && ints[2] > ints[1], "{ints:?}");
+                assert!(ints[3] > ints[2], "{ints:?}");
+            } else {
+                // §3.1.1.3.3's order: the inter-link swing only the full feedback sees.
+                assert!(ints[0] > ints[1] && ints[1] > ints[2], "{ints:?}");
+            }
+        }
+    }
+}
+#[cfg(test)]
+mod gamma_margin {
+    use super::*;
+    use crate::linear::riccati::solve_dre;
+
+    /// The smallest γ whose game Riccati equation solves over [0, t_f] (bisection).
+    fn gamma_star(fb: Feedback) -> f64 {
+        let p = SlungParams::dissertation();
+        let g = hover_linearisation(&p, fb);
+        let (q, qf, r_q, r_w, _, tf) = dissertation_weights(&p, fb);
+        let ok = |gamma: f64| {
+            solve_dre(
                 &g.a,
                 &g.b_q,
                 g.b_w.as_ref(),
@@ -824,32 +904,38 @@ mod tests {
                 gamma,
                 &qf,
                 tf,
-                dt,
+                1e-3,
             )
-            .expect("solves");
-            let c = view(fb);
-            let mut s = s0.clone();
-            let mut int = 0.0;
-            let steps = (tf / dt).round() as usize;
-            for k in 0..steps {
-                let t = k as f64 * dt;
-                int += c_xi(&s) * dt;
-                let u = -(ks.gain_at(t) * (&c * &s));
-                let bu = &plant.b_q * u;
-                let f = |s: &DVector<f64>| &plant.a * s + &bu;
-                let k1 = f(&s);
-                let k2 = f(&(&s + &k1 * (0.5 * dt)));
-                let k3 = f(&(&s + &k2 * (0.5 * dt)));
-                let k4 = f(&(&s + &k3 * dt));
-                s += (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
+            .is_ok()
+        };
+        let (mut lo, mut hi) = (0.1_f64, 100.0_f64);
+        assert!(ok(hi) && !ok(lo));
+        for _ in 0..30 {
+            let mid = (lo * hi).sqrt();
+            if ok(mid) {
+                hi = mid
+            } else {
+                lo = mid
             }
-            eprintln!(
-                "{fb:?} (γ {gamma}): ∫C_ξ = {int:.4} s, C_ξ(tf) = {:.4}",
-                c_xi(&s)
-            );
-            ints.push(int);
         }
-        assert!(ints[0] > ints[2] && ints[2] > ints[1], "{ints:?}");
-        assert!(ints[3] > ints[2], "{ints:?}");
+        hi
+    }
+
+    /// The printed γ = 1.5 sits just above the no-cable game's conjugate point (γ* ≈ 1.42, a
+    /// margin of 1.06); the virtual-link game's γ* is ≈ 6.72, and the γ = 7 of its scenario
+    /// keeps about the same margin (1.04): the two games are equally close to their
+    /// worst-case disturbance, as printed.
+    #[test]
+    fn virtual_gamma_keeps_the_printed_margin() {
+        let none = gamma_star(Feedback::None);
+        let virt = gamma_star(Feedback::Virtual);
+        eprintln!(
+            "γ*: none {none:.4} (1.5 is {:.3}×), virtual {virt:.4} (7 is {:.3}×)",
+            1.5 / none,
+            7.0 / virt
+        );
+        assert!((1.3..1.5).contains(&none), "{none}");
+        assert!((6.5..7.0).contains(&virt), "{virt}");
+        assert!(((7.0 / virt) / (1.5 / none) - 1.0).abs() < 0.05);
     }
 }

@@ -40,7 +40,7 @@ pub fn build(
         }
         None if m == 1 => {
             let sys = slung::system(vm, &cp, p.mass, g)?;
-            let s = slung::initial_state(&sys, x0, el);
+            let s = slung::bent_state(&sys, x0, el, spec.bend_deg.to_radians());
             (sys, s)
         }
         None => {

@@ -95,6 +95,8 @@ pub struct ViWorkspace {
     ready: bool,
     /// `z` holds the last step's solution (a warm start for the next).
     warm: bool,
+    /// `ws.a` holds the factor of `A(q)` at the state the last step returned.
+    factored: bool,
     /// Steps that needed the exact-Jacobian Newton iteration.
     pub exact_steps: u64,
     /// Newton iterations of the last step.
@@ -123,6 +125,7 @@ impl ViWorkspace {
             exact_steps: 0,
             ready: false,
             warm: false,
+            factored: false,
             last_iters: 0,
             max_iters_seen: 0,
             floor_accepts: 0,
@@ -133,6 +136,14 @@ impl ViWorkspace {
     pub fn reset(&mut self) {
         self.ready = false;
         self.warm = false;
+        self.factored = false;
+    }
+
+    /// The factor of the mass matrix `A(q)` at the state the last [`vi_step`] returned, for
+    /// [`CableSystem::deriv_factored`]; `None` before a step, after a failed one or a
+    /// [`Self::reset`].
+    pub fn mass_factor(&self) -> Option<&nalgebra::DMatrix<f64>> {
+        self.factored.then_some(&self.ws.a)
     }
 }
 
@@ -320,7 +331,7 @@ pub fn exact_jacobian(
     jac: &mut nalgebra::DMatrix<f64>,
     dmat: &mut [Mat3],
 ) {
-    jac.fill(0.0);
+    jac.as_mut_slice().fill(0.0);
     let tb = 3 * sys.n_links;
     let rb = tb + 3;
     let rigid = matches!(sys.base, Base::Rigid { .. });
@@ -448,6 +459,7 @@ pub fn vi_step(
     set: &ViSettings,
     vw: &mut ViWorkspace,
 ) -> Result<usize, ViError> {
+    vw.factored = false;
     if !vw.ready {
         // Continuous Legendre transform of the initial (q0, q̇0), eq. 2.22–2.23.
         sys.momentum_of(s, &mut vw.ws, &mut vw.p);
@@ -569,6 +581,7 @@ pub fn vi_step(
     }
     vw.last_iters = iters;
     vw.max_iters_seen = vw.max_iters_seen.max(iters);
+    vw.factored = true;
     Ok(iters)
 }
 

@@ -720,3 +720,45 @@ fn joint_damping_dissipates_in_both_integrators_and_they_agree() {
     });
     assert!(worst < 1e-4, "undamped energy error {worst}");
 }
+
+/// The profile Cholesky (rows interleaved across the cables, 1/L_ii on the diagonal) solves
+/// `A x = b` as a dense factorisation does, and the tensions from the VI's own factor equal
+/// those from a fresh one to the bit.
+#[test]
+fn profile_cholesky_solves_and_the_vi_factor_is_reused_exactly() {
+    let c = CableParams {
+        links: 5,
+        length: 2.0,
+        link_mass: 0.2,
+    };
+    let j = Mat3::from_diagonal(&Vec3::new(0.08, 0.09, 0.16));
+    let sys = coop_rigid::system(4, &vehicle(), &c, 1.0, j, 1.0, GRAVITY).unwrap();
+    let s = busy_state(&sys, &coop_rigid::initial_state(&sys, Vec3::zeros(), 0.6));
+    let n = sys.dim();
+    let u = slung::hover_inputs(&sys);
+    let mut ws = sys.workspace();
+    sys.assemble(&s, &u, &mut ws, false);
+    let a = ws.a.clone();
+    let b = DVector::from_fn(n, |i, _| ((i * 7919) % 13) as f64 - 6.0);
+    let dense = a.clone().cholesky().expect("A is SPD").solve(&b);
+    sys.factor(&mut ws.a).unwrap();
+    let mut x = b.clone();
+    sys.solve(&ws.a, &mut x);
+    let err = (&x - &dense).amax() / dense.amax();
+    assert!(err < 1e-12, "relative error {err:.3e}");
+    assert!((&a * &x - &b).amax() < 1e-10 * b.amax());
+
+    // One VI step, then the tensions at its state from its factor and from scratch.
+    let mut s1 = s.clone();
+    let mut vw = ViWorkspace::new(&sys);
+    assert!(vw.mass_factor().is_none());
+    vi_step(&sys, &mut s1, &u, &u, 1e-3, &ViSettings::default(), &mut vw).unwrap();
+    let (mut sd, mut t_fresh, mut t_reused) = (DVector::zeros(sys.state_len()), vec![], vec![]);
+    sys.link_axial_tensions(&s1, &u, &mut ws, &mut sd, &mut t_fresh)
+        .unwrap();
+    let l = vw.mass_factor().expect("factored after a step");
+    sys.link_axial_tensions_factored(&s1, &u, l, &mut ws, &mut sd, &mut t_reused);
+    assert_eq!(t_fresh, t_reused);
+    vw.reset();
+    assert!(vw.mass_factor().is_none());
+}

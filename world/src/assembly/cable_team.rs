@@ -182,11 +182,20 @@ impl CableTeam {
     /// The links' axial tensions in the primary under the commands in force (once per tick).
     pub fn update_tensions(&mut self) {
         let cp = &self.copies[0];
-        if self
-            .sys
-            .link_axial_tensions(&cp.s, &cp.cmd, &mut self.ws, &mut self.sd, &mut self.tens)
-            .is_ok()
-        {
+        // The VI has just factored A(q) at this state: reuse it (the same tensions, to the bit).
+        let ok = match cp.vw.mass_factor() {
+            Some(l) => {
+                let (ws, sd, tens) = (&mut self.ws, &mut self.sd, &mut self.tens);
+                self.sys
+                    .link_axial_tensions_factored(&cp.s, &cp.cmd, l, ws, sd, tens);
+                true
+            }
+            None => self
+                .sys
+                .link_axial_tensions(&cp.s, &cp.cmd, &mut self.ws, &mut self.sd, &mut self.tens)
+                .is_ok(),
+        };
+        if ok {
             for (c, t) in self.tension.iter_mut().enumerate() {
                 *t = self.tens[self.sys.last_link(c)];
             }
