@@ -224,8 +224,8 @@ impl PayloadLaw {
         }
     }
 
-    /// The rate of the offset for a tension changing at `dmu`: its Jacobian (closed form for
-    /// a straight link, a central difference of the catenary along `dmu`) times `dmu`.
+    /// The rate of the offset for a tension changing at `dmu`: its Jacobian times `dmu`, in
+    /// closed form for the straight link and the catenary.
     pub fn end_offset_rate(&self, mu: &Vec3, dmu: &Vec3) -> Vec3 {
         let n = mu.norm();
         if n == 0.0 {
@@ -233,15 +233,11 @@ impl PayloadLaw {
         }
         match self.spec.method {
             PayloadMethod::Catenary => {
-                // The directional derivative along dmu (two evaluations, not the six of the
-                // whole Jacobian: the catenary was a fifth of a coop4 run).
-                let m = dmu.norm();
-                if m == 0.0 {
-                    return Vec3::zeros();
-                }
-                let h = 1e-6 * n;
-                let e = dmu * (h / m);
-                (self.end_offset(&(mu + e)) - self.end_offset(&(mu - e))) * (m / (2.0 * h))
+                let (l, w0) = (
+                    self.model.length,
+                    self.model.m_l * self.model.g / self.model.length,
+                );
+                Catenary::far_end_offset_rate(*mu, *dmu, l, w0).1
             }
             _ => {
                 let u = mu / n;

@@ -209,12 +209,72 @@ impl Catenary {
     /// it pulls end 1 with force `f` (world, N): the catenary end condition of §4.1.2.3 (the
     /// carrier's place for a desired tension at the payload). A force with no horizontal part
     /// leaves the cable straight along it.
+    ///
+    /// In closed form (eq. 2.8–2.11 at the far end): with `H = |f_h|`, the cable's weight
+    /// `W = w0 L`, `t1 = −f_z/H` and `t2 = (W − f_z)/H` the end slopes, the horizontal offset
+    /// is `f_h/w0 (asinh t2 − asinh t1)` and the rise `(‖f − W e3‖ − ‖f‖)/w0`: the tensions at
+    /// the two ends differ by the weight per length times the height between them.
     pub fn far_end_offset(f: Vec3, length: f64, w0: f64) -> Vec3 {
-        match Self::from_end_force(Vec3::zeros(), f, length, w0) {
-            Ok(c) => c.point_at_arc(length),
-            Err(_) if f.norm() > 0.0 => f.normalize() * length,
-            Err(_) => -e3() * length,
+        match Self::closed_form(f, length, w0) {
+            Some(off) => off,
+            None if f.norm() > 0.0 => f.normalize() * length,
+            None => -e3() * length,
         }
+    }
+
+    /// [`Self::far_end_offset`] and its derivative along `df` (the rate of the offset for a
+    /// force changing at `df`), analytic; near a vertical force, a central difference.
+    pub fn far_end_offset_rate(f: Vec3, df: Vec3, length: f64, w0: f64) -> (Vec3, Vec3) {
+        if let Some(r) = Self::closed_form_rate(f, df, length, w0) {
+            return r;
+        }
+        let n = f.norm().max(1e-300);
+        let m = df.norm();
+        let off = Self::far_end_offset(f, length, w0);
+        if m == 0.0 {
+            return (off, Vec3::zeros());
+        }
+        let h = 1e-6 * n;
+        let e = df * (h / m);
+        let d = (Self::far_end_offset(f + e, length, w0) - Self::far_end_offset(f - e, length, w0))
+            * (m / (2.0 * h));
+        (off, d)
+    }
+
+    /// `H` and the end slopes, when the force has a horizontal part and the weight is valid.
+    fn slopes(f: &Vec3, length: f64, w0: f64) -> Option<(f64, f64, f64)> {
+        let big_h = f.x.hypot(f.y);
+        if big_h < 1e-9 * f.norm() || big_h == 0.0 || w0.is_nan() || w0 <= 0.0 || length <= 0.0 {
+            return None;
+        }
+        Some((big_h, -f.z / big_h, (w0 * length - f.z) / big_h))
+    }
+
+    fn closed_form(f: Vec3, length: f64, w0: f64) -> Option<Vec3> {
+        let (_, t1, t2) = Self::slopes(&f, length, w0)?;
+        let span = asinh(t2) - asinh(t1);
+        let rise = ((f - e3() * (w0 * length)).norm() - f.norm()) / w0;
+        Some(Vec3::new(f.x * span / w0, f.y * span / w0, -rise))
+    }
+
+    fn closed_form_rate(f: Vec3, df: Vec3, length: f64, w0: f64) -> Option<(Vec3, Vec3)> {
+        let (big_h, t1, t2) = Self::slopes(&f, length, w0)?;
+        let fw = f - e3() * (w0 * length);
+        let (nf, nfw) = (f.norm(), fw.norm());
+        let span = asinh(t2) - asinh(t1);
+        let off = Vec3::new(f.x * span / w0, f.y * span / w0, -(nfw - nf) / w0);
+        let dh = (f.x * df.x + f.y * df.y) / big_h;
+        let h2 = big_h * big_h;
+        let dt1 = (-df.z * big_h + f.z * dh) / h2;
+        let dt2 = (-df.z * big_h - (w0 * length - f.z) * dh) / h2;
+        let dspan = dt2 / (1.0 + t2 * t2).sqrt() - dt1 / (1.0 + t1 * t1).sqrt();
+        let drise = (fw.dot(&df) / nfw - f.dot(&df) / nf) / w0;
+        let d = Vec3::new(
+            (df.x * span + f.x * dspan) / w0,
+            (df.y * span + f.y * dspan) / w0,
+            -drise,
+        );
+        Some((off, d))
     }
 
     /// Height `y` at horizontal coordinate `h`.
@@ -294,6 +354,38 @@ mod tests {
         let c2 = Catenary::from_end_force(Vec3::zeros(), c.end1_force(), 2.0, 0.3).unwrap();
         assert!((c2.a - c.a).abs() < 1e-9 * c.a);
         assert!((c2.point_at_arc(2.0) - p2).norm() < 1e-8);
+    }
+
+    /// The closed-form far end equals the catenary's own point at the far end, and its
+    /// analytic rate a central difference of it.
+    #[test]
+    fn far_end_closed_form_and_rate() {
+        let (l, w0) = (2.0, 0.04 * 9.81 / 0.4);
+        for f in [
+            Vec3::new(1.5, -0.7, -9.0),
+            Vec3::new(-0.2, 0.1, -3.0),
+            Vec3::new(4.0, 3.0, -1.0),
+            Vec3::new(2.0, 0.0, 0.5),
+        ] {
+            let c = Catenary::from_end_force(Vec3::zeros(), f, l, w0).unwrap();
+            let off = Catenary::far_end_offset(f, l, w0);
+            assert!((off - c.point_at_arc(l)).norm() < 1e-12 * l, "{f}: {off}");
+            let df = Vec3::new(0.3, -0.5, 0.8);
+            let (o2, d) = Catenary::far_end_offset_rate(f, df, l, w0);
+            assert_eq!(o2, off);
+            let h = 1e-5;
+            let fd = (Catenary::far_end_offset(f + df * h, l, w0)
+                - Catenary::far_end_offset(f - df * h, l, w0))
+                / (2.0 * h);
+            assert!(
+                (d - fd).norm() < 1e-7 * (1.0 + fd.norm()),
+                "{f}: {d} vs {fd}"
+            );
+        }
+        // A vertical force: the straight cable, and a finite rate.
+        let (o, d) = Catenary::far_end_offset_rate(Vec3::new(0.0, 0.0, -5.0), Vec3::x(), l, w0);
+        assert!((o - Vec3::new(0.0, 0.0, -l)).norm() < 1e-12);
+        assert!(d.iter().all(|x| x.is_finite()));
     }
 
     #[test]

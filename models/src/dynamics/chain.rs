@@ -690,32 +690,42 @@ impl CableSystem {
     /// column-major storage is also its row `i`; row `i` of `L` overwrites it (entries
     /// `env[i]..=i`), which keeps every inner product on contiguous memory. The diagonal holds
     /// `1/L_ii`: a division's latency on the dependent chain of a row was 30% of the factor.
-    /// Rows go in [`Self::order`]: the cables' rows interleaved, so that consecutive rows are
-    /// independent and overlap in the pipeline (the same arithmetic as the natural order, to the
-    /// bit). Only [`Self::solve`] reads the factor.
+    /// The cables' entries are computed side by side, cable after cable, so that their
+    /// independent chains overlap in the pipeline (the same arithmetic as the natural order, to
+    /// the bit). Only [`Self::solve`] reads the factor.
     pub fn factor(&self, a: &mut DMatrix<f64>) -> Result<(), ChainError> {
         let n = self.dim;
         let tb = 3 * self.n_links;
         let d = a.as_mut_slice();
-        for (p, &i) in self.order.iter().enumerate() {
-            let ei = self.env[i];
+        // The cables' rows: entry by entry, the cables in turn, so that the dependent chains of
+        // their rows run side by side.
+        let longest = self.cables.iter().map(|c| 3 * c.links).max().unwrap_or(0);
+        for r in 0..longest {
+            for jl in 0..=r {
+                for (c, spec) in self.cables.iter().enumerate() {
+                    if r >= 3 * spec.links {
+                        continue;
+                    }
+                    let o = 3 * self.link_off[c];
+                    let i = o + r;
+                    let (done, rest) = d.split_at_mut(i * n);
+                    let row_i = &mut rest[..n];
+                    if jl < r {
+                        cholesky_entry(row_i, done, n, o, o + jl);
+                    } else {
+                        cholesky_diagonal(row_i, o, i)?;
+                    }
+                }
+            }
+        }
+        // The base rows couple to every cable: their columns interleave the same way.
+        for (p, &i) in self.order.iter().enumerate().skip(tb) {
             let (done, rest) = d.split_at_mut(i * n);
             let row_i = &mut rest[..n];
-            if i < tb {
-                for j in ei..i {
-                    cholesky_entry(row_i, done, n, ei.max(self.env[j]), j);
-                }
-            } else {
-                // A base row couples to every cable: its columns interleave the same way.
-                for &j in &self.order[..p] {
-                    cholesky_entry(row_i, done, n, self.env[j], j);
-                }
+            for &j in &self.order[..p] {
+                cholesky_entry(row_i, done, n, self.env[j], j);
             }
-            let s = row_i[i] - dot(&row_i[ei..i], &row_i[ei..i]);
-            if s <= 0.0 || !s.is_finite() {
-                return Err(ChainError::NotPositiveDefinite(i));
-            }
-            row_i[i] = 1.0 / s.sqrt();
+            cholesky_diagonal(row_i, self.env[i], i)?;
         }
         Ok(())
     }
@@ -1006,6 +1016,17 @@ fn cholesky_entry(row_i: &mut [f64], done: &[f64], n: usize, k0: usize, j: usize
     let row_j = &done[j * n..j * n + n];
     let s = row_i[j] - dot(&row_i[k0..j], &row_j[k0..j]);
     row_i[j] = s * row_j[j];
+}
+
+/// `1/L_ii` of a row whose entries left of the diagonal are done (from column `e` on).
+#[inline(always)]
+fn cholesky_diagonal(row_i: &mut [f64], e: usize, i: usize) -> Result<(), ChainError> {
+    let s = row_i[i] - dot(&row_i[e..i], &row_i[e..i]);
+    if s <= 0.0 || !s.is_finite() {
+        return Err(ChainError::NotPositiveDefinite(i));
+    }
+    row_i[i] = 1.0 / s.sqrt();
+    Ok(())
 }
 
 /// Inner product with four partial sums (the dependent chain of one sum is the factor's

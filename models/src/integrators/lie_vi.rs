@@ -95,6 +95,9 @@ pub struct ViWorkspace {
     ready: bool,
     /// `z` holds the last step's solution (a warm start for the next).
     warm: bool,
+    /// `z_prev` holds the solution of the step before it (the start is then extrapolated).
+    warm2: bool,
+    z_prev: DVector<f64>,
     /// `ws.a` holds the factor of `A(q)` at the state the last step returned.
     factored: bool,
     /// Steps that needed the exact-Jacobian Newton iteration.
@@ -125,6 +128,8 @@ impl ViWorkspace {
             exact_steps: 0,
             ready: false,
             warm: false,
+            warm2: false,
+            z_prev: DVector::zeros(n),
             factored: false,
             last_iters: 0,
             max_iters_seen: 0,
@@ -136,6 +141,7 @@ impl ViWorkspace {
     pub fn reset(&mut self) {
         self.ready = false;
         self.warm = false;
+        self.warm2 = false;
         self.factored = false;
     }
 
@@ -473,11 +479,20 @@ pub fn vi_step(
     // ε·Σ|M Δq|/h ~ ε m ℓ²/h (a fixed 1e-12 is out of reach at h ≲ 2e-5 s).
     let floor = 4.0 * f64::EPSILON * rounding_scale(sys) / h;
     let tol = (set.tol * amax(&vw.b).max(1.0)).max(floor);
-    // Warm start from the last step's solution (the motion changes little in h); a fresh
-    // workspace starts from rest.
+    // Warm start from the last two steps' solutions, extrapolated (the mean rates change
+    // smoothly over h: 2.4 -> 1.x Newton iterations a step on coop4); a fresh workspace starts
+    // from rest.
     if !vw.warm {
         vw.z.fill(0.0);
         vw.warm = true;
+        vw.warm2 = false;
+    } else if vw.warm2 {
+        vw.dz.copy_from(&vw.z);
+        vw.z.axpy(-1.0, &vw.z_prev, 2.0);
+        vw.z_prev.copy_from(&vw.dz);
+    } else {
+        vw.z_prev.copy_from(&vw.z);
+        vw.warm2 = true;
     }
     let mut iters = 0;
     let rk = sys.base_r(s);
