@@ -546,17 +546,21 @@ impl CableSystem {
     ) {
         let a = &mut ws.a;
         let d = &mut ws.d;
-        // On the slices: `Matrix::fill` walks a strided iterator, not a memset (80% of this
-        // function at 66×66).
-        if with_matrix {
-            a.as_mut_slice().fill(0.0);
-        }
         d.as_mut_slice().fill(0.0);
         let ge3 = e3() * self.gravity;
         let r = self.base_r(s);
         let w = self.base_w(s);
         let rigid = matches!(self.base, Base::Rigid { .. });
         let tb = 3 * self.n_links; // base translational row
+                                   // No fill of the whole matrix: every entry the factor overwrites is written below (the
+                                   // links' diagonal blocks in full, the base block after zeroing it, since it is summed
+                                   // into); the blocks between cables are never written by anyone and stay zero from
+                                   // [`Self::workspace`]. The fill was a fifth of this function.
+        if with_matrix {
+            for c in tb..self.dim {
+                a.as_mut_slice()[c * self.dim + tb..(c + 1) * self.dim].fill(0.0);
+            }
+        }
         let rb = tb + 3; // base rotational row
         for gi in 0..self.n_links {
             let q = self.link_q(s, gi);
@@ -588,8 +592,10 @@ impl CableSystem {
                 let row = 3 * gj;
                 if with_matrix {
                     // Diagonal block, regularised along q_j so that q_j · ω̇_j = 0 (eq. 2.4).
-                    for k in 0..3 {
-                        a[(row + k, row + k)] = mm[j * n + j];
+                    for rr in 0..3 {
+                        for cc in 0..3 {
+                            a[(row + rr, row + cc)] = if rr == cc { mm[j * n + j] } else { 0.0 };
+                        }
                     }
                     for i in 0..j {
                         let gi = off + i;

@@ -722,7 +722,8 @@ fn joint_damping_dissipates_in_both_integrators_and_they_agree() {
 }
 
 /// The profile Cholesky (rows interleaved across the cables, 1/L_ii on the diagonal) solves
-/// `A x = b` as a dense factorisation does, and the tensions from the VI's own factor equal
+/// `A x = b` as a dense factorisation does, re-assembling over it restores `A` exactly, and the
+/// tensions from the VI's own factor equal
 /// those from a fresh one to the bit.
 #[test]
 fn profile_cholesky_solves_and_the_vi_factor_is_reused_exactly() {
@@ -747,6 +748,9 @@ fn profile_cholesky_solves_and_the_vi_factor_is_reused_exactly() {
     let err = (&x - &dense).amax() / dense.amax();
     assert!(err < 1e-12, "relative error {err:.3e}");
     assert!((&a * &x - &b).amax() < 1e-10 * b.amax());
+    // Assembling over a factor (no full fill) gives the matrix a fresh workspace does.
+    sys.assemble(&s, &u, &mut ws, false);
+    assert_eq!(ws.a, a);
 
     // One VI step, then the tensions at its state from its factor and from scratch.
     let mut s1 = s.clone();
