@@ -723,8 +723,7 @@ fn joint_damping_dissipates_in_both_integrators_and_they_agree() {
 
 /// The profile Cholesky (rows interleaved across the cables, 1/L_ii on the diagonal) solves
 /// `A x = b` as a dense factorisation does, re-assembling over it restores `A` exactly, and the
-/// tensions from the VI's own factor equal
-/// those from a fresh one to the bit.
+/// tensions from the VI's own factor equal those from a fresh one to the bit.
 #[test]
 fn profile_cholesky_solves_and_the_vi_factor_is_reused_exactly() {
     let c = CableParams {
