@@ -692,46 +692,42 @@ impl CableSystem {
         }
     }
 
-    /// In-place profile Cholesky `A = L Lᵀ`. `A` is symmetric, so its column `i` in nalgebra's
+    /// In-place profile Cholesky `A = L Lᵀ`, by 3×3 blocks (every link, the base's translation
+    /// and its rotation are three rows). `A` is symmetric, so its column `i` in nalgebra's
     /// column-major storage is also its row `i`; row `i` of `L` overwrites it (entries
-    /// `env[i]..=i`), which keeps every inner product on contiguous memory. The diagonal holds
-    /// `1/L_ii`: a division's latency on the dependent chain of a row was 30% of the factor.
-    /// The cables' entries are computed side by side, cable after cable, so that their
-    /// independent chains overlap in the pipeline (the same arithmetic as the natural order, to
-    /// the bit). Only [`Self::solve`] reads the factor.
+    /// `env[i]..=i`), and the diagonal holds `1/L_ii`. The blocks' products are unrolled
+    /// fixed-size arithmetic, and the cables' blocks are computed side by side, cable after
+    /// cable, so that their independent chains overlap in the pipeline. Only [`Self::solve`]
+    /// reads the factor.
     pub fn factor(&self, a: &mut DMatrix<f64>) -> Result<(), ChainError> {
         let n = self.dim;
-        let tb = 3 * self.n_links;
         let d = a.as_mut_slice();
-        // The cables' rows: entry by entry, the cables in turn, so that the dependent chains of
-        // their rows run side by side.
-        let longest = self.cables.iter().map(|c| 3 * c.links).max().unwrap_or(0);
+        let longest = self.cables.iter().map(|c| c.links).max().unwrap_or(0);
         for r in 0..longest {
-            for jl in 0..=r {
+            for k in 0..=r {
                 for (c, spec) in self.cables.iter().enumerate() {
-                    if r >= 3 * spec.links {
+                    if r >= spec.links {
                         continue;
                     }
-                    let o = 3 * self.link_off[c];
-                    let i = o + r;
-                    let (done, rest) = d.split_at_mut(i * n);
-                    let row_i = &mut rest[..n];
-                    if jl < r {
-                        cholesky_entry(row_i, done, n, o, o + jl);
-                    } else {
-                        cholesky_diagonal(row_i, o, i)?;
-                    }
+                    let o = self.link_off[c];
+                    block_entry(d, n, o + r, o + k, o)?;
                 }
             }
         }
-        // The base rows couple to every cable: their columns interleave the same way.
-        for (p, &i) in self.order.iter().enumerate().skip(tb) {
-            let (done, rest) = d.split_at_mut(i * n);
-            let row_i = &mut rest[..n];
-            for &j in &self.order[..p] {
-                cholesky_entry(row_i, done, n, self.env[j], j);
+        // The base's blocks couple to every cable: their columns interleave the same way.
+        let nl = self.n_links;
+        for bi in nl..self.dim / 3 {
+            for r in 0..longest {
+                for (c, spec) in self.cables.iter().enumerate() {
+                    if r < spec.links {
+                        let o = self.link_off[c];
+                        block_entry(d, n, bi, o + r, o)?;
+                    }
+                }
             }
-            cholesky_diagonal(row_i, self.env[i], i)?;
+            for kb in nl..=bi {
+                block_entry(d, n, bi, kb, 0)?;
+            }
         }
         Ok(())
     }
@@ -1016,22 +1012,89 @@ impl CableSystem {
     }
 }
 
-/// `L_ij` of a row being factored, from the rows `done` above it (from column `k0` on).
+/// The 3×3 block (row block `bi`, column block `kb`) of the row-stored factor.
 #[inline(always)]
-fn cholesky_entry(row_i: &mut [f64], done: &[f64], n: usize, k0: usize, j: usize) {
-    let row_j = &done[j * n..j * n + n];
-    let s = row_i[j] - dot(&row_i[k0..j], &row_j[k0..j]);
-    row_i[j] = s * row_j[j];
+fn load_block(d: &[f64], n: usize, bi: usize, kb: usize) -> Mat3 {
+    let (r0, c0) = (3 * bi, 3 * kb);
+    let at = |r: usize, c: usize| d[(r0 + r) * n + c0 + c];
+    Mat3::new(
+        at(0, 0),
+        at(0, 1),
+        at(0, 2),
+        at(1, 0),
+        at(1, 1),
+        at(1, 2),
+        at(2, 0),
+        at(2, 1),
+        at(2, 2),
+    )
 }
 
-/// `1/L_ii` of a row whose entries left of the diagonal are done (from column `e` on).
 #[inline(always)]
-fn cholesky_diagonal(row_i: &mut [f64], e: usize, i: usize) -> Result<(), ChainError> {
-    let s = row_i[i] - dot(&row_i[e..i], &row_i[e..i]);
-    if s <= 0.0 || !s.is_finite() {
-        return Err(ChainError::NotPositiveDefinite(i));
+fn store_block(d: &mut [f64], n: usize, bi: usize, kb: usize, m: &Mat3) {
+    let (r0, c0) = (3 * bi, 3 * kb);
+    for r in 0..3 {
+        for c in 0..3 {
+            d[(r0 + r) * n + c0 + c] = m[(r, c)];
+        }
     }
-    row_i[i] = 1.0 / s.sqrt();
+}
+
+/// Block `L_{bi,kb}` of the factor, from the blocks left of it from block column `kb0` on
+/// (`kb == bi`: the diagonal block, its own 3×3 Cholesky with `1/L_ii` on its diagonal).
+#[inline(always)]
+fn block_entry(
+    d: &mut [f64],
+    n: usize,
+    bi: usize,
+    kb: usize,
+    kb0: usize,
+) -> Result<(), ChainError> {
+    let mut s = load_block(d, n, bi, kb);
+    for jb in kb0..kb {
+        s -= load_block(d, n, bi, jb) * load_block(d, n, kb, jb).transpose();
+    }
+    if kb < bi {
+        // X L_kkᵀ = S, row by row (forward substitution with L_kk's inverse diagonal).
+        let l = load_block(d, n, kb, kb);
+        let mut x = Mat3::zeros();
+        for r in 0..3 {
+            let x0 = s[(r, 0)] * l[(0, 0)];
+            let x1 = (s[(r, 1)] - l[(1, 0)] * x0) * l[(1, 1)];
+            let x2 = (s[(r, 2)] - l[(2, 0)] * x0 - l[(2, 1)] * x1) * l[(2, 2)];
+            x[(r, 0)] = x0;
+            x[(r, 1)] = x1;
+            x[(r, 2)] = x2;
+        }
+        store_block(d, n, bi, kb, &x);
+    } else {
+        let bad = |k: usize| ChainError::NotPositiveDefinite(3 * bi + k);
+        let p0 = s[(0, 0)];
+        if p0 <= 0.0 || !p0.is_finite() {
+            return Err(bad(0));
+        }
+        let i00 = 1.0 / p0.sqrt();
+        let l10 = s[(1, 0)] * i00;
+        let l20 = s[(2, 0)] * i00;
+        let p1 = s[(1, 1)] - l10 * l10;
+        if p1 <= 0.0 || !p1.is_finite() {
+            return Err(bad(1));
+        }
+        let i11 = 1.0 / p1.sqrt();
+        let l21 = (s[(2, 1)] - l20 * l10) * i11;
+        let p2 = s[(2, 2)] - l20 * l20 - l21 * l21;
+        if p2 <= 0.0 || !p2.is_finite() {
+            return Err(bad(2));
+        }
+        let i22 = 1.0 / p2.sqrt();
+        let r0 = 3 * bi;
+        d[r0 * n + r0] = i00;
+        d[(r0 + 1) * n + r0] = l10;
+        d[(r0 + 1) * n + r0 + 1] = i11;
+        d[(r0 + 2) * n + r0] = l20;
+        d[(r0 + 2) * n + r0 + 1] = l21;
+        d[(r0 + 2) * n + r0 + 2] = i22;
+    }
     Ok(())
 }
 
