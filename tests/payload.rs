@@ -8,7 +8,8 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    assert_check_fails, metric, read_summary, run, run_inproc, scenario_variant, TempDir,
+    assert_check_fails, heavy_lock, metric, read_pid_lines, read_summary, run, run_inproc,
+    scenario_variant, signal, skein, BgRun, TempDir,
 };
 
 const INF: &str = "scenarios/slung/catenary-infinity.toml";
@@ -315,4 +316,72 @@ fn carrier_killed_mid_flight_the_others_keep_the_payload() {
     let events = std::fs::read_to_string(dir.join("out/events.log")).unwrap();
     assert!(events.contains("cable_released uav2"), "{events}");
     assert!(!events.contains("integrator_failed"), "{events}");
+}
+
+/// A carrier killed by hand in `coop4-method1` (no breakaway, no scheduled fault): the three
+/// others fly on and nothing hangs; the dead carrier falls and its cable catches it, a jerk
+/// the VI retakes in substeps instead of stopping the team; the plate is lost, and the run
+/// says so: a loss nobody scheduled is not excused, so the tracking criteria fail.
+#[test]
+fn carrier_killed_by_hand_fails_the_tracking_criteria() {
+    let _g = heavy_lock();
+    let dir = TempDir::new("payload-hand-kill");
+    let scn = scenario_variant(
+        &dir,
+        "scenarios/payload/coop4-method1.toml",
+        "m1.toml",
+        &[
+            ("duration = 40.0", "duration = 12.0"),
+            ("catch_up = 10.0", "catch_up = 3.0"),
+        ],
+    );
+    let out = dir.join("out");
+    let mut cmd = skein(&["run", scn.to_str().unwrap(), "--no-plots", "--no-recording"]);
+    cmd.arg("--out").arg(&out);
+    let mut r = BgRun::start(cmd, &out);
+    r.wait_processes(6, Duration::from_secs(60));
+    // Past the catch-up, then SIGKILL uav3's flight software.
+    let t0 = std::time::Instant::now();
+    loop {
+        let rows = std::fs::read_to_string(out.join("metrics.csv")).unwrap_or_default();
+        let t = rows
+            .lines()
+            .last()
+            .and_then(|l| l.split(',').next())
+            .and_then(|x| x.parse::<f64>().ok())
+            .unwrap_or(0.0);
+        if t > 4.0 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the run never reached 4 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = read_pid_lines(&out.join("processes.toml"))
+        .into_iter()
+        .find(|(id, _)| id == "uav3")
+        .expect("uav3 listed")
+        .1;
+    assert!(signal(pid, libc::SIGKILL));
+    let o = r.finish(Duration::from_secs(300));
+    assert_eq!(
+        o.code,
+        Some(1),
+        "the run fails its criteria: {}",
+        o.describe()
+    );
+    let events = std::fs::read_to_string(out.join("events.log")).unwrap();
+    assert!(events.contains("agent_lost uav3"), "{events}");
+    let t = read_summary(&out);
+    let v = metric(&t, "payload_err_v_max_m");
+    let retaken = metric(&t, "vi_retaken_steps");
+    println!("payload vertical error worst {v:.2} m; VI steps retaken in substeps {retaken}");
+    assert!(v > 1.0, "the plate fell: {v}");
+    assert!(retaken >= 1.0, "{retaken}");
+    assert_eq!(
+        t["criteria"]["payload_v_worst"]["pass"].as_bool(),
+        Some(false)
+    );
 }

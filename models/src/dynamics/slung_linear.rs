@@ -423,7 +423,12 @@ mod tests {
     /// y axis (q_i = R_y(th) e3, ξ_i = ê3 q_i), the vehicle at rest on its trim.
     fn straight_start(n: usize, th: f64) -> DVector<f64> {
         let qi = Vec3::new(th.sin(), 0.0, th.cos());
-        let links = vec![(qi, Vec3::zeros()); n];
+        start_from(&vec![(qi, Vec3::zeros()); n])
+    }
+
+    /// The full error state of the cable with links `(q_i, ω_i)`, the vehicle at rest on its
+    /// trim.
+    fn start_from(links: &[(Vec3, Vec3)]) -> DVector<f64> {
         let mut s = DVector::zeros(0);
         hover_error_state(
             Feedback::Full,
@@ -431,7 +436,7 @@ mod tests {
             Vec3::zeros(),
             &Mat3::identity(),
             Vec3::zeros(),
-            &links,
+            links,
             None,
             Vec3::zeros(),
             &mut s,
@@ -788,19 +793,7 @@ mod tests {
                 (Vec3::new(a.sin(), 0.0, a.cos()), Vec3::zeros())
             })
             .collect();
-        let mut bent = DVector::zeros(0);
-        hover_error_state(
-            Feedback::Full,
-            Vec3::zeros(),
-            Vec3::zeros(),
-            &Mat3::identity(),
-            Vec3::zeros(),
-            &links,
-            None,
-            Vec3::zeros(),
-            &mut bent,
-        )
-        .expect("state");
+        let bent = start_from(&links);
         // What each controller sees of the full state: s_fb = C s.
         let view = |fb: Feedback| -> DMatrix<f64> {
             let ns = fb.state_dim(n);

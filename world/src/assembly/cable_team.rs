@@ -25,6 +25,9 @@ use crate::integrators::lie_vi::{
 };
 use crate::wind::Wind;
 
+/// The finest split of a step the VI retakes when Newton fails on it (h/16 at 1 kHz: 62 µs).
+const RETAKE_MAX: usize = 16;
+
 /// One integrator's copy of the team.
 pub struct Copy {
     pub name: &'static str,
@@ -43,6 +46,8 @@ pub struct Copy {
     rw: Rk4Workspace,
     pub iters_max: usize,
     pub iters_sum: u64,
+    /// Steps the VI retook in substeps.
+    pub retaken: u64,
     pub steps: u64,
     pub step_secs: f64,
 }
@@ -69,6 +74,7 @@ impl Copy {
             rw: Rk4Workspace::new(sys),
             iters_max: 0,
             iters_sum: 0,
+            retaken: 0,
             steps: 0,
             step_secs: 0.0,
         }
@@ -262,7 +268,23 @@ impl CableTeam {
             let t0 = Instant::now();
             let r = match cp.integ {
                 CableIntegrator::Vi => {
-                    vi_step(sys, &mut cp.s, &cp.cmd, &cp.cmd, h, set, &mut cp.vw)
+                    let mut r = vi_step(sys, &mut cp.s, &cp.cmd, &cp.cmd, h, set, &mut cp.vw);
+                    // A step Newton cannot take (an impulsive jerk: a falling vehicle caught by
+                    // its cable) is retaken from the same state in 2, 4, … RETAKE_MAX substeps,
+                    // the momentum re-derived from the velocities.
+                    let mut k = 2;
+                    while r.is_err() && k <= RETAKE_MAX {
+                        cp.s.copy_from(&cp.last);
+                        cp.vw.reset();
+                        let hs = h / k as f64;
+                        r = (0..k).try_fold(0, |worst, _| {
+                            vi_step(sys, &mut cp.s, &cp.cmd, &cp.cmd, hs, set, &mut cp.vw)
+                                .map(|it| worst.max(it))
+                        });
+                        cp.retaken += 1;
+                        k *= 2;
+                    }
+                    r
                 }
                 CableIntegrator::Rk4 => {
                     rk4_cable_step(sys, &mut cp.s, &cp.cmd, h, &mut cp.rw).map(|()| 0)

@@ -290,6 +290,8 @@ impl CableMetrics {
                         cp.iters_sum as f64 / cp.steps.max(1) as f64,
                     ));
                     m.push((k("exact_newton_steps"), cp.exact_newton_steps() as f64));
+                    // Steps Newton could not take whole and that were retaken in substeps.
+                    m.push((k("retaken_steps"), cp.retaken as f64));
                 }
             }
             let get = |q: &str, n: &str| {

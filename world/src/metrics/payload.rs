@@ -73,6 +73,10 @@ pub struct PayloadMetrics {
     ex: Vec<Acc>,
     er: Vec<Acc>,
     lost_at: Option<f64>,
+    /// The scenario kills or stops one of the carriers: from the first loss on, the fault
+    /// metrics judge the run and the tracking metrics stop. A loss nobody scheduled (a
+    /// process killed by hand, a crash) is not excused: the tracking metrics go on.
+    loss_scheduled: bool,
     fault_peak: f64,
     last_out: Option<f64>,
     /// This tick's values, for the CSV row.
@@ -89,6 +93,17 @@ impl PayloadMetrics {
                 .all(|&i| world.scn.flights[i] == FlightKind::Carrier)
         })?;
         let m = world.teams[team].agents.len();
+        let ids: Vec<&String> = world.teams[team]
+            .agents
+            .iter()
+            .map(|&i| &world.scn.topology.nodes[i])
+            .collect();
+        let loss_scheduled = world
+            .scn
+            .raw
+            .faults
+            .iter()
+            .any(|f| f.kill.iter().chain(&f.stop).any(|who| ids.contains(&who)));
         Some(Self {
             spec,
             team,
@@ -101,6 +116,7 @@ impl PayloadMetrics {
             ex: vec![Acc::default(); m],
             er: vec![Acc::default(); m],
             lost_at: None,
+            loss_scheduled,
             fault_peak: 0.0,
             last_out: None,
             row: (Vec3::zeros(), 0.0, 0.0, 0.0),
@@ -160,7 +176,7 @@ impl PayloadMetrics {
             if world.status[i] == AgentStatus::Lost {
                 continue;
             }
-            if judged && self.lost_at.is_none() {
+            if judged && (self.lost_at.is_none() || !self.loss_scheduled) {
                 self.cable_w[c].add(cw[c]);
                 self.rotor[c].add(rr[c]);
                 self.ex[c].add(Vec3::from(world.reports[i].e_x).norm());
@@ -182,7 +198,7 @@ impl PayloadMetrics {
         {
             self.lost_at = Some(t);
         }
-        if judged && self.lost_at.is_none() {
+        if judged && (self.lost_at.is_none() || !self.loss_scheduled) {
             self.eh.add(eh);
             self.ev.add(ev);
             if rigid {
