@@ -237,7 +237,7 @@ impl PayloadLaw {
                     self.model.length,
                     self.model.m_l * self.model.g / self.model.length,
                 );
-                Catenary::far_end_offset_rate(*mu, *dmu, l, w0).1
+                Catenary::far_end_offset_rate(*mu, *dmu, l, w0)
             }
             _ => {
                 let u = mu / n;

@@ -222,23 +222,20 @@ impl Catenary {
         }
     }
 
-    /// [`Self::far_end_offset`] and its derivative along `df` (the rate of the offset for a
+    /// The derivative of [`Self::far_end_offset`] along `df` (the rate of the offset for a
     /// force changing at `df`), analytic; near a vertical force, a central difference.
-    pub fn far_end_offset_rate(f: Vec3, df: Vec3, length: f64, w0: f64) -> (Vec3, Vec3) {
-        if let Some(r) = Self::closed_form_rate(f, df, length, w0) {
-            return r;
+    pub fn far_end_offset_rate(f: Vec3, df: Vec3, length: f64, w0: f64) -> Vec3 {
+        if let Some(d) = Self::closed_form_rate(f, df, length, w0) {
+            return d;
         }
-        let n = f.norm().max(1e-300);
         let m = df.norm();
-        let off = Self::far_end_offset(f, length, w0);
         if m == 0.0 {
-            return (off, Vec3::zeros());
+            return Vec3::zeros();
         }
-        let h = 1e-6 * n;
+        let h = 1e-6 * f.norm().max(1e-300);
         let e = df * (h / m);
-        let d = (Self::far_end_offset(f + e, length, w0) - Self::far_end_offset(f - e, length, w0))
-            * (m / (2.0 * h));
-        (off, d)
+        (Self::far_end_offset(f + e, length, w0) - Self::far_end_offset(f - e, length, w0))
+            * (m / (2.0 * h))
     }
 
     /// `H` and the end slopes, when the force has a horizontal part and the weight is valid.
@@ -257,24 +254,21 @@ impl Catenary {
         Some(Vec3::new(f.x * span / w0, f.y * span / w0, -rise))
     }
 
-    fn closed_form_rate(f: Vec3, df: Vec3, length: f64, w0: f64) -> Option<(Vec3, Vec3)> {
+    fn closed_form_rate(f: Vec3, df: Vec3, length: f64, w0: f64) -> Option<Vec3> {
         let (big_h, t1, t2) = Self::slopes(&f, length, w0)?;
         let fw = f - e3() * (w0 * length);
-        let (nf, nfw) = (f.norm(), fw.norm());
         let span = asinh(t2) - asinh(t1);
-        let off = Vec3::new(f.x * span / w0, f.y * span / w0, -(nfw - nf) / w0);
         let dh = (f.x * df.x + f.y * df.y) / big_h;
         let h2 = big_h * big_h;
         let dt1 = (-df.z * big_h + f.z * dh) / h2;
         let dt2 = (-df.z * big_h - (w0 * length - f.z) * dh) / h2;
         let dspan = dt2 / (1.0 + t2 * t2).sqrt() - dt1 / (1.0 + t1 * t1).sqrt();
-        let drise = (fw.dot(&df) / nfw - f.dot(&df) / nf) / w0;
-        let d = Vec3::new(
+        let drise = (fw.dot(&df) / fw.norm() - f.dot(&df) / f.norm()) / w0;
+        Some(Vec3::new(
             (df.x * span + f.x * dspan) / w0,
             (df.y * span + f.y * dspan) / w0,
             -drise,
-        );
-        Some((off, d))
+        ))
     }
 
     /// Height `y` at horizontal coordinate `h`.
@@ -371,8 +365,7 @@ mod tests {
             let off = Catenary::far_end_offset(f, l, w0);
             assert!((off - c.point_at_arc(l)).norm() < 1e-12 * l, "{f}: {off}");
             let df = Vec3::new(0.3, -0.5, 0.8);
-            let (o2, d) = Catenary::far_end_offset_rate(f, df, l, w0);
-            assert_eq!(o2, off);
+            let d = Catenary::far_end_offset_rate(f, df, l, w0);
             let h = 1e-5;
             let fd = (Catenary::far_end_offset(f + df * h, l, w0)
                 - Catenary::far_end_offset(f - df * h, l, w0))
@@ -383,7 +376,9 @@ mod tests {
             );
         }
         // A vertical force: the straight cable, and a finite rate.
-        let (o, d) = Catenary::far_end_offset_rate(Vec3::new(0.0, 0.0, -5.0), Vec3::x(), l, w0);
+        let up = Vec3::new(0.0, 0.0, -5.0);
+        let o = Catenary::far_end_offset(up, l, w0);
+        let d = Catenary::far_end_offset_rate(up, Vec3::x(), l, w0);
         assert!((o - Vec3::new(0.0, 0.0, -l)).norm() < 1e-12);
         assert!(d.iter().all(|x| x.is_finite()));
     }

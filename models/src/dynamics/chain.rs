@@ -134,7 +134,8 @@ pub struct CableSystem {
     pub(crate) j_q_inv: Vec<Mat3>,
     /// First non-zero column of each row of `A` (profile Cholesky).
     pub(crate) env: Vec<usize>,
-    /// The factor's row order: row r of every cable in turn, then the base rows.
+    /// The solve's row order: row r of every cable in turn, then the base rows (consecutive
+    /// rows independent, so they overlap in the pipeline).
     pub(crate) order: Vec<usize>,
 }
 
@@ -552,10 +553,11 @@ impl CableSystem {
         let w = self.base_w(s);
         let rigid = matches!(self.base, Base::Rigid { .. });
         let tb = 3 * self.n_links; // base translational row
-                                   // No fill of the whole matrix: every entry the factor overwrites is written below (the
-                                   // links' diagonal blocks in full, the base block after zeroing it, since it is summed
-                                   // into); the blocks between cables are never written by anyone and stay zero from
-                                   // [`Self::workspace`]. The fill was a fifth of this function.
+
+        // No fill of the whole matrix: every entry the factor overwrites is written below (the
+        // links' diagonal blocks in full, the base block after zeroing it, since it is summed
+        // into); the blocks between cables are never written by anyone and stay zero from
+        // [`Self::workspace`]. The fill was a fifth of this function.
         if with_matrix {
             for c in tb..self.dim {
                 a.as_mut_slice()[c * self.dim + tb..(c + 1) * self.dim].fill(0.0);
@@ -1098,8 +1100,7 @@ fn block_entry(
     Ok(())
 }
 
-/// Inner product with four partial sums (the dependent chain of one sum is the factor's
-/// bottleneck).
+/// Inner product with four partial sums (one sum's dependent chain bounds a short dot).
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());

@@ -688,22 +688,9 @@ mod tests {
         let p = SlungParams::dissertation();
         for fb in [Feedback::None, Feedback::Virtual, Feedback::Full] {
             let g = hover_linearisation(&p, fb);
-            let (q, qf, r_q, r_w, gamma, tf) = dissertation_weights(&p, fb);
+            let (q, _, r_q, _, gamma, _) = dissertation_weights(&p, fb);
             assert_eq!(q.nrows(), fb.state_dim(p.n));
-            let solve = |gamma: f64| {
-                solve_dre(
-                    &g.a,
-                    &g.b_q,
-                    g.b_w.as_ref(),
-                    &q,
-                    &r_q,
-                    r_w.as_ref(),
-                    gamma,
-                    &qf,
-                    tf,
-                    1e-3,
-                )
-            };
+            let solve = |gamma: f64| dissertation_dre(fb, gamma);
             let sch = if fb == Feedback::Virtual {
                 // With the printed weights the virtual-link game has a conjugate point: the
                 // maximiser's δf_wC reaches δω̇_P directly while the vehicle reaches it only
@@ -875,32 +862,33 @@ mod tests {
             }
         }
     }
-}
-#[cfg(test)]
-mod gamma_margin {
-    use super::*;
-    use crate::linear::riccati::solve_dre;
 
-    /// The smallest γ whose game Riccati equation solves over [0, t_f] (bisection).
-    fn gamma_star(fb: Feedback) -> f64 {
+    /// The game's Riccati equation for case `fb` with §3.1.1.3.1's weights at `gamma`,
+    /// swept at 1 ms.
+    fn dissertation_dre(
+        fb: Feedback,
+        gamma: f64,
+    ) -> Result<crate::linear::riccati::DreSchedule, LinearError> {
         let p = SlungParams::dissertation();
         let g = hover_linearisation(&p, fb);
         let (q, qf, r_q, r_w, _, tf) = dissertation_weights(&p, fb);
-        let ok = |gamma: f64| {
-            solve_dre(
-                &g.a,
-                &g.b_q,
-                g.b_w.as_ref(),
-                &q,
-                &r_q,
-                r_w.as_ref(),
-                gamma,
-                &qf,
-                tf,
-                1e-3,
-            )
-            .is_ok()
-        };
+        solve_dre(
+            &g.a,
+            &g.b_q,
+            g.b_w.as_ref(),
+            &q,
+            &r_q,
+            r_w.as_ref(),
+            gamma,
+            &qf,
+            tf,
+            1e-3,
+        )
+    }
+
+    /// The smallest γ whose game Riccati equation solves over [0, t_f] (bisection).
+    fn gamma_star(fb: Feedback) -> f64 {
+        let ok = |gamma: f64| dissertation_dre(fb, gamma).is_ok();
         let (mut lo, mut hi) = (0.1_f64, 100.0_f64);
         assert!(ok(hi) && !ok(lo));
         for _ in 0..30 {
