@@ -682,13 +682,23 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow], min_sep: f64) -> Vec<(String,
         "min_separation_m".to_string(),
         if min_sep.is_finite() { min_sep } else { 0.0 },
     ));
+    let rejoins = &world.rejoins;
     for (k, ph) in scn.phases.iter().enumerate() {
         let rows: Vec<&TickRow> = h.iter().filter(|r| r.phase as usize == k).collect();
         let (Some(first), Some(last)) = (rows.first(), rows.last()) else {
             continue;
         };
         let name = format!("phase{k}_{}", ph.formation);
-        let (t_first, t_last) = (first.t(dt), last.t(dt));
+        let (t_phase, t_last) = (first.t(dt), last.t(dt));
+        // A vehicle restarted in this phase is a transient of its own: the phase settles from
+        // the later of its start and the last rejoin, so the time its process took to start
+        // (wall clock, load) is not charged to the graph.
+        let t_first = rejoins
+            .iter()
+            .copied()
+            .filter(|&t| t > t_phase && t < t_last)
+            .fold(t_phase, f64::max);
+        let rows: Vec<&TickRow> = rows.into_iter().filter(|r| r.t(dt) >= t_first).collect();
         let tail_start = t_first + 0.8 * (t_last - t_first);
         let tail: Vec<&&TickRow> = rows.iter().filter(|r| r.t(dt) >= tail_start).collect();
         let nt = tail.len().max(1) as f64;

@@ -91,6 +91,10 @@ pub struct WorldCore {
     /// Per vehicle: its physics diverged and it is held still.
     pub frozen: Vec<bool>,
     pub events: Vec<Event>,
+    /// Sim times at which an agent that had been alive became alive again (a restart).
+    pub rejoins: Vec<f64>,
+    /// Per agent: it has been alive at some point of the run.
+    joined_once: Vec<bool>,
     /// Offsets Δ_0i per phase, NED.
     offsets: Vec<Vec<Vec3>>,
     /// Docks: a guest welded to the airship host while `active`.
@@ -301,6 +305,8 @@ impl WorldCore {
             counters: Counters::default(),
             frozen: vec![false; n],
             events: Vec::new(),
+            rejoins: Vec::new(),
+            joined_once: vec![false; n],
             offsets,
             docks: scn
                 .docks
@@ -366,7 +372,13 @@ impl WorldCore {
         }
         let id = self.scn.topology.nodes[i].clone();
         match s {
-            AgentStatus::Alive => self.event(format!("agent_joined {id}")),
+            AgentStatus::Alive => {
+                if std::mem::replace(&mut self.joined_once[i], true) {
+                    let t = self.t();
+                    self.rejoins.push(t);
+                }
+                self.event(format!("agent_joined {id}"))
+            }
             AgentStatus::Lost => {
                 self.event(format!("agent_lost {id}"));
                 if self.scn.raw.world.on_agent_loss == LossPolicy::MotorsOff {
