@@ -23,6 +23,7 @@ mod plot;
 mod plot_airship;
 mod plot_cable;
 mod procs;
+mod reproduce;
 mod router;
 mod soak;
 mod validate;
@@ -116,6 +117,9 @@ enum Cmd {
     /// A Monte Carlo over seeds, in-process and parallel (`--shard i/n` for a scheduler's
     /// array job), or `skein batch merge <dirs> --out DIR` to combine shards.
     Batch(batch::BatchArgs),
+    /// Re-run every claim of the dissertation (every shipped scenario, the Monte Carlo batch,
+    /// the topology study) and write REPRODUCTION.md with its figures.
+    Reproduce(reproduce::ReproduceArgs),
     /// Measure lockstep tick cost: distributed vs in-process vs the raw zenoh floor.
     Bench(bench::BenchArgs),
     #[command(hide = true)]
@@ -184,6 +188,7 @@ fn main() -> ExitCode {
         }),
         Cmd::Bench(a) => bench::run(a),
         Cmd::Batch(a) => batch::run(a),
+        Cmd::Reproduce(a) => reproduce::run(a),
         Cmd::Inject(a) => inject::run(a),
         Cmd::BenchFloorAgent(a) => bench::floor_agent(a),
         Cmd::Chain(a) => validate::run(a),

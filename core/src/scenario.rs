@@ -400,9 +400,14 @@ pub struct VehicleSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialSpec {
-    /// `line` (from `origin` toward East, `spacing` apart, node order) or `explicit` (`positions`).
+    /// `line` (from `origin` toward East, `spacing` apart, node order), `explicit`
+    /// (`positions`) or `slots` (the first phase's formation slots around `origin`).
     #[serde(default = "line")]
     pub layout: String,
+    /// Each vehicle starts this far (m, horizontally) from its layout position, in a direction
+    /// drawn from the run's seed: the same displacements for every scenario run with that seed.
+    #[serde(default)]
+    pub scatter: f64,
     #[serde(default = "two")]
     pub spacing: f64,
     /// NED position of the first node, m.
@@ -1220,6 +1225,7 @@ impl Scenario {
         let n = topology.len();
         match raw.initial.layout.as_str() {
             "line" => pos("initial.spacing", raw.initial.spacing)?,
+            "slots" => {}
             "explicit" => {
                 if raw.initial.positions.len() != n {
                     return Err(err(
@@ -1234,9 +1240,15 @@ impl Scenario {
             other => {
                 return Err(err(
                     "initial.layout",
-                    format!("unknown layout {other:?}; use line or explicit"),
+                    format!("unknown layout {other:?}; use line, slots or explicit"),
                 ))
             }
+        }
+        if !(raw.initial.scatter.is_finite() && raw.initial.scatter >= 0.0) {
+            return Err(err(
+                "initial.scatter",
+                format!("must be a distance >= 0 m, got {}", raw.initial.scatter),
+            ));
         }
         match raw.leader.trajectory.as_str() {
             "climb_forward" => {}
@@ -1916,6 +1928,11 @@ impl Scenario {
         let i = &self.raw.initial;
         match i.layout.as_str() {
             "explicit" => i.positions.clone(),
+            "slots" => self
+                .offsets_ned(0)
+                .iter()
+                .map(|d| [i.origin[0] + d.x, i.origin[1] + d.y, i.origin[2] + d.z])
+                .collect(),
             _ => {
                 let n = self.n_agents();
                 (0..n)

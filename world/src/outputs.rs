@@ -725,6 +725,10 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow], min_sep: f64) -> Vec<(String,
             (a.0 + r.eso_num as f64, a.1 + r.eso_den as f64)
         });
         out.push((format!("{name}_settle_s"), settle));
+        // ∫ e_max dt over the phase, m s: the worst agent's error, integrated (NaN if it ever
+        // was); with the settle time, what the topology study compares across graphs.
+        let iae: f64 = rows.iter().map(|r| r.emax * dt).sum();
+        out.push((format!("{name}_iae_max_ms"), iae));
         out.push((format!("{name}_steady_offset_m"), steady_max));
         out.push((format!("{name}_steady_offset_mean_m"), offset_mean));
         // The settle-time limit: `settle_time_constants` time constants of the graph's slowest
@@ -745,6 +749,7 @@ fn phase_metrics(world: &WorldCore, h: &[TickRow], min_sep: f64) -> Vec<(String,
         let spec = scn.phase_topologies[k].spectrum();
         out.push((format!("{name}_lambda_min_lg"), spec.lambda_min_lg));
         out.push((format!("{name}_fiedler"), spec.fiedler));
+        out.push((format!("{name}_vol"), spec.vol));
         if scn.raw.control.eso && den > 0.0 {
             out.push((format!("{name}_eso_rel_error"), num / den));
         }

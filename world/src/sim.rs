@@ -134,6 +134,25 @@ pub struct AirshipFleet {
     pub modes: Vec<(u8, u8)>,
 }
 
+/// The scenario's initial positions, each moved `[initial] scatter` m horizontally in a
+/// direction drawn from the run's seed (its own ChaCha stream, so the draw is the same whatever
+/// the scenario's noise or graph: a study compares graphs from the same displaced starts).
+pub fn initial_positions(scn: &Scenario, seed: u64) -> Vec<[f64; 3]> {
+    use rand::{Rng, SeedableRng};
+    let mut p = scn.initial_positions();
+    let r = scn.raw.initial.scatter;
+    if r > 0.0 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(0x5CA7_7E12);
+        for x in &mut p {
+            let a: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            x[0] += r * a.cos();
+            x[1] += r * a.sin();
+        }
+    }
+    p
+}
+
 /// Copy an airship's rigid state into the multi-rotor layout (rotor speeds zero).
 fn mirror(x: &AsState, wind: &Vec3) -> MrState {
     let v = crate::airship::Airship::view(x);
@@ -191,8 +210,7 @@ impl WorldCore {
         let model =
             Multirotor::new(scn.vehicle, scn.raw.world.ground).with_terrain(terrain.clone());
         let yaw = scn.raw.initial.yaw_deg.to_radians();
-        let bodies: Vec<MrState> = scn
-            .initial_positions()
+        let bodies: Vec<MrState> = initial_positions(&scn, seed)
             .iter()
             .map(|p| model.rest_state(*p, yaw))
             .collect();
@@ -225,8 +243,7 @@ impl WorldCore {
                 .map(|a| a.initial_airspeed);
             let mut cmds = vec![[0.0; 12]; n];
             // Indexed by agent; only the airship agents' entries are integrated.
-            let states: Vec<AsState> = scn
-                .initial_positions()
+            let states: Vec<AsState> = initial_positions(&scn, seed)
                 .iter()
                 .enumerate()
                 .map(|(i, p)| match (is_airship(i), start_speed) {
@@ -261,7 +278,7 @@ impl WorldCore {
                 .collect(),
             None => bodies,
         };
-        let init = scn.initial_positions();
+        let init = initial_positions(&scn, seed);
         let teams: Vec<crate::assembly::cable_team::CableTeam> = scn
             .cable_teams
             .iter()
