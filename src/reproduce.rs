@@ -42,6 +42,10 @@ pub struct ReproduceArgs {
     /// Also write each run's rerun recording (large: off by default).
     #[arg(long)]
     pub recordings: bool,
+    /// Check the claims file (every shipped scenario covered, every scenario loads, every
+    /// claim reads a run that exists) and list what would run; run nothing.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -178,8 +182,6 @@ pub fn run(a: ReproduceArgs) -> Result<u8> {
         })
     });
     let runs_dir = out.join("runs");
-    std::fs::create_dir_all(&runs_dir)
-        .with_context(|| format!("creating {}", runs_dir.display()))?;
     let jobs_n = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -294,7 +296,41 @@ pub fn run(a: ReproduceArgs) -> Result<u8> {
         });
     }
 
+    // Every claim reads runs that exist.
+    let mut names: Vec<&str> = cf.runs.iter().map(|r| r.name.as_str()).collect();
+    names.extend(cf.batches.iter().map(|b| b.name.as_str()));
+    names.extend(cf.studies.iter().map(|s| s.name.as_str()));
+    for c in &cf.claims {
+        for r in claim_runs(&c.holds) {
+            if !names.contains(&r.as_str()) {
+                bail!(
+                    "{}: claim {:?} reads run {r:?}, which the file does not run",
+                    a.claims.display(),
+                    c.id
+                );
+            }
+        }
+    }
+    for o in &cf.overlays {
+        if let Some(r) = o.runs.iter().find(|r| !names.contains(&r.as_str())) {
+            bail!("{}: overlay of unknown run {r:?}", a.claims.display());
+        }
+    }
     let n_total = jobs.len() + batch_jobs.len();
+    if a.dry_run {
+        for j in jobs.iter().chain(&batch_jobs) {
+            println!("{}: skein {}", j.name, j.args.join(" "));
+        }
+        println!(
+            "{} runs, {} claims, {} figures: the claims file is consistent",
+            n_total,
+            cf.claims.len(),
+            cf.figures.len()
+        );
+        return Ok(0);
+    }
+    std::fs::create_dir_all(&runs_dir)
+        .with_context(|| format!("creating {}", runs_dir.display()))?;
     println!(
         "skein reproduce ({mode}): {} runs, {} study runs, {} batch(es) on {jobs_n} jobs into {}",
         cf.runs.len(),
@@ -475,6 +511,14 @@ pub fn run(a: ReproduceArgs) -> Result<u8> {
     // Short runs may leave a claim without data (a phase never reached): only --quick
     // excuses that.
     Ok(u8::from((nodata > 0 && !a.quick) || !failed.is_empty()))
+}
+
+/// The runs a condition reads (`run:metric` terms).
+fn claim_runs(holds: &str) -> Vec<String> {
+    holds
+        .split(|c: char| c.is_whitespace() || "<>=*&".contains(c))
+        .filter_map(|t| t.split_once(':').map(|x| x.0.to_string()))
+        .collect()
 }
 
 fn stem(p: &Path) -> String {
@@ -847,7 +891,11 @@ fn study(
     );
     let fig = out.join("figures").join(format!("{}.png", s.name));
     std::fs::create_dir_all(out.join("figures"))?;
-    if let Err(e) = study_plot(&cases, &fig) {
+    let title = format!(
+        "{}: settle time and ∫e_max dt per seed (dots) against each graph measure",
+        s.name
+    );
+    if let Err(e) = study_plot(&cases, &title, &fig) {
         tracing::warn!("study plot: {e:#}");
     } else {
         let _ = writeln!(md, "\n![{}](figures/{}.png)", s.name, s.name);
@@ -856,11 +904,12 @@ fn study(
     Ok((m, md))
 }
 
-fn study_plot(cases: &[Case], path: &Path) -> Result<()> {
+fn study_plot(cases: &[Case], title: &str, path: &Path) -> Result<()> {
     use plotters::prelude::*;
     crate::plot::register_font();
-    let root = BitMapBackend::new(path, (1500, 900)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1500, 940)).into_drawing_area();
     root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
     let panels = root.split_evenly((2, 3));
     type X = fn(&Case) -> f64;
     type Y = fn(&Case) -> Vec<f64>;
@@ -897,6 +946,15 @@ fn study_plot(cases: &[Case], path: &Path) -> Result<()> {
                 .y_label_area_size(60)
                 .build_cartesian_2d((x0 * 0.7..x1 * 1.4).log_scale(), 0.0..y1.max(1e-9))?;
             ch.configure_mesh()
+                .x_label_formatter(&|x| {
+                    if *x >= 10.0 {
+                        format!("{x:.0}")
+                    } else if *x >= 1.0 {
+                        format!("{x:.1}")
+                    } else {
+                        format!("{x:.2}")
+                    }
+                })
                 .x_desc(*xlabel)
                 .y_desc(*ylabel)
                 .label_style(("sans-serif", 14))
