@@ -98,6 +98,9 @@ struct StudySpec {
     seeds: u64,
     quick_seeds: u64,
     quick_duration: f64,
+    /// What the study shows, written for the last full report (rendered under its table).
+    #[serde(default)]
+    conclusion: String,
 }
 
 #[derive(Debug, Deserialize)]
@@ -350,16 +353,20 @@ pub fn run(a: ReproduceArgs) -> Result<u8> {
     let running: Mutex<Vec<String>> = Mutex::new(Vec::new());
     let next = AtomicUsize::new(0);
     let run_one = |j: &Job| -> Result<Done> {
-        let stamp = j.dir.join("reproduce.mode");
-        if a.resume
-            && j.dir.join("summary.toml").is_file()
-            && std::fs::read_to_string(&stamp).is_ok_and(|m| m.trim() == mode)
-        {
-            return Ok(Done {
-                code: Some(0),
-                wall_s: 0.0,
-                skipped: true,
-            });
+        // How the run ended, kept beside it for --resume: `<mode> <exit code> <wall s>`.
+        let stamp = j.dir.join("reproduce.done");
+        if a.resume && j.dir.join("summary.toml").is_file() {
+            let kept = std::fs::read_to_string(&stamp).unwrap_or_default();
+            let f: Vec<&str> = kept.split_whitespace().collect();
+            if let [m, code, wall] = f[..] {
+                if m == mode {
+                    return Ok(Done {
+                        code: code.parse().ok(),
+                        wall_s: wall.parse().unwrap_or(0.0),
+                        skipped: true,
+                    });
+                }
+            }
         }
         if j.dir.exists() {
             std::fs::remove_dir_all(&j.dir)
@@ -381,7 +388,8 @@ pub fn run(a: ReproduceArgs) -> Result<u8> {
             .with_context(|| format!("starting {}", j.name))?;
         let wall_s = t.elapsed().as_secs_f64();
         if j.dir.is_dir() {
-            std::fs::write(&stamp, mode)?;
+            let code = status.code().map_or("crashed".into(), |c| c.to_string());
+            std::fs::write(&stamp, format!("{mode} {code} {wall_s:.3}\n"))?;
         }
         Ok(Done {
             code: status.code(),
@@ -889,6 +897,9 @@ fn study(
             .collect::<Vec<_>>()
             .join(" < ")
     );
+    if !s.conclusion.is_empty() {
+        let _ = writeln!(md, "\n{}", s.conclusion.trim());
+    }
     let fig = out.join("figures").join(format!("{}.png", s.name));
     std::fs::create_dir_all(out.join("figures"))?;
     let title = format!(
@@ -1042,10 +1053,14 @@ fn cell(s: &str) -> String {
 /// comment on its line, the comment lines right above it and the indented comment lines
 /// right below (continuations).
 fn criterion_note(text: &[&str], name: &str) -> (Option<&'static str>, String) {
+    // `name = …`, or a dotted key ending in it (`criteria.name = …` in a `[batch]` table).
     let Some(i) = text.iter().position(|l| {
         let t = l.trim_start();
-        t.strip_prefix(name)
-            .is_some_and(|r| r.trim_start().starts_with('='))
+        !t.starts_with('#')
+            && t.split_once('=').is_some_and(|(k, _)| {
+                let k = k.trim();
+                k == name || k.rsplit_once('.').is_some_and(|(_, last)| last == name)
+            })
     }) else {
         return (None, String::new());
     };
@@ -1113,6 +1128,14 @@ impl Report<'_> {
                 "to its full length"
             }
         );
+        let kept = c.results.values().filter(|d| d.skipped).count();
+        if kept > 0 {
+            let _ = writeln!(
+                md,
+                "{kept} of the {} runs were kept from an earlier call in the same mode (`--resume`); their wall times are theirs.\n",
+                c.results.len()
+            );
+        }
         let _ = writeln!(
             md,
             "**{} claims: {agree} agree, {dis} disagree, {nod} without data.**\n",
@@ -1223,37 +1246,30 @@ impl Report<'_> {
             md,
             "\n## Runs\n\n| run | scenario | flight s | exit | wall s |\n|---|---|---|---|---|"
         );
-        for r in &c.cf.runs {
-            let d = c.results.get(&r.name);
+        let row = |md: &mut String, name: &str, scenario: String, flight: String| {
+            let d = c.results.get(name);
             let _ = writeln!(
                 md,
-                "| [{}](runs/{}/) | `{}` | {} | {} | {} |",
-                r.name,
-                r.name,
-                r.scenario.display(),
-                c.durations.get(&r.name).map_or("—".into(), |v| fmt(*v)),
+                "| [{name}](runs/{name}/) | {scenario} | {flight} | {} | {} |",
                 d.map_or("—".into(), |d| match d.code {
                     Some(k) => k.to_string(),
                     None => "crashed".into(),
                 }),
-                d.map_or("—".into(), |d| if d.skipped {
-                    "(resumed)".into()
-                } else {
-                    format!("{:.1}", d.wall_s)
-                }),
+                d.map_or("—".into(), |d| format!("{:.1}", d.wall_s)),
+            );
+        };
+        for r in &c.cf.runs {
+            let flight = c.durations.get(&r.name).map_or("—".into(), |v| fmt(*v));
+            row(
+                &mut md,
+                &r.name,
+                format!("`{}`", r.scenario.display()),
+                flight,
             );
         }
         for b in &c.cf.batches {
-            let d = c.results.get(&b.name);
-            let _ = writeln!(
-                md,
-                "| [{}](runs/{}/) | `{}` (batch) | — | {} | {} |",
-                b.name,
-                b.name,
-                b.scenario.display(),
-                d.and_then(|d| d.code).map_or("—".into(), |k| k.to_string()),
-                d.map_or("—".into(), |d| format!("{:.1}", d.wall_s)),
-            );
+            let label = format!("`{}` (batch)", b.scenario.display());
+            row(&mut md, &b.name, label, "—".into());
         }
         let study_runs = c
             .results
@@ -1421,5 +1437,10 @@ mod tests {
         assert_eq!(d, Some("min"));
         assert_eq!(r, "");
         assert_eq!(criterion_note(&lines, "ba").0, None);
+        let dotted = ["# why", "criteria.baz = { metric = \"z\", max = 3 }"];
+        assert_eq!(
+            criterion_note(&dotted, "baz"),
+            (Some("max"), "why".to_string())
+        );
     }
 }
