@@ -1129,13 +1129,21 @@ impl Report<'_> {
             }
         );
         let kept = c.results.values().filter(|d| d.skipped).count();
-        if kept > 0 {
-            let _ = writeln!(
-                md,
-                "{kept} of the {} runs were kept from an earlier call in the same mode (`--resume`); their wall times are theirs.\n",
-                c.results.len()
-            );
-        }
+        let busy: f64 = c.results.values().map(|d| d.wall_s).sum();
+        let _ = writeln!(
+            md,
+            "The runs' wall times add up to {:.0} min ({} jobs at a time){}.\n",
+            busy / 60.0,
+            c.jobs_n,
+            if kept > 0 {
+                format!(
+                    "; {kept} of the {} runs were kept from an earlier call in the same mode (`--resume`), the others ran in this one",
+                    c.results.len()
+                )
+            } else {
+                String::new()
+            }
+        );
         let _ = writeln!(
             md,
             "**{} claims: {agree} agree, {dis} disagree, {nod} without data.**\n",
