@@ -458,11 +458,14 @@ fn hold_for_link<'a>(
         return Ok((b, Duration::ZERO));
     }
     // Everyone gone at once may be our own router going: zenoh drops the tokens behind a
-    // closing link before it forgets the link, so look again for a moment.
-    let everyone_gone = !b.leader_alive && b.alive.iter().all(|a| !a);
+    // closing link before it forgets the link, so look again for a moment. The tokens go one
+    // by one, so a first few gone may be the start of it: give them 100 ms to be everyone
+    // (the losses keep their detection time, so nothing is reported later than it was seen).
     let t_check = Instant::now();
     while link.bus.linked() {
-        if !everyone_gone || t_check.elapsed() >= Duration::from_millis(300) {
+        let everyone_gone = !b.leader_alive && b.alive.iter().all(|a| !a);
+        let grace = Duration::from_millis(if everyone_gone { 300 } else { 100 });
+        if t_check.elapsed() >= grace {
             return Ok((b, Duration::ZERO));
         }
         b = cv
