@@ -108,6 +108,8 @@ fn one_run(scn: &Scenario, seed: u64, every: u64) -> Result<(Vec<Vec<f64>>, bool
         .as_ref()
         .context("skein batch samples a [payload_control] run (the payload's tracking)")?;
     let mut sim = InProc::new(scn, seed)?;
+    // The batch samples no tensions (they are outputs, not sensed): a tenth of a coop4 tick.
+    sim.world.tensions = false;
     let mut rows = Vec::with_capacity((scn.ticks / every + 1) as usize);
     let mut ok = true;
     while !sim.world.done() {

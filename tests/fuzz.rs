@@ -180,7 +180,6 @@ fn states() -> Vec<StateMsg> {
             cable: Some(CableObs {
                 direction: [0.0, 0.0, 1.0],
                 rate: [0.0; 3],
-                tension: 3.0,
                 attachment: [0.0, 0.0, 1.0],
                 payload_pos: [0.0, 0.0, -9.0],
                 payload_vel: [0.0; 3],

@@ -127,16 +127,15 @@ pub struct GnssFix {
 }
 
 /// What a vehicle on a cable senses of it: the unit direction of its last link (toward the
-/// load, world NED), that link's rate and tension, the payload attachment point relative to
-/// itself (world, m), and the payload's state.
+/// load, world NED), that link's rate, the payload attachment point relative to itself
+/// (world, m), and the payload's state. No tension: the carriers of §4.1 (Remark 4.1.6) sense
+/// no load cell, and the controllers work from the desired tensions of eq. 4.1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CableObs {
     pub direction: [f64; 3],
     /// Angular velocity of the last link, world frame, rad/s (the direction's rate is
     /// `rate × direction`).
     pub rate: [f64; 3],
-    /// Axial tension at the last link's centre, N.
-    pub tension: f64,
     pub attachment: [f64; 3],
     /// The payload: position (its CG), velocity, and attitude (w, x, y, z; identity for a
     /// point payload), NED.

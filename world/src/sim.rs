@@ -103,6 +103,10 @@ pub struct WorldCore {
     pending_release: Vec<usize>,
     /// Cable teams: vehicles with their cables and payload, integrated together.
     pub teams: Vec<crate::assembly::cable_team::CableTeam>,
+    /// Compute the cables' tensions after each step (for the metrics and the viewer). No
+    /// vehicle senses them, so a batch, which writes neither, turns this off: a tenth of a
+    /// coop4 tick, and the same trajectories.
+    pub tensions: bool,
     /// The airship's model and state when a node is an airship (then `bodies` mirrors its rigid state
     /// for the shared outputs and viewer).
     pub airship: Option<AirshipFleet>,
@@ -323,6 +327,7 @@ impl WorldCore {
             frozen: vec![false; n],
             events: Vec::new(),
             rejoins: Vec::new(),
+            tensions: true,
             joined_once: vec![false; n],
             offsets,
             docks: scn
@@ -763,7 +768,7 @@ impl WorldCore {
             }
         }
         ok = ok && self.teams[k].check_blown_up();
-        if ok {
+        if ok && self.tensions {
             self.teams[k].update_tensions();
         }
         for c in 0..m {
@@ -1067,11 +1072,10 @@ mod tests {
         // At rest the last link carries the payload and the 9.5 links below its centre:
         // (0.5 + 9.5 × 0.01) kg × g.
         let t = (0.5 + 9.5 * 0.01) * skein_core::math::GRAVITY;
-        assert!(
-            (c.tension - t).abs() < 1e-6 * t,
-            "tension {} vs {t}",
-            c.tension
-        );
+        let team = w.teams.iter().find(|t| t.agents.contains(&load)).unwrap();
+        let ci = team.agents.iter().position(|&a| a == load).unwrap();
+        let tension = team.tens[team.sys.last_link(ci)];
+        assert!((tension - t).abs() < 1e-6 * t, "tension {tension} vs {t}");
         assert!(Vec3::from(c.rate).norm() < 1e-12);
         assert!((Vec3::from(c.payload_pos) - Vec3::new(0.0, 40.0, -19.0)).norm() < 1e-9);
         assert_eq!(c.payload_quat, [1.0, 0.0, 0.0, 0.0]);

@@ -97,8 +97,6 @@ pub struct CableTeam {
     prop: Propulsion,
     h: f64,
     settings: ViSettings,
-    /// Per vehicle: the axial tension of its last link in the primary, N, as of the last tick.
-    pub tension: Vec<f64>,
     ws: crate::dynamics::chain::Workspace,
     sd: DVector<f64>,
     /// Every link's axial tension (global link order), N.
@@ -146,7 +144,6 @@ impl CableTeam {
             })
             .collect();
         let mut t = Self {
-            tension: vec![0.0; m],
             released: vec![false; m],
             ws: sys.workspace(),
             sd: DVector::zeros(sys.state_len()),
@@ -185,25 +182,27 @@ impl CableTeam {
         Ok(())
     }
 
-    /// The links' axial tensions in the primary under the commands in force (once per tick).
+    /// The links' axial tensions in the primary under the commands in force, into `tens`.
+    /// They are outputs (metrics, the viewer), not something a vehicle senses, so the world
+    /// computes them only where outputs read them.
     pub fn update_tensions(&mut self) {
         let cp = &self.copies[0];
         // The VI has just factored A(q) at this state: reuse it (the same tensions, to the bit).
-        let ok = match cp.vw.mass_factor() {
+        match cp.vw.mass_factor() {
             Some(l) => {
                 let (ws, sd, tens) = (&mut self.ws, &mut self.sd, &mut self.tens);
                 self.sys
                     .link_axial_tensions_factored(&cp.s, &cp.cmd, l, ws, sd, tens);
-                true
             }
-            None => self
-                .sys
-                .link_axial_tensions(&cp.s, &cp.cmd, &mut self.ws, &mut self.sd, &mut self.tens)
-                .is_ok(),
-        };
-        if ok {
-            for (c, t) in self.tension.iter_mut().enumerate() {
-                *t = self.tens[self.sys.last_link(c)];
+            None => {
+                // A failed factor leaves the last tensions standing.
+                let _ = self.sys.link_axial_tensions(
+                    &cp.s,
+                    &cp.cmd,
+                    &mut self.ws,
+                    &mut self.sd,
+                    &mut self.tens,
+                );
             }
         }
     }
@@ -219,7 +218,6 @@ impl CableTeam {
         skein_core::msg::CableObs {
             direction: v.cable_direction.into(),
             rate: self.sys.link_w(s, self.sys.last_link(c)).into(),
-            tension: self.tension[c],
             attachment: v.attachment_relative.into(),
             payload_pos: self.sys.base_x(s).into(),
             payload_vel: self.sys.base_v(s).into(),
