@@ -32,6 +32,16 @@ fn catenary_infinity_tracks_within_its_criteria() {
         .as_float()
         .unwrap();
     assert!((rpm - 6262.0).abs() < 200.0, "rotor RMS {rpm} rpm");
+    // A carrier follows the payload's trajectory, not a formation slot: no formation metrics
+    // and no phases table (they would judge its distance from a slot it never flies to).
+    assert!(t.get("phases").is_none(), "phases in a payload run");
+    for k in [
+        "final_formation_error",
+        "settle_margin_min_s",
+        "steady_offset_max_m",
+    ] {
+        assert!(t["metrics"].get(k).is_none(), "{k} in a payload run");
+    }
 }
 
 /// Distributed == in-process, bit for bit, over 3 s (3000 lockstep ticks at 1 kHz).

@@ -366,11 +366,25 @@ impl WorldCore {
     pub fn in_formation(&self, i: usize) -> bool {
         !(self.is_docked(i)
             || self.is_lumped(i)
+            || self.flies_payload(i)
             || (self.is_airship(i) && self.multirotors().next().is_some()))
+    }
+    /// Agent `i` flies a suspended-payload law (a carrier, the LQ game): it follows the
+    /// payload's trajectory, not a formation slot.
+    pub fn flies_payload(&self, i: usize) -> bool {
+        use skein_core::scenario::FlightKind;
+        matches!(
+            self.scn.flights[i],
+            FlightKind::Carrier | FlightKind::LqGame
+        )
     }
     /// Some multi-rotor flies a formation (and the leader and the graph mean something).
     pub fn flies_formation(&self) -> bool {
         (0..self.n()).any(|i| self.in_formation(i) && !self.is_airship(i))
+    }
+    /// Some multi-rotor flies on the graph: in a formation, or a carrier hearing its team.
+    pub fn flies_on_graph(&self) -> bool {
+        self.flies_formation() || (0..self.n()).any(|i| self.flies_payload(i))
     }
     /// The airship's agent index, if one flies.
     pub fn airship_index(&self) -> Option<usize> {

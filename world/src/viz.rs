@@ -450,7 +450,8 @@ impl Viz {
                 ),
             )?;
             // In a mixed world the airship has no rotors and no formation slot of its own.
-            let swarm_member = world.in_formation(i) || world.is_docked(i);
+            let swarm_member =
+                world.in_formation(i) || world.is_docked(i) || world.flies_payload(i);
             let e = form_err[i];
             if e.is_finite() && swarm_member {
                 rec.log(paths[1].clone(), &rerun::Scalars::single(e))?;
@@ -517,7 +518,7 @@ impl Viz {
                 )?;
             }
         }
-        if let Some(l) = world.leader_state().filter(|_| world.flies_formation()) {
+        if let Some(l) = world.leader_state().filter(|_| world.flies_on_graph()) {
             rec.log(
                 "world/leader",
                 &rerun::Points3D::new([[l.pos[0] as f32, l.pos[1] as f32, l.pos[2] as f32]])
@@ -531,7 +532,7 @@ impl Viz {
         // end's agent is lost. Edges to a docked vehicle are not drawn.
         self.strips.clear();
         self.strip_colors.clear();
-        if !world.flies_formation() {
+        if !world.flies_on_graph() {
             return Ok(());
         }
         let phase = world.phase().min(self.edges.len() - 1);
@@ -562,7 +563,7 @@ impl Viz {
 
     /// λ₂ and λ_min(L + G) of the graph in force, at the logging rate.
     pub fn connectivity(&self, world: &WorldCore, lambda2: f64, lambda_lg: f64) {
-        if !world.tick.is_multiple_of(self.every) || !world.flies_formation() {
+        if !world.tick.is_multiple_of(self.every) || !world.flies_on_graph() {
             return;
         }
         let r = self
