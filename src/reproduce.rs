@@ -464,7 +464,7 @@ pub fn run(a: ReproduceArgs) -> Result<u8> {
     }
     let mut study_md = String::new();
     for s in &cf.studies {
-        let (sum, md) = study(s, &runs_dir, &summaries, &out)?;
+        let (sum, md) = study(s, &summaries, &out)?;
         sum.write(&runs_dir.join(&s.name).join("summary.toml"))?;
         summaries.insert(s.name.clone(), sum);
         study_md.push_str(&md);
@@ -491,12 +491,7 @@ pub fn run(a: ReproduceArgs) -> Result<u8> {
     })?;
     let path = out.join("REPRODUCTION.md");
     std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
-    let agree = rows.iter().filter(|r| r.verdict == Verdict::Agrees).count();
-    let disagree = rows
-        .iter()
-        .filter(|r| r.verdict == Verdict::Disagrees)
-        .count();
-    let nodata = rows.len() - agree - disagree;
+    let (agree, disagree, nodata) = tally(&rows);
     let failed: Vec<&String> = results
         .iter()
         .filter(|(_, d)| !matches!(d.code, Some(0) | Some(1)))
@@ -633,6 +628,16 @@ struct ClaimRow {
     error: Option<String>,
 }
 
+/// How many rows agree, disagree and lack data.
+fn tally(rows: &[ClaimRow]) -> (usize, usize, usize) {
+    let count = |v: Verdict| rows.iter().filter(|r| r.verdict == v).count();
+    (
+        count(Verdict::Agrees),
+        count(Verdict::Disagrees),
+        count(Verdict::NoData),
+    )
+}
+
 fn judge(c: &Claim, sums: &BTreeMap<String, Summary>) -> ClaimRow {
     let mut values = Vec::new();
     let mut error = None;
@@ -707,7 +712,9 @@ fn eval_chain(
                 .and_then(|s| s.metrics.get(metric))
                 .copied()
                 .unwrap_or(f64::NAN);
-            values.push((f.to_string(), x));
+            if !values.iter().any(|(n, _)| n == f) {
+                values.push((f.to_string(), x));
+            }
             v *= x;
         }
         vals.push(v);
@@ -770,12 +777,7 @@ fn kendall(a: &[f64], b: &[f64]) -> f64 {
     (c - d) / (n * (n - 1.0) / 2.0)
 }
 
-fn study(
-    s: &StudySpec,
-    runs_dir: &Path,
-    sums: &BTreeMap<String, Summary>,
-    out: &Path,
-) -> Result<(Summary, String)> {
+fn study(s: &StudySpec, sums: &BTreeMap<String, Summary>, out: &Path) -> Result<(Summary, String)> {
     let mut cases = Vec::new();
     for p in &s.scenarios {
         let case = stem(p);
@@ -787,9 +789,11 @@ fn study(
             fiedler: f64::NAN,
             vol: f64::NAN,
         };
-        for (name, sum) in sums
+        let prefix = format!("{}/{case}/seed-", s.name);
+        for sum in sums
             .iter()
-            .filter(|(n, _)| n.starts_with(&format!("{}/{case}/seed-", s.name)))
+            .filter(|(n, _)| n.starts_with(&prefix))
+            .map(|(_, v)| v)
         {
             let get = |suffix: &str| {
                 sum.metrics
@@ -797,8 +801,8 @@ fn study(
                     .find(|(k, _)| k.starts_with("phase0_") && k.ends_with(suffix))
                     .map(|(_, v)| *v)
             };
-            let _ = name;
-            // A case that never settled has no settle time: it counts as the whole run.
+            // A seed that never settled has no settle time (NaN): its case's mean is NaN, and a
+            // claim on it has no data.
             c.settle.push(get("_settle_s").unwrap_or(f64::NAN));
             c.iae.push(get("_iae_max_ms").unwrap_or(f64::NAN));
             c.lambda = get("_lambda_min_lg").unwrap_or(f64::NAN);
@@ -911,7 +915,6 @@ fn study(
     } else {
         let _ = writeln!(md, "\n![{}](figures/{}.png)", s.name, s.name);
     }
-    let _ = runs_dir;
     Ok((m, md))
 }
 
@@ -1103,17 +1106,7 @@ impl Report<'_> {
             .filter(|o| o.status.success())
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
             .unwrap_or_else(|| "unknown".into());
-        let agree = c
-            .rows
-            .iter()
-            .filter(|r| r.verdict == Verdict::Agrees)
-            .count();
-        let dis = c
-            .rows
-            .iter()
-            .filter(|r| r.verdict == Verdict::Disagrees)
-            .count();
-        let nod = c.rows.len() - agree - dis;
+        let (agree, dis, nod) = tally(c.rows);
         let _ = writeln!(
             md,
             "# Reproduction report\n\nWritten by `skein reproduce{}` from commit `{rev}`, {} jobs, in {:.1} min. \
@@ -1197,7 +1190,14 @@ impl Report<'_> {
                     .iter()
                     .filter_map(|(n, _)| n.split_once(':').map(|x| x.0.to_string()))
                     .collect();
-                v.dedup();
+                let mut seen = Vec::new();
+                v.retain(|n| {
+                    let new = !seen.contains(n);
+                    if new {
+                        seen.push(n.clone());
+                    }
+                    new
+                });
                 v.iter().map(|n| format!("[{n}](runs/{n}/)")).collect()
             };
             let _ = writeln!(

@@ -350,14 +350,15 @@ fn carrier_killed_by_hand_fails_the_tracking_criteria() {
     cmd.arg("--out").arg(&out);
     let mut r = BgRun::start(cmd, &out);
     r.wait_processes(6, Duration::from_secs(60));
-    // Past the catch-up, then SIGKILL uav3's flight software.
+    // Past the catch-up, then SIGKILL uav3's flight software. The sim time is metrics.csv's
+    // second column (the first is the tick).
     let t0 = std::time::Instant::now();
     loop {
         let rows = std::fs::read_to_string(out.join("metrics.csv")).unwrap_or_default();
         let t = rows
             .lines()
             .last()
-            .and_then(|l| l.split(',').next())
+            .and_then(|l| l.split(',').nth(1))
             .and_then(|x| x.parse::<f64>().ok())
             .unwrap_or(0.0);
         if t > 4.0 {
@@ -387,7 +388,12 @@ fn carrier_killed_by_hand_fails_the_tracking_criteria() {
     let t = read_summary(&out);
     let v = metric(&t, "payload_err_v_max_m");
     let retaken = metric(&t, "vi_retaken_steps");
-    println!("payload vertical error worst {v:.2} m; VI steps retaken in substeps {retaken}");
+    let lost = metric(&t, "carrier_lost_at_s");
+    println!(
+        "uav3 lost at {lost:.2} s; payload vertical error worst {v:.2} m; VI steps retaken in \
+         substeps {retaken}"
+    );
+    assert!(lost > 3.0, "killed past the 3 s catch-up, not at {lost} s");
     assert!(v > 1.0, "the plate fell: {v}");
     assert!(retaken >= 1.0, "{retaken}");
     assert_eq!(

@@ -214,10 +214,8 @@ impl WorldCore {
         let model =
             Multirotor::new(scn.vehicle, scn.raw.world.ground).with_terrain(terrain.clone());
         let yaw = scn.raw.initial.yaw_deg.to_radians();
-        let bodies: Vec<MrState> = initial_positions(&scn, seed)
-            .iter()
-            .map(|p| model.rest_state(*p, yaw))
-            .collect();
+        let init = initial_positions(&scn, seed);
+        let bodies: Vec<MrState> = init.iter().map(|p| model.rest_state(*p, yaw)).collect();
         let n = scn.n_agents();
         let sensors = (0..n)
             .map(|i| Sensor::new(seed, i, scn.raw.noise.clone()))
@@ -247,7 +245,7 @@ impl WorldCore {
                 .map(|a| a.initial_airspeed);
             let mut cmds = vec![[0.0; 12]; n];
             // Indexed by agent; only the airship agents' entries are integrated.
-            let states: Vec<AsState> = initial_positions(&scn, seed)
+            let states: Vec<AsState> = init
                 .iter()
                 .enumerate()
                 .map(|(i, p)| match (is_airship(i), start_speed) {
@@ -282,7 +280,6 @@ impl WorldCore {
                 .collect(),
             None => bodies,
         };
-        let init = initial_positions(&scn, seed);
         let teams: Vec<crate::assembly::cable_team::CableTeam> = scn
             .cable_teams
             .iter()
