@@ -119,7 +119,7 @@ fn one_run(scn: &Scenario, seed: u64, every: u64) -> Result<(Vec<Vec<f64>>, bool
                 return;
             }
             let t = w.t();
-            let team = &w.teams[0];
+            let team = w.cable_team(0);
             if !team.copies[0].alive {
                 ok = false;
                 return;

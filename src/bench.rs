@@ -470,7 +470,7 @@ fn inproc_us(scenario: &Path, ticks: u64) -> Result<f64> {
         sim.tick(|_| {});
     }
     let el = t0.elapsed();
-    std::hint::black_box(&sim.world.bodies);
+    std::hint::black_box(sim.world.bodies());
     Ok(el.as_secs_f64() * 1e6 / ticks as f64)
 }
 

@@ -301,12 +301,12 @@ impl Env {
     fn judge(&mut self) {
         let w = &self.sim.world;
         let n = w.n();
-        let pos = |j: usize| Vec3::new(w.bodies[j][0], w.bodies[j][1], w.bodies[j][2]);
+        let pos = |j: usize| w.body(j).pos;
         for i in 0..n {
             if self.ended[i].is_some() {
                 continue;
             }
-            let v = Multirotor::view(&w.bodies[i]);
+            let v = Multirotor::view(&w.mr_state(i));
             let b3 = v.q * Vec3::z();
             let end = if w.frozen[i] || !v.pos.iter().all(|x| x.is_finite()) || b3.z < 0.0 {
                 Some(End::Crash)
@@ -338,7 +338,7 @@ impl Env {
             return 0.0;
         }
         match w.reference(i) {
-            Some(r) => -(Multirotor::view(&w.bodies[i]).pos - r).norm(),
+            Some(r) => -(Multirotor::view(&w.mr_state(i)).pos - r).norm(),
             None => 0.0,
         }
     }
@@ -353,7 +353,7 @@ impl Env {
     pub fn state(&self, out: &mut [f64]) {
         let w = &self.sim.world;
         for i in 0..w.n() {
-            let v = Multirotor::view(&w.bodies[i]);
+            let v = Multirotor::view(&w.mr_state(i));
             let o = &mut out[13 * i..13 * i + 13];
             o[0..3].copy_from_slice(v.pos.as_slice());
             o[3..6].copy_from_slice(v.vel.as_slice());

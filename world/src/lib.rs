@@ -3,12 +3,16 @@
 
 pub mod airship;
 pub mod assembly;
+pub mod bodies;
+pub mod coupling;
 pub mod droplog;
 pub mod links;
 pub mod metrics;
+pub mod observe;
 pub mod outputs;
 pub mod process;
 pub mod sensing;
+pub mod setup;
 pub mod sim;
 pub mod viz;
 pub mod viz_cable;

@@ -178,7 +178,7 @@ impl Outputs {
         header.push_str(crate::metrics::connectivity::Connectivity::header());
         header.push_str(&crate::metrics::safety::Safety::header(world));
         let cable =
-            (!world.teams.is_empty()).then(|| crate::metrics::cable::CableMetrics::new(world));
+            (world.n_cable_teams() > 0).then(|| crate::metrics::cable::CableMetrics::new(world));
         if let Some(c) = &cable {
             header.push_str(&c.header(world));
         }
@@ -249,7 +249,7 @@ impl Outputs {
         let mut errs = [0.0f64; skein_core::msg::MAX_AGENTS];
         let mut alt_min = f64::INFINITY;
         for (i, e) in errs.iter_mut().enumerate().take(n) {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = Multirotor::view(&world.mr_state(i));
             *e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
             alt_min = alt_min.min(-v.pos.z);
         }
@@ -268,9 +268,9 @@ impl Outputs {
         let mut min_sep = f64::INFINITY;
         let (mut eso_num, mut eso_den) = (0.0, 0.0);
         for (a, &i) in live.iter().enumerate() {
-            let pi = Multirotor::view(&world.bodies[i]).pos;
+            let pi = Multirotor::view(&world.mr_state(i)).pos;
             for &j in &live[a + 1..] {
-                min_sep = min_sep.min((pi - Multirotor::view(&world.bodies[j]).pos).norm());
+                min_sep = min_sep.min((pi - Multirotor::view(&world.mr_state(j)).pos).norm());
             }
             let d = world.aero_disturbance(i);
             eso_num += (Vec3::from(world.reports[i].d_hat) - d).norm();
@@ -308,7 +308,7 @@ impl Outputs {
                 alt_min
             );
             for (i, e) in errs.iter().enumerate().take(n) {
-                let v = Multirotor::view(&world.bodies[i]);
+                let v = Multirotor::view(&world.mr_state(i));
                 let (roll, pitch, yaw) = v.q.euler_angles();
                 let alive = u8::from(world.status[i] != AgentStatus::Lost);
                 let _ = write!(
@@ -452,7 +452,7 @@ impl Outputs {
             .filter(|&i| world.in_formation(i))
             .collect();
         for &i in &live {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = Multirotor::view(&world.mr_state(i));
             alt_min = alt_min.min(-v.pos.z);
         }
         if judged.is_empty() {
@@ -460,7 +460,7 @@ impl Outputs {
             final_err = f64::NAN;
         }
         for &i in &judged {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = Multirotor::view(&world.mr_state(i));
             let e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
             final_err = final_err.max(e);
             final_err_mean += e / judged.len() as f64;
@@ -570,7 +570,7 @@ impl Outputs {
             }
         }
         if let (Some(a), Some(i)) = (&self.airship, world.airship_index()) {
-            let p = world.airship.as_ref().map(|f| f.base).unwrap_or_default();
+            let p = world.airship().map(|f| f.base).unwrap_or_default();
             metrics.extend(a.finish(&world.wind_at(i), &p));
         }
         // The formation metrics mean nothing when nobody flies a formation (a lone airship,

@@ -122,16 +122,16 @@ impl Viz {
                 if world.multirotors().any(|i| !world.is_lumped(i)) {
                     plots.push(("mean rotor speed [rpm]", "/plots/rotor_rpm"));
                 }
-                if world.airship.is_some() {
+                if world.airship().is_some() {
                     plots.push(("fin deflection [deg]", "/plots/fins"));
                 }
-                if !world.teams.is_empty() {
+                if world.n_cable_teams() > 0 {
                     plots.push((
                         "cable: log10 max |‖q‖ − 1|",
                         "/plots/cable/log10_q_norm_err",
                     ));
                 }
-                let title = match (swarm, world.airship.is_some()) {
+                let title = match (swarm, world.airship().is_some()) {
                     (true, true) => "airship and swarm (NED)",
                     (false, true) => "airship (NED)",
                     _ if formation => "swarm (NED)",
@@ -254,7 +254,7 @@ impl Viz {
                     .with_vertex_colors(col),
             )?;
         }
-        if let Some(a) = &world.airship {
+        if let Some(a) = world.airship() {
             self.log_static_airship(&a.model.p, world)?;
             if world.multirotors().next().is_none() {
                 return Ok(());
@@ -356,7 +356,7 @@ impl Viz {
     /// Airship actuators in the body frame: thrust vectors (0.2 m/N) at the motors and each
     /// fin's control surface drawn at its deflection; fin angles also as time series.
     fn log_airship(&self, world: &WorldCore) -> rerun::RecordingStreamResult<()> {
-        let Some(a) = &world.airship else {
+        let Some(a) = world.airship() else {
             return Ok(());
         };
         let p = &a.model.p;
@@ -364,7 +364,7 @@ impl Viz {
             if !world.is_airship(i) {
                 continue;
             }
-            let v = crate::airship::Airship::view(&a.states[i]);
+            let v = crate::airship::Airship::view(a.state(i));
             let origins: Vec<[f32; 3]> = p
                 .r_motor
                 .iter()
@@ -438,7 +438,7 @@ impl Viz {
         rec.set_duration_secs("sim_time", world.t());
         self.pos.clear();
         for (i, paths) in self.paths.iter().enumerate() {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = Multirotor::view(&world.mr_state(i));
             let p = [v.pos.x as f32, v.pos.y as f32, v.pos.z as f32];
             self.pos.push(p);
             let q = v.q;
@@ -468,7 +468,7 @@ impl Viz {
             if r.est_var.iter().all(|v| *v == 0.0) {
                 continue;
             }
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = Multirotor::view(&world.mr_state(i));
             let e = (skein_core::math::Vec3::new(r.est[0], r.est[1], r.est[2]) - v.pos).norm();
             let s3 = 3.0 * (r.est_var[0] + r.est_var[1] + r.est_var[2]).sqrt();
             rec.log(
@@ -480,7 +480,7 @@ impl Viz {
                 &rerun::Scalars::single(s3),
             )?;
         }
-        for (k, t) in world.teams.iter().enumerate() {
+        for (k, t) in world.cable_teams().enumerate() {
             let cp = &t.copies[0];
             if let Err(e) =
                 self.cable

@@ -92,16 +92,16 @@ impl AirshipMetrics {
 
     /// Record agent 0's airship at the current tick; appends its columns to `line`.
     pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
-        let (Some(f), Some(i)) = (&world.airship, world.airship_index()) else {
+        let (Some(f), Some(i)) = (world.airship(), world.airship_index()) else {
             return;
         };
-        let x = &f.states[i];
+        let x = f.state(i);
         let v = Airship::view(x);
         let vel = Airship::inertial_velocity(&v, &world.wind_at(i));
         // The CG (over the gear) is the reference point, as in the flight software.
         let pos = v.pos + v.q * f.model.p.r_cg;
         let start = *self.start.get_or_insert(pos);
-        let (mode, leg) = f.modes[i];
+        let (mode, leg) = f.mode(i);
         let xt = if mode == 1 {
             self.xtrack(&start, leg as usize, &pos)
         } else {
@@ -117,7 +117,7 @@ impl AirshipMetrics {
             vel,
             roll,
             roll_rate: v.omega.x,
-            cmd: f.cmds[i],
+            cmd: *f.cmd(i),
             act: std::array::from_fn(|k| x[13 + k]),
             yaw,
             airspeed: v.v_rel.norm(),

@@ -14,15 +14,24 @@ use std::time::Instant;
 
 use nalgebra::DVector;
 use skein_core::math::{Mat3, UnitQuat, Vec3, Vec4, GRAVITY};
-use skein_core::scenario::{CableTeam as TeamSpec, FlightKind, Scenario};
+use skein_core::scenario::{CableTeam as TeamSpec, Scenario};
+
+use crate::setup::{actuator, Actuator};
 
 use crate::dynamics::chain::{CableSystem, EndInput, VehicleSense};
 use crate::dynamics::slung::{self, VehicleMass};
-use crate::dynamics::{MrState, Propulsion};
+use crate::dynamics::Propulsion;
 use crate::integrators::lie_vi::{
     project_onto_manifold, rk4_cable_step, vi_step, CableIntegrator, Rk4Workspace, ViSettings,
     ViWorkspace,
 };
+use std::any::Any;
+
+use skein_core::msg::{Actuation, StateMsg};
+
+use super::{Assembly, ObsNoise, StepCtx};
+use crate::bodies::{BodyId, Bodies};
+use crate::sim::Reject;
 use crate::wind::Wind;
 
 /// The finest split of a step the VI retakes when Newton fails on it (h/16 at 1 kHz: 62 µs).
@@ -89,6 +98,18 @@ impl Copy {
 pub struct CableTeam {
     /// The vehicles' agent indices, in cable order.
     pub agents: Vec<usize>,
+    /// Their names, for the events the team raises.
+    names: Vec<String>,
+    /// The payload's body.
+    pub payload_body: BodyId,
+    /// Per vehicle: the command in force, rpm or (lumped) `[thrust, moment]`.
+    cmds: Vec<[f64; 4]>,
+    /// Rotor-speed limit of the vehicles, rpm.
+    max_rpm: f64,
+    /// A vehicle lost with its motors off loses its cable (a breakaway).
+    release_on_loss: bool,
+    /// A vehicle's mass, kg (for its momentum).
+    vehicle_mass: f64,
     pub sys: CableSystem,
     /// Open-loop vehicles: commands are thrust and moment, no rotors.
     pub lumped: bool,
@@ -116,7 +137,7 @@ fn integrator(name: &str) -> (&'static str, CableIntegrator) {
 impl CableTeam {
     /// The team of `team` laid out as its spec says (`pos`: the agents' `[initial]`
     /// positions), at rest; closed-loop rotors at the speed that holds the team up.
-    pub fn new(scn: &Scenario, team: &TeamSpec, pos: &[[f64; 3]]) -> Self {
+    pub fn new(scn: &Scenario, team: &TeamSpec, pos: &[[f64; 3]], payload_body: BodyId) -> Self {
         let p = &scn.vehicle;
         let spec = &team.spec;
         let vm = VehicleMass {
@@ -128,7 +149,7 @@ impl CableTeam {
                 .expect("cable team validated with the scenario");
         let m = team.agents.len();
         let hover = (sys.total_mass() * GRAVITY / (m as f64 * 4.0 * p.k_f)).sqrt();
-        let lumped = scn.flights[team.agents[0]] == FlightKind::OpenLoop;
+        let lumped = actuator(scn, team.agents[0]) == Actuator::Thrust;
         let copies = std::iter::once(&spec.integrator)
             .chain(&spec.compare)
             .map(|n| {
@@ -144,6 +165,16 @@ impl CableTeam {
             })
             .collect();
         let mut t = Self {
+            names: team
+                .agents
+                .iter()
+                .map(|&i| scn.topology.nodes[i].clone())
+                .collect(),
+            payload_body,
+            cmds: vec![[0.0; 4]; m],
+            max_rpm: p.max_rpm,
+            release_on_loss: spec.release_on_loss,
+            vehicle_mass: p.mass,
             released: vec![false; m],
             ws: sys.workspace(),
             sd: DVector::zeros(sys.state_len()),
@@ -208,7 +239,7 @@ impl CableTeam {
     }
 
     /// What vehicle `c` observes of its cable and the payload (the primary copy).
-    pub fn observe(&self, c: usize) -> skein_core::msg::CableObs {
+    pub fn cable_obs(&self, c: usize) -> skein_core::msg::CableObs {
         let v = self.sense(c);
         let s = &self.copies[0].s;
         // Closed form (Shepperd): `from_matrix` iterates, and was 14% of a team's tick.
@@ -230,7 +261,7 @@ impl CableTeam {
     /// (rpm, saturated) or, for a lumped vehicle, `[thrust, moment]`. `false` when the
     /// primary's integrator failed or its state stopped being finite (a shadow that fails
     /// stops, with `failed` set).
-    pub fn step(&mut self, t: f64, cmds: &[[f64; 4]], wind: &dyn Wind) -> bool {
+    pub fn step_once(&mut self, t: f64, cmds: &[[f64; 4]], wind: &dyn Wind) -> bool {
         let (sys, prop, h, set) = (&self.sys, &self.prop, self.h, &self.settings);
         for (k, cp) in self.copies.iter_mut().enumerate() {
             if !cp.alive {
@@ -337,23 +368,6 @@ impl CableTeam {
         self.sys.vehicle_sense(&self.copies[0].s, c)
     }
 
-    /// Vehicle `c`'s rigid state in the multi-rotor layout.
-    pub fn vehicle_state(&self, c: usize) -> MrState {
-        let v = self.sense(c);
-        let q =
-            UnitQuat::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(v.attitude));
-        let mut x = MrState::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&v.position);
-        x.fixed_rows_mut::<3>(3).copy_from(&v.velocity);
-        x[6] = q.w;
-        x[7] = q.i;
-        x[8] = q.j;
-        x[9] = q.k;
-        x.fixed_rows_mut::<3>(10).copy_from(&v.rate);
-        x.fixed_rows_mut::<4>(13).copy_from(&self.copies[0].rpm[c]);
-        x
-    }
-
     /// The largest swing over the vehicles: the angle of a last link from the vertical, rad.
     pub fn swing(&self) -> f64 {
         (0..self.agents.len())
@@ -364,6 +378,188 @@ impl CableTeam {
     /// Payload position (its CG), NED.
     pub fn payload(&self) -> Vec3 {
         self.sys.base_x(&self.copies[0].s)
+    }
+}
+
+impl CableTeam {
+    fn slot(&self, i: usize) -> usize {
+        self.agents
+            .iter()
+            .position(|&a| a == i)
+            .expect("a vehicle of this team")
+    }
+
+    /// Write the rows of the vehicles still on their cables and of the payload.
+    pub(crate) fn write_rows(&self, bodies: &mut Bodies) {
+        for c in 0..self.agents.len() {
+            if self.released[c] {
+                continue;
+            }
+            let v = self.sense(c);
+            let q = UnitQuat::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(
+                v.attitude,
+            ));
+            bodies.set(
+                BodyId(self.agents[c]),
+                v.position,
+                v.velocity,
+                *q.quaternion(),
+                v.rate,
+            );
+        }
+        let s = &self.copies[0].s;
+        let q = UnitQuat::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(
+            self.sys.base_r(s),
+        ));
+        bodies.set(
+            self.payload_body,
+            self.sys.base_x(s),
+            self.sys.base_v(s),
+            *q.quaternion(),
+            self.sys.base_w(s),
+        );
+    }
+
+    /// Agent `i` still hangs its cable (not released from it).
+    pub fn holds(&self, i: usize) -> bool {
+        self.agents
+            .iter()
+            .position(|&a| a == i)
+            .is_some_and(|c| !self.released[c])
+    }
+
+    /// Every link of vehicle `c`'s cable, from the payload up (for flight software that feeds
+    /// it back: the LQ game's `full`).
+    pub fn chain_obs(&self, c: usize) -> skein_core::msg::ChainObs {
+        use skein_core::msg::{ChainObs, MAX_LINKS};
+        let s = &self.copies[0].s;
+        let n = self.sys.cables[c].links.min(MAX_LINKS);
+        let first = self.sys.first_link(c);
+        let mut o = ChainObs {
+            n: n as u8,
+            q: [[0.0; 3]; MAX_LINKS],
+            w: [[0.0; 3]; MAX_LINKS],
+        };
+        for j in 0..n {
+            o.q[j] = self.sys.link_q(s, first + j).into();
+            o.w[j] = self.sys.link_w(s, first + j).into();
+        }
+        o
+    }
+}
+
+impl Assembly for CableTeam {
+    fn agents(&self) -> &[usize] {
+        &self.agents
+    }
+
+    fn check(&self, _i: usize, act: &Actuation) -> Result<(), Reject> {
+        match (act, self.lumped) {
+            (Actuation::Thrust(t), true) => {
+                // A lumped vehicle's thrust: beyond ten times its team's weight, or a moment
+                // beyond 100 N m, the command is nonsense.
+                let w = 10.0 * self.sys.total_mass() * self.sys.gravity;
+                let ok = (0.0..=w).contains(&t[0]) && t[1..].iter().all(|m| m.abs() <= 100.0);
+                if ok {
+                    Ok(())
+                } else {
+                    Err(Reject::OutOfRange)
+                }
+            }
+            (Actuation::Rotors(_), false) => super::free::rotor_check(act, self.max_rpm),
+            _ => Err(Reject::OutOfRange),
+        }
+    }
+
+    fn command(&mut self, i: usize, act: &Actuation) {
+        if let Actuation::Rotors(w) | Actuation::Thrust(w) = act {
+            let c = self.slot(i);
+            self.cmds[c] = *w;
+        }
+    }
+
+    fn motors_off(&mut self, i: usize) -> Vec<String> {
+        let c = self.slot(i);
+        self.cmds[c] = [0.0; 4];
+        if !self.release_on_loss || self.released[c] {
+            return Vec::new();
+        }
+        let id = self.names[c].clone();
+        vec![match self.release(c) {
+            Ok(()) => format!("cable_released {id}"),
+            Err(e) => format!("cable_release_failed {id} {e}"),
+        }]
+    }
+
+    fn step(&mut self, ctx: &mut StepCtx, bodies: &mut Bodies) {
+        let lead = self.agents[0];
+        if ctx.frozen[lead] {
+            return;
+        }
+        let m = self.agents.len();
+        let mut cmds = [[0.0; 4]; skein_core::msg::MAX_AGENTS];
+        for c in 0..m {
+            cmds[c] = if self.lumped {
+                self.cmds[c]
+            } else {
+                self.cmds[c].map(|w| w.clamp(0.0, self.max_rpm))
+            };
+        }
+        let mut ok = true;
+        for s in 0..ctx.substeps {
+            let t = ctx.t0 + s as f64 * ctx.h;
+            if !self.step_once(t, &cmds[..m], ctx.wind) {
+                ok = false;
+                break;
+            }
+        }
+        ok = ok && self.check_blown_up();
+        if ok && ctx.outputs {
+            self.update_tensions();
+        }
+        if ok {
+            self.write_rows(bodies);
+        } else {
+            // The team is frozen where it was last finite (the failed step is not kept: the
+            // vehicles keep their last state).
+            for c in 0..m {
+                if !self.released[c] {
+                    ctx.diverge(self.agents[c]);
+                }
+            }
+            let why = self.copies[0].failed.clone().unwrap_or_default();
+            ctx.events
+                .push(format!("integrator_failed {} {why}", self.names[0]));
+        }
+    }
+
+    fn observe(&self, i: usize, _bodies: &Bodies, noise: ObsNoise, msg: &mut StateMsg) {
+        let c = self.slot(i);
+        let mut o = self.cable_obs(c);
+        noise.sensor.sense_payload(&mut o);
+        msg.cable = Some(o);
+        msg.chain = Some(self.chain_obs(c));
+    }
+
+    fn momentum(&self, i: usize, bodies: &Bodies, _t: f64, _wind: &dyn Wind) -> Vec3 {
+        // The vehicle alone (its cable and the payload are not counted).
+        let _ = i;
+        bodies.vel[i] * self.vehicle_mass
+    }
+
+    fn rotor_rpm(&self, i: usize) -> Option<Vec4> {
+        (!self.lumped).then(|| self.copies[0].rpm[self.slot(i)])
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn as_any_mut(&mut self) -> &mut dyn Any {
+        self
+    }
+
+    fn integrates(&self, i: usize) -> bool {
+        self.holds(i)
     }
 }
 

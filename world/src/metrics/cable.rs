@@ -55,10 +55,9 @@ pub struct CableMetrics {
 
 impl CableMetrics {
     pub fn new(world: &WorldCore) -> Self {
-        let several = world.teams.len() > 1;
+        let several = world.n_cable_teams() > 1;
         let teams = world
-            .teams
-            .iter()
+            .cable_teams()
             .zip(&world.scn.cable_teams)
             .map(|(t, spec)| {
                 let lead = world.scn.topology.nodes[t.agents[0]].clone();
@@ -94,7 +93,7 @@ impl CableMetrics {
     /// `metrics.csv` columns.
     pub fn header(&self, world: &WorldCore) -> String {
         let mut h = String::new();
-        for (ts, t) in self.teams.iter().zip(&world.teams) {
+        for (ts, t) in self.teams.iter().zip(world.cable_teams()) {
             for cp in &t.copies {
                 let mut cols = vec![
                     "q_norm_err",
@@ -134,7 +133,7 @@ impl CableMetrics {
         let t = world.t();
         let (f_lo, f_hi) = (0.1 * self.duration, 0.9 * self.duration);
         self.n += 1;
-        for (ts, team) in self.teams.iter_mut().zip(&world.teams) {
+        for (ts, team) in self.teams.iter_mut().zip(world.cable_teams()) {
             let a = team.swing();
             ts.swing_max = ts.swing_max.max(a);
             ts.swing_sq += a * a;
@@ -228,7 +227,7 @@ impl CableMetrics {
         let mut m: Vec<(String, f64)> = Vec::new();
         let mut worst = f64::NAN;
         let dur = self.duration;
-        for (ts, team) in self.teams.iter().zip(&world.teams) {
+        for (ts, team) in self.teams.iter().zip(world.cable_teams()) {
             let max = ts.swing_max.to_degrees();
             let rms = (ts.swing_sq / self.n.max(1) as f64).sqrt().to_degrees();
             m.push((format!("{}_payload_swing_max_deg", ts.lead), max));

@@ -47,7 +47,7 @@ impl DockMetrics {
     }
 
     fn host_attitude(world: &WorldCore, host: usize) -> (f64, f64) {
-        let (r, p, _) = Multirotor::view(&world.bodies[host]).q.euler_angles();
+        let (r, p, _) = Multirotor::view(&world.mr_state(host)).q.euler_angles();
         (r, p)
     }
 
@@ -56,7 +56,7 @@ impl DockMetrics {
         let t = world.t();
         for (k, d) in world.docks.iter().enumerate() {
             if self.active[k] && !d.active {
-                let v = Multirotor::view(&world.bodies[d.guest]);
+                let v = Multirotor::view(&world.mr_state(d.guest));
                 self.drops.push(Drop {
                     guest: d.guest,
                     t,
@@ -73,7 +73,7 @@ impl DockMetrics {
             self.active[k] = d.active;
         }
         for dr in self.drops.iter_mut() {
-            let v = Multirotor::view(&world.bodies[dr.guest]);
+            let v = Multirotor::view(&world.mr_state(dr.guest));
             if dr.recovered.is_none() {
                 // The drop's loss, until it recovered (a planned descent later is not one).
                 dr.alt_min = dr.alt_min.min(-v.pos.z);
@@ -95,7 +95,7 @@ impl DockMetrics {
                     let (r, p) = Self::host_attitude(world, h);
                     let e = (r - dr.host_att0.0).abs().max((p - dr.host_att0.1).abs());
                     dr.host_excursion = dr.host_excursion.max(e.to_degrees());
-                    dr.host_rate_sq += Multirotor::view(&world.bodies[h]).omega.norm_squared();
+                    dr.host_rate_sq += Multirotor::view(&world.mr_state(h)).omega.norm_squared();
                     dr.host_n += 1;
                 }
             }

@@ -47,7 +47,7 @@ impl Estimation {
             {
                 continue;
             }
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = Multirotor::view(&world.mr_state(i));
             let truth = [v.pos.x, v.pos.y, v.pos.z, v.vel.x, v.vel.y, v.vel.z];
             let mut nees = 0.0;
             for (k, t) in truth.iter().enumerate() {

@@ -87,13 +87,13 @@ impl PayloadMetrics {
     /// For a world whose carriers fly `[payload_control]`.
     pub fn new(world: &WorldCore) -> Option<Self> {
         let spec = world.scn.raw.payload_control.clone()?;
-        let team = world.teams.iter().position(|t| {
+        let team = world.cable_teams().position(|t| {
             t.agents
                 .iter()
                 .all(|&i| world.scn.flights[i] == FlightKind::Carrier)
         })?;
-        let m = world.teams[team].agents.len();
-        let ids: Vec<&String> = world.teams[team]
+        let m = world.cable_team(team).agents.len();
+        let ids: Vec<&String> = world.cable_team(team)
             .agents
             .iter()
             .map(|&i| &world.scn.topology.nodes[i])
@@ -127,7 +127,7 @@ impl PayloadMetrics {
         let mut h = String::from(
             ",payload_xd,payload_yd,payload_zd,payload_err_h,payload_err_v,payload_psi",
         );
-        for &i in &world.teams[self.team].agents {
+        for &i in &world.cable_team(self.team).agents {
             let id = &world.scn.topology.nodes[i];
             let _ = write!(h, ",{id}.cable_rms_w,{id}.rotor_rms");
         }
@@ -136,7 +136,7 @@ impl PayloadMetrics {
 
     pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
         let t = world.t();
-        let team = &world.teams[self.team];
+        let team = &world.cable_team(self.team);
         let sys = &team.sys;
         let s = &team.copies[0].s;
         let d = self.spec.trajectory.sample(t);
@@ -227,7 +227,7 @@ impl PayloadMetrics {
     }
 
     pub fn finish(&mut self, world: &WorldCore) -> Vec<(String, f64)> {
-        let team = &world.teams[self.team];
+        let team = &world.cable_team(self.team);
         let mut m = vec![
             ("payload_err_h_rms_m".to_string(), self.eh.rms()),
             ("payload_err_h_max_m".into(), self.eh.max()),

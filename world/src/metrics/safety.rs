@@ -42,13 +42,13 @@ impl Safety {
     }
 
     fn clearance(world: &WorldCore, i: usize) -> (f64, bool) {
-        let x = &world.bodies[i];
+        let x = world.body(i).pos;
         let terrain = &world.model.terrain;
         let agl = terrain.height_above(x[0], x[1], x[2]);
-        match (&world.airship, world.is_airship(i)) {
+        match (world.airship(), world.is_airship(i)) {
             (Some(f), true) => {
                 // The airship's clearance is its lowest gear point's.
-                let v = crate::airship::Airship::view(&f.states[i]);
+                let v = crate::airship::Airship::view(f.state(i));
                 let gear = f
                     .model
                     .p
@@ -60,7 +60,7 @@ impl Safety {
                     })
                     .fold(f64::INFINITY, f64::min);
                 // Landing (modes 2, 3) ends on the ground on purpose.
-                (gear, gear < 0.0 && f.modes[i].0 < 2)
+                (gear, gear < 0.0 && f.mode(i).0 < 2)
             }
             _ => (agl, agl < CONTACT),
         }

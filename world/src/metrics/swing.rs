@@ -28,8 +28,8 @@ impl SwingMetrics {
     /// For a world with `[lq_game]` (a single-vehicle team).
     pub fn new(world: &WorldCore) -> Option<Self> {
         world.scn.raw.lq_game.as_ref()?;
-        let team = world.teams.iter().position(|t| t.agents.len() == 1)?;
-        let t = &world.teams[team];
+        let team = world.cable_teams().position(|t| t.agents.len() == 1)?;
+        let t = &world.cable_team(team);
         let k_f = world.scn.vehicle.k_f;
         let hover_rpm = (t.sys.total_mass() * t.sys.gravity / (4.0 * k_f)).sqrt();
         let mut m = Self {
@@ -48,7 +48,7 @@ impl SwingMetrics {
     }
 
     fn c_xi_of(&self, world: &WorldCore) -> f64 {
-        let t = &world.teams[self.team];
+        let t = &world.cable_team(self.team);
         let s = &t.copies[0].s;
         let n = t.sys.cables[0].links;
         let first = t.sys.first_link(0);
@@ -64,7 +64,7 @@ impl SwingMetrics {
     }
 
     pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
-        let t = &world.teams[self.team];
+        let t = &world.cable_team(self.team);
         self.c_xi = self.c_xi_of(world);
         let rpm = t.copies[0].rpm[0];
         let c_om = (rpm.norm_squared() / 4.0).sqrt();
