@@ -12,11 +12,13 @@ pub mod math;
 pub mod msg;
 pub mod params;
 pub mod scenario;
-pub mod scenario_airship;
-pub mod scenario_analysis;
-pub mod scenario_autopilot;
-pub mod scenario_payload;
 pub mod topology;
+
+// The sub-schemas' historical paths; they live under `scenario/` with the other sections.
+pub use scenario::airship as scenario_airship;
+pub use scenario::analysis as scenario_analysis;
+pub use scenario::autopilot as scenario_autopilot;
+pub use scenario::payload as scenario_payload;
 
 pub use error::{FileError, SkeinError};
 

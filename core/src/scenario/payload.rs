@@ -2,11 +2,15 @@
 //! payload) and §4.1.2 (m vehicles, a rigid payload), flown by every node with
 //! `flight = "carrier"`. It holds what every carrier knows beforehand (Remark 4.1.6): the
 //! payload's desired trajectory, the method, the gains (§3.1.2.1, Table 4.3); and the
-//! catch-up time after which the world judges the tracking.
+//! catch-up time after which the world judges the tracking. Its check also ties the carriers to
+//! exactly one cable team.
 
 use serde::Deserialize;
 
+use super::{CableTeam, Ctx, FlightKind, RawScenario};
+use crate::error::FileError;
 use crate::math::Vec3;
+use crate::topology::Topology;
 
 /// The three ways of guiding the carriers (§4.1.3.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -199,6 +203,43 @@ impl PayloadControlSpec {
         }
         Ok(())
     }
+}
+
+/// The carriers (`flight = "carrier"`) need `[payload_control]`, and they are exactly one cable
+/// team: one payload, one desired trajectory, the whole team carrying.
+pub(super) fn check_carriers(
+    raw: &RawScenario,
+    flights: &[FlightKind],
+    cable_teams: &[CableTeam],
+    topology: &Topology,
+    cx: &Ctx,
+) -> Result<(), FileError> {
+    let carriers: Vec<usize> = (0..flights.len())
+        .filter(|&i| flights[i] == FlightKind::Carrier)
+        .collect();
+    let Some(&i) = carriers.first() else {
+        return Ok(());
+    };
+    let field = format!("nodes.{}.flight", topology.nodes[i]);
+    let Some(pc) = &raw.payload_control else {
+        return Err(cx.err(
+            &field,
+            "a carrier flies the [payload_control] section; there is none".into(),
+        ));
+    };
+    pc.check().map_err(|e| cx.at(e))?;
+    let team = cable_teams.iter().find(|c| c.agents.contains(&i));
+    let ok = team.is_some_and(|t| {
+        t.agents.len() == carriers.len() && carriers.iter().all(|c| t.agents.contains(c))
+    });
+    if !ok {
+        return Err(cx.err(
+            &field,
+            "every carrier is in one cable team, and every vehicle of that team is a carrier"
+                .into(),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

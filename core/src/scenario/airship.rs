@@ -1,8 +1,13 @@
 //! The `[airship]` section of a scenario (`vehicle.kind = "airship"`): mission (take-off,
 //! waypoints, landing), NDI / allocation / TECS / guidance gains and the pass criteria
-//! (dissertation §3.2.2, scenario 9 of SPEC §5). Units SI, angles in the units each field names.
+//! (dissertation §3.2.2, scenario 9 of SPEC §5), and the check that every released guest is
+//! docked. Units SI, angles in the units each field names.
 
 use serde::Deserialize;
+
+use super::{Ctx, RawScenario};
+use crate::error::FileError;
+use crate::topology::Topology;
 
 /// Mission, gains and criteria of one airship.
 #[derive(Debug, Clone, Deserialize)]
@@ -13,10 +18,10 @@ pub struct AirshipSpec {
     pub mission: MissionSpec,
     /// Table 3.2's autopilot modes from trimmed forward flight (§3.2.1.4), for either law.
     #[serde(default)]
-    pub autopilot: Option<crate::scenario_autopilot::AutopilotSpec>,
+    pub autopilot: Option<super::autopilot::AutopilotSpec>,
     /// The gain-scheduled LQR (`control.law = "lqr"`, §3.2.1.2–3.2.1.3).
     #[serde(default)]
-    pub lqr: crate::scenario_autopilot::LqrSpec,
+    pub lqr: super::autopilot::LqrSpec,
     #[serde(default)]
     pub control: AirshipControlSpec,
     #[serde(default)]
@@ -356,6 +361,32 @@ impl AirshipSpec {
         }
         Ok(())
     }
+}
+
+/// Every guest the mission releases is docked (on the airship, the only host).
+pub(super) fn check_releases(
+    raw: &RawScenario,
+    topology: &Topology,
+    docks: &[(usize, usize, [f64; 3])],
+    cx: &Ctx,
+) -> Result<(), FileError> {
+    let Some(a) = &raw.airship else {
+        return Ok(());
+    };
+    for (k, r) in a.mission.release.iter().enumerate() {
+        let ok = topology
+            .nodes
+            .iter()
+            .position(|n| *n == r.guest)
+            .is_some_and(|g| docks.iter().any(|&(gg, _, _)| gg == g));
+        if !ok {
+            return Err(cx.err(
+                &format!("airship.mission.release[{k}].guest"),
+                format!("{:?} is not docked on the airship", r.guest),
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::{RuleSpec, Scenario};
 use crate::error::FileError;
 use crate::locate::line_of;
-use crate::scenario::{RuleSpec, Scenario};
 use crate::topology::toml_error;
 
 /// A scenario file: a run (world, agents, leader) or an analysis.
