@@ -4,7 +4,9 @@
 //!
 //! The catenary (dissertation §2.1.1.1, Fig. 2.6): for each case and N the N-link static
 //! equilibrium (each link along the tension at its centre) is compared with eq. 2.6–2.7 at
-//! equal arc length, and the end tensions with T = w0 a cosh((x − x0)/a).
+//! equal arc length, and the end tensions with T = w0 a cosh((x − x0)/a). The study itself is
+//! `skein_models::dynamics::catenary_study`; this module reads the file, writes the outputs
+//! and judges the criteria.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -12,8 +14,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use skein_core::math::GRAVITY;
 use skein_core::scenario_analysis::Analysis;
-use skein_world::dynamics::cable;
-use skein_world::dynamics::catenary::Catenary;
+use skein_world::dynamics::catenary_study::{Convergence, StudyCase};
 use skein_world::outputs::{toml_f64, EventLog};
 use skein_world::viz_cable::StaticRecording;
 
@@ -88,7 +89,8 @@ pub fn run(an: &Analysis, a: &RunArgs) -> Result<u8> {
     Ok(if pass { 0 } else { 1 })
 }
 
-/// Every case and N: the CSV rows (one per joint) and the metrics.
+/// Every case and N (the study in `skein_world::dynamics::catenary_study`): the CSV rows (one
+/// per joint), the metrics, the events and the recording.
 fn catenary(
     an: &Analysis,
     rec: Option<&StaticRecording>,
@@ -99,70 +101,51 @@ fn catenary(
     let mut csv = String::from(
         "case,links,joint,arc_s,x,y,z,cat_x,cat_y,cat_z,tension_nlink,tension_catenary\n",
     );
-    let mut shape_ratio_min = f64::INFINITY;
-    let mut tension_ratio_min = f64::INFINITY;
-    let (mut last_shape, mut last_tension, mut eq_res) = (0.0f64, 0.0f64, 0.0f64);
+    let mut conv = Convergence::default();
     for (ci, case) in an.raw.analysis.catenary.iter().enumerate() {
-        let (a, b) = (case.start.into(), case.end.into());
-        let w0 = case.mass * g / case.length;
-        let cat = Catenary::between(a, b, case.length, w0)
+        let study = StudyCase {
+            start: case.start.into(),
+            end: case.end.into(),
+            length: case.length,
+            mass: case.mass,
+            gravity: g,
+        };
+        let cat = study
+            .catenary()
             .map_err(|e| an.error(&format!("analysis.catenary[{ci}]"), e.to_string()))?;
         let (t1, t2) = cat.end_tensions();
         metrics.push((format!("case{ci}_catenary_a"), cat.a));
         metrics.push((format!("case{ci}_catenary_t_start"), t1));
         metrics.push((format!("case{ci}_catenary_t_end"), t2));
-        let mut prev: Option<(f64, f64)> = None;
+        conv.start_case();
         for (k, &n) in case.links.iter().enumerate() {
-            let sh = cable::static_between(a, b, n, case.length, case.mass, g)
+            let c = study
+                .compare(&cat, n)
                 .with_context(|| format!("case {ci}, N = {n}"))?;
-            // The shape is an equilibrium of the dynamic model (eq. 2.4 with the far end
-            // forced by the support): report the residual acceleration.
-            let sys = cable::nlink(a, n, case.length, case.mass, g)?;
-            let s = sh.state(&sys, a);
-            eq_res = eq_res.max(sh.equilibrium_residual(&sys, &s, &mut sys.workspace())?);
-            let l = case.length / n as f64;
-            let mut shape: f64 = 0.0;
-            for (j, p) in sh.joints.iter().enumerate() {
-                let sarc = l * j as f64;
-                let c = cat.point_at_arc(sarc);
-                shape = shape.max((p - c).norm());
-                let tn = if j == 0 {
-                    sh.start_force.norm()
-                } else if j == n {
-                    sh.end_force.norm()
-                } else {
-                    0.5 * (sh.link_tension[j - 1] + sh.link_tension[j])
-                };
+            for (j, p) in c.joints.iter().enumerate() {
                 writeln!(
                     csv,
-                    "{ci},{n},{j},{sarc:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{tn:.9},{:.9}",
-                    p.x,
-                    p.y,
-                    p.z,
-                    c.x,
-                    c.y,
-                    c.z,
-                    cat.tension_at_arc(sarc)
+                    "{ci},{n},{j},{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
+                    p.arc,
+                    p.nlink.x,
+                    p.nlink.y,
+                    p.nlink.z,
+                    p.catenary.x,
+                    p.catenary.y,
+                    p.catenary.z,
+                    p.tension_nlink,
+                    p.tension_catenary
                 )?;
             }
-            let te1 = (sh.start_force.norm() - t1).abs() / t1;
-            let te2 = (sh.end_force.norm() - t2).abs() / t2;
-            let tens = te1.max(te2);
+            let (shape, tens) = (c.shape_err, c.tension_err());
+            let (te1, te2) = (c.tension_err_start, c.tension_err_end);
             metrics.push((format!("case{ci}_n{n}_shape_err_m"), shape));
             metrics.push((format!("case{ci}_n{n}_shape_err_rel"), shape / case.length));
             metrics.push((format!("case{ci}_n{n}_end_tension_err_rel"), tens));
             println!("  case {ci} N = {n:>3}: shape error {shape:.3e} m, end tension error {te1:.3e} / {te2:.3e} (start/end, relative)");
-            if let Some((ps, pt)) = prev {
-                shape_ratio_min = shape_ratio_min.min(ps / shape);
-                tension_ratio_min = tension_ratio_min.min(pt / tens);
-            }
-            prev = Some((shape, tens));
-            if k + 1 == case.links.len() {
-                last_shape = last_shape.max(shape / case.length);
-                last_tension = last_tension.max(tens);
-            }
+            conv.add(&c, case.length, k + 1 == case.links.len());
             if let Some(r) = rec {
-                r.log_static_cable(ci, n, &sh.joints, &sh.link_tension, &cat)?;
+                r.log_static_cable(ci, n, &c.shape.joints, &c.shape.link_tension, &cat)?;
             }
             events.write(
                 0.0,
@@ -172,10 +155,19 @@ fn catenary(
             );
         }
     }
-    metrics.push(("shape_err_shrink_ratio_min".into(), shape_ratio_min));
-    metrics.push(("tension_err_shrink_ratio_min".into(), tension_ratio_min));
-    metrics.push(("shape_err_rel_at_max_n".into(), last_shape));
-    metrics.push(("end_tension_err_rel_at_max_n".into(), last_tension));
-    metrics.push(("nlink_equilibrium_residual".into(), eq_res));
+    metrics.push(("shape_err_shrink_ratio_min".into(), conv.shape_ratio_min));
+    metrics.push((
+        "tension_err_shrink_ratio_min".into(),
+        conv.tension_ratio_min,
+    ));
+    metrics.push(("shape_err_rel_at_max_n".into(), conv.shape_err_rel_at_max_n));
+    metrics.push((
+        "end_tension_err_rel_at_max_n".into(),
+        conv.tension_err_at_max_n,
+    ));
+    metrics.push((
+        "nlink_equilibrium_residual".into(),
+        conv.equilibrium_residual,
+    ));
     Ok(csv)
 }

@@ -3,6 +3,7 @@
 
 pub mod cable;
 pub mod catenary;
+pub mod catenary_study;
 pub mod chain;
 pub mod coop_point;
 pub mod coop_rigid;
