@@ -4,17 +4,18 @@
 //! printed, written as CSV and plotted. The closed loop is the flight software's design (the
 //! rigid body with its actuators' lags, agent `lqr.rs`) with the LQR weights of `--scenario`
 //! (its `[airship.lqr]`, and its `[airship.flight_model]` as the model), or the defaults.
+//! The sweeps and the poles are `skein_models::airship::poles`; this module prints, writes
+//! and plots them.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use nalgebra::DMatrix;
 use plotters::prelude::*;
 use skein_agent::flight::airship::lqr::design;
 use skein_core::scenario_autopilot::LqrSpec;
-use skein_world::airship::linearize::linearize;
-use skein_world::airship::trim::{sweep, TrimDemand, TrimPoint};
+use skein_world::airship::poles::{max_real, standard_sweeps, Poles};
+use skein_world::airship::trim::sweep;
 use skein_world::airship::{Airship, AirshipParams};
 
 use crate::plot::{register_font, COLORS};
@@ -23,97 +24,6 @@ use crate::plot::{register_font, COLORS};
 const ETA: [&str; 9] = [
     "tau_M", "tau_DLR", "tau_DFB", "mu_M", "mu_DLR", "mu_DFB", "delta_a", "delta_e", "delta_r",
 ];
-
-struct Sweep {
-    name: &'static str,
-    /// Axis label and values of the scheduling variable.
-    label: &'static str,
-    x: Vec<f64>,
-    demands: Vec<TrimDemand>,
-}
-
-fn sweeps() -> Vec<Sweep> {
-    let lin = |a: f64, b: f64, n: usize| -> Vec<f64> {
-        (0..n)
-            .map(|k| a + (b - a) * k as f64 / (n - 1) as f64)
-            .collect()
-    };
-    let v = lin(3.0, 15.0, 25);
-    let r = lin(-10.0, 10.0, 21);
-    let c = lin(-3.0, 3.0, 25);
-    vec![
-        Sweep {
-            name: "airspeed",
-            label: "airspeed [m/s]",
-            demands: v
-                .iter()
-                .map(|&v| TrimDemand {
-                    airspeed: v,
-                    yaw_rate: 0.0,
-                    climb_rate: 0.0,
-                })
-                .collect(),
-            x: v,
-        },
-        Sweep {
-            name: "yaw_rate",
-            label: "yaw rate [deg/s] at 10 m/s",
-            demands: r
-                .iter()
-                .map(|&r| TrimDemand {
-                    airspeed: 10.0,
-                    yaw_rate: r.to_radians(),
-                    climb_rate: 0.0,
-                })
-                .collect(),
-            x: r,
-        },
-        Sweep {
-            name: "climb_rate",
-            label: "climb rate dz/dt [m/s] at 10 m/s (negative climbs)",
-            demands: c
-                .iter()
-                .map(|&c| TrimDemand {
-                    airspeed: 10.0,
-                    yaw_rate: 0.0,
-                    climb_rate: c,
-                })
-                .collect(),
-            x: c,
-        },
-    ]
-}
-
-/// Eigenvalues of a fixed-size block as (re, im).
-fn eigs(a: &DMatrix<f64>) -> Vec<(f64, f64)> {
-    a.clone()
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| (z.re, z.im))
-        .collect()
-}
-
-fn to_d<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> DMatrix<f64> {
-    DMatrix::from_fn(R, C, |a, b| m[(a, b)])
-}
-
-/// Open and closed loop (lon, lat) eigenvalues at a trim point.
-type Poles = [Vec<(f64, f64)>; 4];
-
-/// Open loop from the linearisation; closed loop from the flight software's own design.
-fn poles(model: &Airship, t: &TrimPoint, w: &LqrSpec) -> Result<Poles> {
-    let lin = linearize(model, t);
-    let d = design(model, t, w)?;
-    let ri = |e: &[nalgebra::Complex<f64>]| -> Vec<(f64, f64)> {
-        e.iter().map(|z| (z.re, z.im)).collect()
-    };
-    Ok([
-        eigs(&to_d(&lin.longitudinal().0)),
-        eigs(&to_d(&lin.lateral().0)),
-        ri(&d.lon.closed_loop_eigs),
-        ri(&d.lat.closed_loop_eigs),
-    ])
-}
 
 pub fn run(scenario: Option<&Path>, out: &Path) -> Result<u8> {
     let (params, lqr) = match scenario {
@@ -141,7 +51,7 @@ pub fn run(scenario: Option<&Path>, out: &Path) -> Result<u8> {
         let _ = write!(csv, ",{n}");
     }
     csv.push_str(",residual,lon_open_max_re,lat_open_max_re,lon_closed_max_re,lat_closed_max_re\n");
-    for s in sweeps() {
+    for s in standard_sweeps() {
         println!("trim over {} ({} points):", s.label, s.x.len());
         println!(
             "  {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>8}",
@@ -179,9 +89,10 @@ pub fn run(scenario: Option<&Path>, out: &Path) -> Result<u8> {
             for k in 0..9 {
                 curves[4 + k].push(t.eta[k]);
             }
-            let p =
-                poles(&model, &t, &lqr).with_context(|| format!("{} = {x}: LQR design", s.name))?;
-            let mx = |v: &Vec<(f64, f64)>| v.iter().map(|z| z.0).fold(f64::NEG_INFINITY, f64::max);
+            // The closed loop is the flight software's own design at this point.
+            let d = design(&model, &t, &lqr)
+                .with_context(|| format!("{} = {x}: LQR design", s.name))?;
+            let p = Poles::at(&model, &t, &d.lon, &d.lat);
             let _ = write!(
                 csv,
                 "{},{x},{},{},{},{},{},{},{}",
@@ -201,10 +112,10 @@ pub fn run(scenario: Option<&Path>, out: &Path) -> Result<u8> {
                 csv,
                 ",{},{},{},{},{}",
                 t.residual,
-                mx(&p[0]),
-                mx(&p[1]),
-                mx(&p[2]),
-                mx(&p[3])
+                max_real(&p.lon_open),
+                max_real(&p.lat_open),
+                max_real(&p.lon_closed),
+                max_real(&p.lat_closed)
             );
             pl.push((*x, p));
         }
@@ -283,7 +194,7 @@ fn eig_figure(path: &PathBuf, xlabel: &str, pl: &[(f64, Poles)]) -> Result<()> {
         let pts: Vec<(f64, f64, usize)> = pl
             .iter()
             .enumerate()
-            .flat_map(|(i, (_, p))| p[k].iter().map(move |z| (z.0, z.1, i)))
+            .flat_map(|(i, (_, p))| p.panels()[k].iter().map(move |z| (z.0, z.1, i)))
             .collect();
         let (lo, hi) = span(pts.iter().map(|p| p.0).chain([0.0]));
         let (li, hi_i) = span(pts.iter().map(|p| p.1).chain([0.0]));

@@ -1,6 +1,7 @@
 //! The §2.1.4 airship: geometry and coefficients, hull aerodynamics, fins, tilting motors and
 //! the 6-DOF model; for §3.2.1 "Linear Control" the normalised-input mixers and the
-//! linearisation of §3.2.1.1 (mixer, linearize) and the trim solver of §3.2.1.3 (trim).
+//! linearisation of §3.2.1.1 (mixer, linearize), the trim solver of §3.2.1.3 (trim) and the
+//! trim study's sweeps with their open- and closed-loop poles (poles).
 
 pub mod aero;
 pub mod fins;
@@ -9,6 +10,7 @@ pub mod linearize;
 pub mod mixer;
 pub mod model;
 pub mod motors;
+pub mod poles;
 pub mod trim;
 
 pub use geometry::{AirshipParams, HullCoefficients};
