@@ -11,7 +11,8 @@
 //!
 //! Channels (payload runs): the payload's position, velocity and attitude errors (x_P − x_Pd,
 //! v_P − v_Pd, roll/pitch/yaw of R_dᵀR_P), its horizontal error magnitude, and each carrier's
-//! rotor RMS (Fig. 4.10–4.11).
+//! rotor RMS (Fig. 4.10–4.11), as `skein_world::metrics::tracking` defines them for a run's
+//! payload metrics too.
 
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -22,8 +23,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use skein_core::math::Vec3;
 use skein_core::scenario::Scenario;
+use skein_world::metrics::tracking::{self, PayloadTracking};
 
 use crate::inproc::InProc;
 
@@ -85,18 +86,8 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
 
 /// Column names of a run's series.
 fn channels(scn: &Scenario) -> Vec<String> {
-    let mut c: Vec<String> = [
-        "ex", "ey", "ez", "evx", "evy", "evz", "roll", "pitch", "yaw", "eh",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    if let Some(t) = scn.cable_teams.first() {
-        for &i in &t.agents {
-            c.push(format!("{}.rotor_rms", scn.topology.nodes[i]));
-        }
-    }
-    c
+    let carriers = scn.cable_teams.first().map_or(&[][..], |t| &t.agents[..]);
+    tracking::series_channels(carriers.iter().map(|&i| scn.topology.nodes[i].as_str()))
 }
 
 /// One run, sampled every `every` ticks: rows of (t, channels…). `ok` is false when the
@@ -126,29 +117,8 @@ fn one_run(scn: &Scenario, seed: u64, every: u64) -> Result<(Vec<Vec<f64>>, bool
             }
             let s = &team.copies[0].s;
             let d = pc.trajectory.sample(t);
-            let e = team.sys.base_x(s) - d.x;
-            let ev = team.sys.base_v(s) - d.v;
-            let r = team.sys.base_r(s);
-            let rd = *nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), d.yaw).matrix();
-            let (ro, pi, ya) =
-                nalgebra::Rotation3::from_matrix_unchecked(rd.transpose() * r).euler_angles();
-            let mut row = vec![
-                t,
-                e.x,
-                e.y,
-                e.z,
-                ev.x,
-                ev.y,
-                ev.z,
-                ro,
-                pi,
-                ya,
-                e.xy().norm(),
-            ];
-            for rpm in &team.copies[0].rpm {
-                row.push((rpm.norm_squared() / 4.0).sqrt());
-            }
-            rows.push(row);
+            let tr = PayloadTracking::new(&team.sys, s, &d);
+            rows.push(tracking::series_row(t, &tr, &team.copies[0].rpm));
         });
         if !ok {
             break;

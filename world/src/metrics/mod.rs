@@ -9,3 +9,4 @@ pub mod estimation;
 pub mod payload;
 pub mod safety;
 pub mod swing;
+pub mod tracking;
