@@ -5,10 +5,12 @@
 //!
 //! - `dynamics/`: multi-rotor rigid body (`multirotor.rs`), its rotors as a separate wrench
 //!   source (`propulsion.rs`), ground contact, N-link cables with point or rigid payloads
-//!   (`chain.rs`, `cable.rs`, `slung.rs`, `coop_point.rs`, `coop_rigid.rs`), the catenary,
-//!   cable teams built from a scenario (`team.rs`), and the hover linearisations of the
-//!   §3.1.1 LQ game (`slung_linear.rs`);
-//! - `airship/`: the §2.1.4 airship (geometry, hull aerodynamics, fins, motors, 6-DOF model);
+//!   (`chain/`, `cable.rs`, `slung.rs`, `coop_point.rs`, `coop_rigid.rs`), the catenary and
+//!   the §2.1.1.1 study of the N-link cable against it (`catenary_study.rs`), cable teams
+//!   built from a scenario (`team.rs`), and the hover linearisations of the §3.1.1 LQ game
+//!   (`slung_linear.rs`);
+//! - `airship/`: the §2.1.4 airship (geometry, hull aerodynamics, fins, motors, 6-DOF model)
+//!   and the §3.2.1 trim study with its open- and closed-loop poles (`poles.rs`);
 //! - `linear/`: linear-systems tools for model-based controllers (finite-horizon game Riccati
 //!   equation, eq. 3.10, and its gain schedule);
 //! - `integrators/`: RK4 and the Lie-group variational integrator (Algorithm 1);
