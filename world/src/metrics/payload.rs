@@ -1,5 +1,6 @@
 //! Suspended-payload tracking metrics (`[payload_control]` runs; §3.1.2, §4.1.3.2), measured
-//! on the world's truth every tick, judged after the catch-up:
+//! on the world's truth every tick (the errors as `tracking.rs` defines them for the batch
+//! too), judged after the catch-up:
 //! - the payload's horizontal and vertical position error from its desired trajectory (RMS and
 //!   worst) and its configuration error Ψ_P = ½ tr(I − R_dᵀR) (rigid payloads);
 //! - per carrier: its cable's RMS(ω) = √(1/n Σ‖ω_i‖²) and its rotor RMS(Ω) = √(¼ Σ Ω_i²)
@@ -12,10 +13,11 @@
 
 use std::fmt::Write as _;
 
-use skein_core::math::{e3, Mat3, Vec3};
+use skein_core::math::{e3, Vec3};
 use skein_core::scenario::FlightKind;
 use skein_core::scenario_payload::PayloadControlSpec;
 
+use super::tracking::{rotor_rms, PayloadTracking};
 use crate::dynamics::catenary::Catenary;
 use crate::sim::{AgentStatus, WorldCore};
 
@@ -142,15 +144,11 @@ impl PayloadMetrics {
         let d = self.spec.trajectory.sample(t);
         let x = sys.base_x(s);
         let r = sys.base_r(s);
-        let e = x - d.x;
-        let (eh, ev) = (e.xy().norm(), e.z.abs());
+        let tr = PayloadTracking::new(sys, s, &d);
+        let e = tr.e_x;
+        let (eh, ev) = (tr.err_h(), tr.err_v());
         let rigid = matches!(sys.base, crate::dynamics::chain::Base::Rigid { .. });
-        let psi = if rigid {
-            let r_d = *nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), d.yaw).matrix();
-            0.5 * (Mat3::identity() - r_d.transpose() * r).trace()
-        } else {
-            0.0
-        };
+        let psi = if rigid { tr.psi() } else { 0.0 };
         let judged = t >= self.spec.catch_up;
         let m = team.agents.len();
         let mut cw = [0.0; skein_core::msg::MAX_AGENTS];
@@ -171,7 +169,7 @@ impl PayloadMetrics {
                 .sum();
             cw[c] = (w2 / spec.links as f64).sqrt();
             let rpm = team.copies[0].rpm[c];
-            rr[c] = (rpm.norm_squared() / 4.0).sqrt();
+            rr[c] = rotor_rms(&rpm);
             let i = team.agents[c];
             if world.status[i] == AgentStatus::Lost {
                 continue;
