@@ -14,7 +14,8 @@ use skein_core::math::GRAVITY;
 use skein_core::scenario_analysis::Analysis;
 use skein_world::dynamics::cable;
 use skein_world::dynamics::catenary::Catenary;
-use skein_world::outputs::{toml_f64, EventLog};
+use skein_core::summary::{criterion_reasons, Op, Summary};
+use skein_world::outputs::EventLog;
 use skein_world::viz_cable::StaticRecording;
 
 use crate::launcher::RunArgs;
@@ -47,37 +48,27 @@ pub fn run(an: &Analysis, a: &RunArgs) -> Result<u8> {
     }
     metrics.push(("wall_time_s".into(), t0.elapsed().as_secs_f64()));
     // The criteria, in the generic form: a metric that was not produced fails.
-    let mut s = format!("scenario = {name:?}\nanalysis = \"catenary\"\n");
-    let mut crit = String::from("\n[criteria]\n");
-    let mut pass = true;
+    let mut sum = Summary::new(metrics);
+    sum.scenario = Some(name.clone());
+    sum.analysis = Some("catenary".into());
+    let reasons = std::fs::read_to_string(&an.path)
+        .map(|src| criterion_reasons(&src, &["criteria"]))
+        .unwrap_or_default();
+    sum.judge(&an.raw.criteria.rules, &reasons);
     println!("criteria:");
-    for (k, r) in &an.raw.criteria.rules {
-        let v = metrics
-            .iter()
-            .find(|(m, _)| *m == r.metric)
-            .map_or(f64::NAN, |(_, v)| *v);
-        let (l, ok) = r.judge(v);
-        let op = if r.max.is_some() { "<=" } else { ">=" };
-        pass &= ok;
-        writeln!(
-            crit,
-            "{k} = {{ metric = {:?}, value = {}, limit = {}, pass = {ok} }}",
-            r.metric,
-            toml_f64(v),
-            toml_f64(l)
-        )?;
+    for c in &sum.criteria {
         println!(
-            "  [{}] {k:<24} {:<30} {v:.4e} {op} {l:.4e}",
-            if ok { "PASS" } else { "FAIL" },
-            r.metric
+            "  [{}] {:<24} {:<30} {:.4e} {} {:.4e}",
+            if c.pass { "PASS" } else { "FAIL" },
+            c.name,
+            c.metric,
+            c.value,
+            c.op.map_or("?", Op::symbol),
+            c.limit
         );
     }
-    writeln!(s, "pass = {pass}\n\n[metrics]")?;
-    for (k, v) in &metrics {
-        writeln!(s, "{k} = {}", toml_f64(*v))?;
-    }
-    s.push_str(&crit);
-    std::fs::write(out.join("summary.toml"), s)?;
+    let pass = sum.pass();
+    sum.write(&out.join("summary.toml"))?;
     if !a.no_plots {
         match crate::plot_cable::catenary(&out) {
             Ok(n) => println!("wrote {n} plots to {}", out.join("plots").display()),

@@ -14,7 +14,6 @@
 //! rotor RMS (Fig. 4.10–4.11).
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -24,6 +23,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use skein_core::math::Vec3;
 use skein_core::scenario::Scenario;
+use skein_core::summary::{criterion_reasons, toml_f64, Summary};
 
 use crate::inproc::InProc;
 
@@ -432,45 +432,35 @@ fn summarise(scn: &Scenario, out: &Path, runs: usize, wall: Option<f64>) -> Resu
             out.join("timing.toml"),
             format!(
                 "wall_time_s = {}\nruns_per_minute = {}\n",
-                skein_world::outputs::toml_f64(w),
-                skein_world::outputs::toml_f64(runs as f64 / w * 60.0)
+                toml_f64(w),
+                toml_f64(runs as f64 / w * 60.0)
             ),
         )?;
     }
-    let mut s = String::from("[metrics]\n");
-    for (k, v) in &metrics {
-        let _ = writeln!(s, "{k} = {}", skein_world::outputs::toml_f64(*v));
-    }
-    let mut pass = true;
-    s.push_str("\n[criteria]\n");
     println!("batch metrics:");
     for (k, v) in &metrics {
         println!("  {k:32} {v:.4}");
     }
-    println!("criteria:");
+    let mut sum = Summary::new(metrics);
+    sum.scenario = Some(scn.raw.name.clone());
     if let Some(b) = &scn.raw.batch {
-        for (name, rule) in &b.criteria {
-            let v = metrics
-                .iter()
-                .find(|(k, _)| *k == rule.metric)
-                .map_or(f64::NAN, |(_, v)| *v);
-            let (limit, ok) = rule.judge(v);
-            pass &= ok;
-            let _ = writeln!(
-                s,
-                "{name} = {{ metric = {:?}, value = {}, limit = {}, pass = {ok} }}",
-                rule.metric,
-                skein_world::outputs::toml_f64(v),
-                skein_world::outputs::toml_f64(limit)
-            );
-            println!(
-                "  [{}] {name:28} value {v:.4} limit {limit:.4}",
-                if ok { "PASS" } else { "FAIL" }
-            );
-        }
+        let reasons = std::fs::read_to_string(&scn.file)
+            .map(|src| criterion_reasons(&src, &["batch", "criteria"]))
+            .unwrap_or_default();
+        sum.judge(&b.criteria, &reasons);
     }
-    let mut f = std::fs::File::create(out.join("summary.toml"))?;
-    f.write_all(s.as_bytes())?;
+    println!("criteria:");
+    for c in &sum.criteria {
+        println!(
+            "  [{}] {:28} value {:.4} limit {:.4}",
+            if c.pass { "PASS" } else { "FAIL" },
+            c.name,
+            c.value,
+            c.limit
+        );
+    }
+    let pass = sum.pass();
+    sum.write(&out.join("summary.toml"))?;
     if let Err(e) = plot_envelopes(out, &header, &means, &stds, &good) {
         tracing::warn!("batch plots: {e:#}");
     }

@@ -37,6 +37,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use skein_core::bus::{Bus, BusConfig};
+use skein_core::summary::Summary;
 
 use crate::inproc::InProc;
 
@@ -509,22 +510,15 @@ fn skein_run(
         .status()
         .context("spawning skein run")?;
     let summary = dir.join("summary.toml");
-    let text = std::fs::read_to_string(&summary).with_context(|| {
-        format!(
+    if !summary.is_file() {
+        bail!(
             "skein run exited with {st} and wrote no {}; see {}",
             summary.display(),
             dir.join("launcher.log").display()
-        )
-    })?;
-    let t: toml::Table = text.parse()?;
-    let m = t
-        .get("metrics")
-        .and_then(|m| m.as_table())
-        .context("summary.toml has no [metrics]")?;
-    let num = |k: &str| {
-        m.get(k)
-            .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
-    };
+        );
+    }
+    let t = Summary::read(&summary)?;
+    let num = |k: &str| t.metric(k);
     let wall = num("wall_time_s").context("summary.toml has no wall_time_s")?;
     let got = num("ticks").unwrap_or(0.0) as u64;
     if got != ticks {

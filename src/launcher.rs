@@ -10,6 +10,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use skein_core::summary::Summary;
 use skein_world::viz::VizConfig;
 
 use crate::procs::load;
@@ -730,27 +731,23 @@ pub fn which(name: &str) -> Option<PathBuf> {
 /// Print the one-screen summary from summary.toml; the exit code follows the criteria.
 fn print_summary(out: &Path, wall: f64, world_ok: bool) -> Result<u8> {
     let path = out.join("summary.toml");
-    let Ok(text) = std::fs::read_to_string(&path) else {
+    if !path.is_file() {
         eprintln!(
             "no summary.toml in {} (the world did not finish)",
             out.display()
         );
         return Ok(1);
-    };
-    let t: toml::Table = text
-        .parse()
-        .with_context(|| format!("parsing {}", path.display()))?;
+    }
+    let t = Summary::read(&path)?;
     println!("\n== summary ({}) ==", path.display());
-    let has_phases = t.get("phases").is_some();
-    if let Some(m) = t.get("metrics").and_then(|m| m.as_table()) {
-        for (k, v) in m {
-            // Per-phase values are shown in the phase table below.
-            if !(has_phases && k.starts_with("phase")) {
-                println!("  {k:<32} {}", fmt_val(v));
-            }
+    let has_phases = !t.phases.is_empty();
+    for (k, v) in &t.metrics {
+        // Per-phase values are shown in the phase table below.
+        if !(has_phases && k.starts_with("phase")) {
+            println!("  {k:<32} {}", fmt_val(*v));
         }
     }
-    if let Some(ph) = t.get("phases").and_then(|p| p.as_array()) {
+    if has_phases {
         println!("phases:");
         println!(
             "  {:<3} {:>7} {:<9} {:<9} {:>9} {:>8} {:>9} {:>10} {:>9}",
@@ -764,19 +761,14 @@ fn print_summary(out: &Path, wall: f64, world_ok: bool) -> Result<u8> {
             "offset m",
             "ESO err"
         );
-        for p in ph {
-            let f = |k: &str| {
-                p.get(k)
-                    .and_then(|v| v.as_float())
-                    .map_or("-".to_string(), |v| format!("{v:.3}"))
-            };
-            let s = |k: &str| p.get(k).and_then(|v| v.as_str()).unwrap_or("-").to_string();
+        for p in &t.phases {
+            let f = |k: &str| p.get(k).map_or("-".to_string(), |v| format!("{v:.3}"));
             println!(
                 "  {:<3} {:>7} {:<9} {:<9} {:>9} {:>8} {:>9} {:>10} {:>9}",
-                p.get("index").and_then(|v| v.as_integer()).unwrap_or(0),
-                f("start_s"),
-                s("formation"),
-                s("topology"),
+                p.index,
+                format!("{:.3}", p.start_s),
+                p.formation,
+                p.topology,
                 f("lambda_min_lg"),
                 f("fiedler"),
                 f("settle_s"),
@@ -786,18 +778,16 @@ fn print_summary(out: &Path, wall: f64, world_ok: bool) -> Result<u8> {
         }
     }
     let mut all = world_ok;
-    if let Some(c) = t.get("criteria").and_then(|m| m.as_table()) {
-        println!("criteria:");
-        for (k, v) in c {
-            let pass = v.get("pass").and_then(|p| p.as_bool()).unwrap_or(false);
-            all &= pass;
-            println!(
-                "  [{}] {k:<28} value {} limit {}",
-                if pass { "PASS" } else { "FAIL" },
-                v.get("value").map_or("-".into(), fmt_val),
-                v.get("limit").map_or("-".into(), fmt_val)
-            );
-        }
+    println!("criteria:");
+    for c in &t.criteria {
+        all &= c.pass;
+        println!(
+            "  [{}] {:<28} value {} limit {}",
+            if c.pass { "PASS" } else { "FAIL" },
+            c.name,
+            fmt_val(c.value),
+            fmt_val(c.limit)
+        );
     }
     println!(
         "wall time {wall:.1} s; outputs: recording.rrd metrics.csv summary.toml events.log plots/"
@@ -806,13 +796,11 @@ fn print_summary(out: &Path, wall: f64, world_ok: bool) -> Result<u8> {
     Ok(if all { 0 } else { 1 })
 }
 
-fn fmt_val(v: &toml::Value) -> String {
-    match v {
-        // Small and large numbers (constraint residuals, drift ratios) in scientific form.
-        toml::Value::Float(f) if *f != 0.0 && (f.abs() < 1e-3 || f.abs() >= 1e6) => {
-            format!("{f:.4e}")
-        }
-        toml::Value::Float(f) => format!("{f:.4}"),
-        other => other.to_string(),
+/// Small and large numbers (constraint residuals, drift ratios) in scientific form.
+fn fmt_val(f: f64) -> String {
+    if f != 0.0 && (f.abs() < 1e-3 || f.abs() >= 1e6) {
+        format!("{f:.4e}")
+    } else {
+        format!("{f:.4}")
     }
 }

@@ -8,6 +8,7 @@ use std::sync::Once;
 
 use anyhow::{bail, Context, Result};
 use plotters::prelude::*;
+use skein_core::summary::Summary;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
@@ -358,10 +359,10 @@ fn trajectories_3d(m: &Metrics, path: &Path) -> Result<bool> {
 
 /// Write every plot; returns how many files were written.
 pub fn run(run_dir: &Path) -> Result<usize> {
-    let analysis = std::fs::read_to_string(run_dir.join("summary.toml"))
-        .ok()
-        .and_then(|s| s.parse::<toml::Table>().ok())
-        .is_some_and(|t| t.get("analysis").and_then(|a| a.as_str()) == Some("catenary"));
+    // A run folder without a readable summary (a run still going, a crashed world) is
+    // plotted as a flight.
+    let analysis = Summary::read(&run_dir.join("summary.toml"))
+        .is_ok_and(|s| s.analysis.as_deref() == Some("catenary"));
     if analysis {
         return crate::plot_cable::catenary(run_dir);
     }

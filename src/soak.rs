@@ -11,6 +11,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use skein_core::summary::Summary;
 
 #[derive(Args, Debug, Clone)]
 pub struct SoakArgs {
@@ -579,9 +580,7 @@ pub fn run(a: SoakArgs) -> Result<u8> {
         .lines()
         .filter(|r| r.split(',').count() != cols)
         .count();
-    let summary_ok = std::fs::read_to_string(l.out.join("summary.toml"))
-        .ok()
-        .is_some_and(|s| s.parse::<toml::Table>().is_ok());
+    let summary_ok = Summary::read(&l.out.join("summary.toml")).is_ok();
     let rrd = std::fs::metadata(l.out.join("recording.rrd")).map_or(0, |m| m.len());
     let growth = match (rss_base, rss_max) {
         (Some(b), m) if b > 0 => m as f64 / b as f64 - 1.0,

@@ -16,6 +16,7 @@ pub mod scenario_airship;
 pub mod scenario_analysis;
 pub mod scenario_autopilot;
 pub mod scenario_payload;
+pub mod summary;
 pub mod topology;
 
 pub use error::{FileError, SkeinError};

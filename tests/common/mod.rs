@@ -304,11 +304,19 @@ pub fn show_events(ev: &[Ev]) -> String {
         .collect()
 }
 
+/// A run's `summary.toml` read by the one reader (`Summary::read`: a file it rejects fails
+/// the test with its line), as the TOML table it writes back: the tests index it as the file.
 pub fn read_summary(dir: &Path) -> toml::Table {
-    let p = dir.join("summary.toml");
-    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let s = summary(dir);
+    let text = s.to_toml();
     text.parse()
-        .unwrap_or_else(|e| panic!("summary.toml parses: {e}\n{text}"))
+        .unwrap_or_else(|e| panic!("the summary writes back as TOML: {e}\n{text}"))
+}
+
+/// A run's `summary.toml`, typed.
+pub fn summary(dir: &Path) -> skein_core::summary::Summary {
+    let p = dir.join("summary.toml");
+    skein_core::summary::Summary::read(&p).unwrap_or_else(|e| panic!("{e}"))
 }
 
 pub fn metric(s: &toml::Table, k: &str) -> f64 {

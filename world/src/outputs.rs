@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use skein_core::math::Vec3;
+use skein_core::summary::{criterion_reasons, Criterion, Phase, Summary};
 use skein_core::SkeinError;
 
 use crate::dynamics::Multirotor;
@@ -585,60 +586,36 @@ impl Outputs {
                     || k == "eso_rel_error_max")
             });
         }
-        let get = |k: &str| {
-            metrics
-                .iter()
-                .find(|(m, _)| m == k)
-                .map_or(f64::NAN, |(_, v)| *v)
-        };
-        // (name, value, limit, pass): every criterion in the one generic form.
-        let crit: Vec<(String, f64, f64, bool)> = cr
-            .rules
-            .iter()
-            .map(|(name, r)| {
-                let v = get(&r.metric);
-                let (l, pass) = r.judge(v);
-                (name.clone(), v, l, pass)
-            })
-            .collect();
-        let mut crit = crit;
+        let mut summary = Summary::new(metrics);
+        summary.scenario = Some(world.scn.raw.name.clone());
+        summary.ticks = Some(world.tick);
+        // A criterion's reason is its comments in the scenario file, which the parsed
+        // scenario does not keep: read from the file it was loaded from.
+        let reasons = std::fs::read_to_string(&world.scn.file)
+            .map(|src| criterion_reasons(&src, &["criteria"]))
+            .unwrap_or_default();
+        summary.judge(&cr.rules, &reasons);
         // A failed integrator fails the run, whatever the criteria say.
         if let Some(c) = &self.cable {
             // (`<copy>_integrator_ok`: value = the failure time.)
             for (name, at) in &c.failures {
-                crit.push((name.clone(), *at, 0.0, false));
+                summary.criteria.push(Criterion {
+                    name: name.clone(),
+                    metric: name.clone(),
+                    op: None,
+                    limit: 0.0,
+                    value: *at,
+                    pass: false,
+                    reason: None,
+                });
             }
-        }
-        let pass = crit.iter().all(|c| c.3);
-        let mut s = String::new();
-        s.push_str(&format!(
-            "scenario = {:?}\nticks = {}\npass = {pass}\n\n[metrics]\n",
-            world.scn.raw.name, world.tick
-        ));
-        for (k, v) in &metrics {
-            s.push_str(&format!("{k} = {}\n", toml_f64(*v)));
-        }
-        s.push_str("\n[criteria]\n");
-        for (k, v, l, p) in &crit {
-            s.push_str(&format!(
-                "{k} = {{ value = {}, limit = {}, pass = {p} }}\n",
-                toml_f64(*v),
-                toml_f64(*l)
-            ));
         }
         // One row per phase: the settle time next to the graph's λ_min(L+G) and Fiedler value
         // (the dissertation's scenario-2 comparison).
-        let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
         let formation = world.flies_formation();
         for (k, ph) in world.scn.phases.iter().enumerate().filter(|_| formation) {
             let p = format!("phase{k}_{}", ph.formation);
-            s.push_str(&format!(
-                "\n[[phases]]\nindex = {k}\nstart_s = {}\nformation = {:?}\ntopology = {:?}\n",
-                toml_f64(ph.at),
-                ph.formation,
-                world.scn.phase_topologies[k].name
-            ));
-            for q in [
+            let values = [
                 "lambda_min_lg",
                 "fiedler",
                 "slowest_decay",
@@ -647,14 +624,20 @@ impl Outputs {
                 "steady_offset_m",
                 "steady_offset_mean_m",
                 "eso_rel_error",
-            ] {
-                if let Some(v) = get(&format!("{p}_{q}")) {
-                    s.push_str(&format!("{q} = {}\n", toml_f64(v)));
-                }
-            }
+            ]
+            .iter()
+            .filter_map(|q| summary.metric(&format!("{p}_{q}")).map(|v| (q.to_string(), v)))
+            .collect();
+            summary.phases.push(Phase {
+                index: k,
+                start_s: ph.at,
+                formation: ph.formation.clone(),
+                topology: world.scn.phase_topologies[k].name.clone(),
+                values,
+            });
         }
-        let path = self.dir.join("summary.toml");
-        std::fs::write(&path, s).map_err(|e| io(&path, e))?;
+        let pass = summary.pass();
+        summary.write(&self.dir.join("summary.toml"))?;
         self.flush();
         if let Some(e) = self.write_error() {
             return Err(SkeinError::Other(format!("outputs incomplete: {e}")));
