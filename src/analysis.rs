@@ -12,9 +12,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use skein_core::math::GRAVITY;
 use skein_core::scenario_analysis::Analysis;
+use skein_core::summary::{criterion_reasons, Op, Summary};
 use skein_world::dynamics::cable;
 use skein_world::dynamics::catenary::Catenary;
-use skein_core::summary::{criterion_reasons, Op, Summary};
 use skein_world::outputs::EventLog;
 use skein_world::viz_cable::StaticRecording;
 

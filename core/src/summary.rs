@@ -127,7 +127,11 @@ impl Summary {
     /// Judge `rules` on the metrics and append them, in the rules' order, with the reason of
     /// each found in `reasons`. A metric that produced no data (absent or NaN) fails its
     /// criterion, whichever its direction.
-    pub fn judge(&mut self, rules: &BTreeMap<String, RuleSpec>, reasons: &BTreeMap<String, String>) {
+    pub fn judge(
+        &mut self,
+        rules: &BTreeMap<String, RuleSpec>,
+        reasons: &BTreeMap<String, String>,
+    ) {
         for (name, r) in rules {
             let value = self.metric(&r.metric).unwrap_or(f64::NAN);
             let (limit, pass) = r.judge(value);
@@ -237,7 +241,8 @@ impl Summary {
                 }
                 // Derived from the criteria; checked for its type only.
                 "pass" => {
-                    item.as_bool().ok_or_else(|| r.err(item, k, "true or false"))?;
+                    item.as_bool()
+                        .ok_or_else(|| r.err(item, k, "true or false"))?;
                 }
                 "metrics" => {
                     let t = r.table(item, k)?;
@@ -347,7 +352,9 @@ impl Reader<'_> {
                 }
                 "limit" => c.limit = self.number(v, &f)?,
                 "pass" => {
-                    c.pass = v.as_bool().ok_or_else(|| self.err(v, &f, "true or false"))?;
+                    c.pass = v
+                        .as_bool()
+                        .ok_or_else(|| self.err(v, &f, "true or false"))?;
                     has_pass = true;
                 }
                 "op" => {
@@ -531,7 +538,6 @@ fn toml_name(k: &str) -> String {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -603,7 +609,10 @@ mod tests {
         }
         assert_eq!(back.scenario, s.scenario);
         assert_eq!(back.ticks, Some(300));
-        assert_eq!(back.criteria[0].reason.as_deref(), Some("every \"one\" # flies"));
+        assert_eq!(
+            back.criteria[0].reason.as_deref(),
+            Some("every \"one\" # flies")
+        );
         assert_eq!(back.criteria[0].op, Some(Op::Min));
         assert_eq!(back.criteria[1].name, "dotted.name");
         assert!(!back.criteria[1].pass);
@@ -617,7 +626,10 @@ mod tests {
         assert!(!back.pass());
         // A plain TOML reader sees the dotted metric as a table, as before.
         let t: toml::Table = text.parse().unwrap();
-        assert_eq!(t["metrics"]["uav1"]["rotor_rms_mean_rpm"].as_float(), Some(5012.5));
+        assert_eq!(
+            t["metrics"]["uav1"]["rotor_rms_mean_rpm"].as_float(),
+            Some(5012.5)
+        );
         assert_eq!(t["pass"].as_bool(), Some(false));
         assert_eq!(t["criteria"]["alive"]["metric"].as_str(), Some("ticks"));
     }
@@ -679,7 +691,10 @@ mod tests {
         let b = criterion_reasons(src, &["batch", "criteria"]);
         assert!(b["vertical_3sigma"].starts_with("the dissertation's own 13 cm"));
         assert!(b["vertical_3sigma_skein"].starts_with("Measured over the 1000 runs"));
-        assert!(!b.contains_key("payload_attitude"), "a run criterion, not a batch one");
+        assert!(
+            !b.contains_key("payload_attitude"),
+            "a run criterion, not a batch one"
+        );
     }
 
     #[test]
@@ -687,12 +702,21 @@ mod tests {
         let src = "[criteria]\nsettle_band = 0.3  # not a rule\n# above one\n# above two\nfoo = { metric = \"m#1\", max = 1.0 }  # trailing\n   # continued\nbar = { metric = \"b\", min = 2.0 }\n\n[other]\n# why\nbaz = { metric = \"z\", max = 3 }\n";
         let r = criterion_reasons(src, &["criteria"]);
         assert_eq!(r["foo"], "above one above two trailing continued");
-        assert!(!r.contains_key("bar") && !r.contains_key("settle_band"), "{r:?}");
+        assert!(
+            !r.contains_key("bar") && !r.contains_key("settle_band"),
+            "{r:?}"
+        );
         assert_eq!(criterion_reasons(src, &["other"])["baz"], "why");
-        assert!(!r.contains_key("ba") && !r.contains_key("fo"), "whole names only");
+        assert!(
+            !r.contains_key("ba") && !r.contains_key("fo"),
+            "whole names only"
+        );
         assert!(criterion_reasons(src, &["nope"]).is_empty());
         let dotted = "[batch]\nruns = 3\n# why\ncriteria.baz = { metric = \"z\", max = 3 }\n";
-        assert_eq!(criterion_reasons(dotted, &["batch", "criteria"])["baz"], "why");
+        assert_eq!(
+            criterion_reasons(dotted, &["batch", "criteria"])["baz"],
+            "why"
+        );
         assert!(criterion_reasons("not = [toml", &["criteria"]).is_empty());
     }
 

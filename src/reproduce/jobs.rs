@@ -220,8 +220,7 @@ fn run_one(j: &Job, exe: &Path, mode: &str, resume: bool) -> Result<Done> {
         }
     }
     if j.dir.exists() {
-        std::fs::remove_dir_all(&j.dir)
-            .with_context(|| format!("clearing {}", j.dir.display()))?;
+        std::fs::remove_dir_all(&j.dir).with_context(|| format!("clearing {}", j.dir.display()))?;
     }
     if let Some(p) = j.dir.parent() {
         std::fs::create_dir_all(p)?;

@@ -129,7 +129,6 @@ fn eval_chain(
     })))
 }
 
-
 /// The runs a condition reads (`run:metric` terms).
 pub fn claim_runs(holds: &str) -> Vec<String> {
     holds
@@ -182,4 +181,3 @@ mod tests {
         assert_eq!(claim_runs("2 * a:x >= b:y&&c:z<1"), ["a", "b", "c"]);
     }
 }
-

@@ -204,7 +204,11 @@ impl Report<'_> {
             c.cf.runs
                 .iter()
                 .map(|r| (&r.name, &r.scenario, run_table))
-                .chain(c.cf.batches.iter().map(|b| (&b.name, &b.scenario, batch_table)));
+                .chain(
+                    c.cf.batches
+                        .iter()
+                        .map(|b| (&b.name, &b.scenario, batch_table)),
+                );
         for (name, scn, table) in sources {
             let Some(sum) = c.summaries.get(name) else {
                 continue;
@@ -292,54 +296,49 @@ impl Report<'_> {
 
 /// The runs: scenario, flight time, exit code, wall time; the study runs in one line.
 fn runs(c: &Ctx, md: &mut String) {
+    let _ = writeln!(
+        md,
+        "\n## Runs\n\n| run | scenario | flight s | exit | wall s |\n|---|---|---|---|---|"
+    );
+    let row = |md: &mut String, name: &str, scenario: String, flight: String| {
+        let d = c.results.get(name);
         let _ = writeln!(
             md,
-            "\n## Runs\n\n| run | scenario | flight s | exit | wall s |\n|---|---|---|---|---|"
+            "| [{name}](runs/{name}/) | {scenario} | {flight} | {} | {} |",
+            d.map_or("—".into(), |d| match d.code {
+                Some(k) => k.to_string(),
+                None => "crashed".into(),
+            }),
+            d.map_or("—".into(), |d| format!("{:.1}", d.wall_s)),
         );
-        let row = |md: &mut String, name: &str, scenario: String, flight: String| {
-            let d = c.results.get(name);
-            let _ = writeln!(
-                md,
-                "| [{name}](runs/{name}/) | {scenario} | {flight} | {} | {} |",
-                d.map_or("—".into(), |d| match d.code {
-                    Some(k) => k.to_string(),
-                    None => "crashed".into(),
-                }),
-                d.map_or("—".into(), |d| format!("{:.1}", d.wall_s)),
-            );
-        };
-        for r in &c.cf.runs {
-            let flight = c.durations.get(&r.name).map_or("—".into(), |v| fmt(*v));
-            row(
-                md,
-                &r.name,
-                format!("`{}`", r.scenario.display()),
-                flight,
-            );
-        }
-        for b in &c.cf.batches {
-            let label = format!("`{}` (batch)", b.scenario.display());
-            row(md, &b.name, label, "—".into());
-        }
-        let study_runs = c
-            .results
+    };
+    for r in &c.cf.runs {
+        let flight = c.durations.get(&r.name).map_or("—".into(), |v| fmt(*v));
+        row(md, &r.name, format!("`{}`", r.scenario.display()), flight);
+    }
+    for b in &c.cf.batches {
+        let label = format!("`{}` (batch)", b.scenario.display());
+        row(md, &b.name, label, "—".into());
+    }
+    let study_runs = c
+        .results
+        .iter()
+        .filter(|(n, _)| n.contains("/seed-"))
+        .collect::<Vec<_>>();
+    if !study_runs.is_empty() {
+        let wall: f64 = study_runs.iter().map(|(_, d)| d.wall_s).sum();
+        let bad = study_runs
             .iter()
-            .filter(|(n, _)| n.contains("/seed-"))
-            .collect::<Vec<_>>();
-        if !study_runs.is_empty() {
-            let wall: f64 = study_runs.iter().map(|(_, d)| d.wall_s).sum();
-            let bad = study_runs
-                .iter()
-                .filter(|(_, d)| !matches!(d.code, Some(0) | Some(1)))
-                .count();
-            let _ = writeln!(
-                md,
-                "\nStudy runs: {} ({} did not finish), {:.0} s of wall time in all.",
-                study_runs.len(),
-                bad,
-                wall
-            );
-        }
+            .filter(|(_, d)| !matches!(d.code, Some(0) | Some(1)))
+            .count();
+        let _ = writeln!(
+            md,
+            "\nStudy runs: {} ({} did not finish), {:.0} s of wall time in all.",
+            study_runs.len(),
+            bad,
+            wall
+        );
+    }
 }
 
 /// The title, the provenance, the verdict line.

@@ -54,7 +54,11 @@ fn kendall(a: &[f64], b: &[f64]) -> f64 {
 
 /// One study from its seeds' summaries (`<study>/<case>/seed-<k>`): its summary (per-case
 /// means, spreads and graph measures, the τs) and its Markdown section with its figure.
-pub fn study(s: &StudySpec, sums: &BTreeMap<String, Summary>, out: &Path) -> Result<(Summary, String)> {
+pub fn study(
+    s: &StudySpec,
+    sums: &BTreeMap<String, Summary>,
+    out: &Path,
+) -> Result<(Summary, String)> {
     let mut cases = Vec::new();
     for p in &s.scenarios {
         let case = stem(p);

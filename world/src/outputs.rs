@@ -626,7 +626,11 @@ impl Outputs {
                 "eso_rel_error",
             ]
             .iter()
-            .filter_map(|q| summary.metric(&format!("{p}_{q}")).map(|v| (q.to_string(), v)))
+            .filter_map(|q| {
+                summary
+                    .metric(&format!("{p}_{q}"))
+                    .map(|v| (q.to_string(), v))
+            })
             .collect();
             summary.phases.push(Phase {
                 index: k,
