@@ -14,6 +14,7 @@ use super::claims::ClaimsFile;
 use super::jobs::Done;
 use super::judge::{tally, ClaimRow, Verdict};
 
+/// What the report is written from.
 pub struct Ctx<'a> {
     pub cf: &'a ClaimsFile,
     pub root: &'a Path,
@@ -27,6 +28,7 @@ pub struct Ctx<'a> {
     pub wall_s: f64,
 }
 
+/// The report folder, and the figures the report shows (copied into it).
 pub struct Report<'a> {
     pub out: &'a Path,
     pub figures: Vec<String>,
@@ -70,6 +72,7 @@ fn cell(s: &str) -> String {
 }
 
 impl Report<'_> {
+    /// The whole report, in Markdown; figures it shows are copied into `figures/`.
     pub fn write(&mut self, c: &Ctx) -> Result<String> {
         let mut md = String::new();
         intro(c, &mut md);
