@@ -12,6 +12,7 @@ pub mod math;
 pub mod msg;
 pub mod params;
 pub mod scenario;
+pub mod summary;
 pub mod topology;
 
 // The sub-schemas' historical paths; they live under `scenario/` with the other sections.
