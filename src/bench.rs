@@ -870,7 +870,7 @@ mod tests {
 
     #[test]
     fn startup_line_parses_with_and_without_colour() {
-        let plain = "2025-01-01T00:00:00.1Z  INFO skein_world::process: all processes up; running agents=8 startup_ms=1234";
+        let plain = "2025-01-01T00:00:00.1Z  INFO skein_runner::process: all processes up; running agents=8 startup_ms=1234";
         assert_eq!(startup_ms(plain), Some(1234.0));
         let ansi = "\x1b[2m2025\x1b[0m \x1b[32m INFO\x1b[0m all processes up; running \x1b[3magents\x1b[0m\x1b[2m=\x1b[0m8 \x1b[3mstartup_ms\x1b[0m\x1b[2m=\x1b[0m77";
         assert_eq!(startup_ms(ansi), Some(77.0));

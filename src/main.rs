@@ -15,7 +15,7 @@ mod certs;
 mod check;
 mod faults;
 mod inject;
-use skein::inproc;
+use skein_runner::inproc;
 mod inspect;
 mod inspect_trim;
 mod launcher;

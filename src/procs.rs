@@ -187,7 +187,7 @@ pub fn non_negative_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-pub use skein::load::load;
+pub use skein_runner::load::load;
 
 fn run_id(net: &NetOpts, scn: &Scenario) -> String {
     net.run_id.clone().unwrap_or_else(|| scn.raw.name.clone())
@@ -240,7 +240,7 @@ pub fn world(a: WorldCmd) -> Result<u8> {
         }
         None => None,
     };
-    let pass = skein_world::process::run(skein_world::process::WorldArgs {
+    let pass = skein_runner::process::run(skein_runner::process::WorldArgs {
         keys,
         scenario: scn,
         seed,

@@ -52,7 +52,7 @@ fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> PyResult<T> {
 
 fn run_file(run_dir: &Path) -> PyResult<(RunFile, Scenario)> {
     let run: RunFile = read_toml(&run_dir.join("run.toml"))?;
-    let scn = skein::load::load(&run.scenario, None)
+    let scn = skein_runner::load::load(&run.scenario, None)
         .map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
     Ok((run, scn))
 }

@@ -1,6 +1,6 @@
-//! The environment core, free of Python: one in-process world ([`skein::inproc::InProc`],
-//! the runner `skein run --inproc` uses) whose chosen agents are flown by external actions
-//! and observe only what their flight software would receive.
+//! The environment core, free of Python: one in-process world
+//! ([`skein_runner::inproc::InProc`], the runner `skein run --inproc` uses) whose chosen agents
+//! are flown by external actions and observe only what their flight software would receive.
 //!
 //! Observation of agent i at tick k, flat, f64 (phase p is the mission phase in force):
 //! - own sensed state (or on on-board sensors its own estimate): pos 3, vel 3 (NED), quat 4
@@ -11,7 +11,7 @@
 //!   vel 3, Δ_0j(p) 3;
 //! - if pinned in any phase: g_i(p), heard, leader pos 3, vel 3, acc 3.
 
-use skein::inproc::{InProc, Pilot};
+use skein_runner::inproc::{InProc, Pilot};
 use skein_agent::flight::external::{ActionKind, ExternalFlight};
 use skein_agent::guidance::consensus::Neighbourhood;
 use skein_core::math::Vec3;

@@ -33,7 +33,7 @@ impl From<EnvError> for PyErr {
 
 /// A scenario file, as `skein run` loads it, with an optional duration override (s).
 fn load(path: &str, duration: Option<f64>) -> PyResult<Scenario> {
-    skein::load::load(std::path::Path::new(path), duration).map_err(|e| value_err(format!("{e:#}")))
+    skein_runner::load::load(std::path::Path::new(path), duration).map_err(|e| value_err(format!("{e:#}")))
 }
 
 /// One in-process world whose `agents` (node ids; all when None) are flown by `action`s:

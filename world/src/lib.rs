@@ -1,13 +1,11 @@
-//! Skein world: physics, wind, sensing, the clock, outputs and rerun streaming, and the world
-//! process that drives them over zenoh.
+//! Skein world: physics, wind, sensing, the clock, outputs and rerun streaming. It has no bus:
+//! the world process that drives it over zenoh is `skein_runner::process`.
 
 pub mod airship;
 pub mod assembly;
-pub mod droplog;
 pub mod links;
 pub mod metrics;
 pub mod outputs;
-pub mod process;
 pub mod sensing;
 pub mod sim;
 pub mod viz;

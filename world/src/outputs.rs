@@ -28,12 +28,16 @@ pub fn wall_ms() -> u128 {
         .map_or(0, |d| d.as_millis())
 }
 
-/// Append-only `events.log`: `t=<sim s> wall_ms=<unix ms> <event> <details>`.
+/// The run's one event path: append-only `events.log`
+/// (`t=<sim s> wall_ms=<unix ms> <event> <details>`) and, when a recording is on, its
+/// `/events` panel. [`EventLog::write_at`] is the only writer of either, so the viewer shows
+/// every event the log has, in distributed and in-process runs alike.
 pub struct EventLog {
     w: BufWriter<File>,
     path: PathBuf,
     /// The first write or flush error: the run must not end as if the log were whole.
     error: Option<String>,
+    panel: Option<crate::viz::EventPanel>,
 }
 
 impl EventLog {
@@ -43,7 +47,12 @@ impl EventLog {
             w: BufWriter::new(f),
             path: path.to_path_buf(),
             error: None,
+            panel: None,
         })
+    }
+    /// Show every event from now on in a recording's event panel as well.
+    pub fn show_in(&mut self, panel: crate::viz::EventPanel) {
+        self.panel = Some(panel);
     }
     pub fn write(&mut self, t: f64, text: &str) {
         self.write_at(t, wall_ms(), text);
@@ -51,6 +60,9 @@ impl EventLog {
     pub fn write_at(&mut self, t: f64, wall: u128, text: &str) {
         let r = writeln!(self.w, "t={t:.3} wall_ms={wall} {text}");
         self.check(r);
+        if let Some(p) = &self.panel {
+            p.log(t, text);
+        }
     }
     pub fn flush(&mut self) {
         let r = self.w.flush();
@@ -107,7 +119,8 @@ pub struct Outputs {
     /// The first `metrics.csv` write error: `finish` then fails, so a truncated CSV never
     /// ends a run with exit 0.
     metrics_error: Option<String>,
-    pub events: EventLog,
+    /// Written through [`Outputs::event`] (and the plug-ins' event lists) only.
+    events: EventLog,
     pub viz: Option<Viz>,
     last_flush: Instant,
     /// Write a `metrics.csv` row every this many ticks.
@@ -191,7 +204,10 @@ impl Outputs {
             header.push_str(crate::metrics::swing::SwingMetrics::header());
         }
         writeln!(metrics, "{header}").map_err(|e| io(&mpath, e))?;
-        let events = EventLog::create(&dir.join("events.log"))?;
+        let mut events = EventLog::create(&dir.join("events.log"))?;
+        if let Some(v) = &viz {
+            events.show_in(v.event_panel());
+        }
         Ok(Self {
             dir: dir.to_path_buf(),
             metrics,
@@ -228,13 +244,21 @@ impl Outputs {
         })
     }
 
+    /// An event at simulation time `t`, seen at wall-clock `wall_ms`: into `events.log` and
+    /// the recording's event panel. Every event of a run comes through here.
+    pub fn event(&mut self, t: f64, wall_ms: u128, text: &str) {
+        self.events.write_at(t, wall_ms, text);
+    }
+
+    /// Make the events written so far durable now (the launcher reads some as they happen).
+    pub fn flush_events(&mut self) {
+        self.events.flush();
+    }
+
     /// Write pending world events.
     pub fn drain_events(&mut self, world: &mut WorldCore) {
         for e in world.events.drain(..) {
             self.events.write(e.t, &e.text);
-            if let Some(v) = &self.viz {
-                v.event(e.t, &e.text);
-            }
         }
     }
 
@@ -385,9 +409,6 @@ impl Outputs {
         }
         for (t, e) in self.plugin_events.drain(..) {
             self.events.write(t, &e);
-            if let Some(v) = &self.viz {
-                v.event(t, &e);
-            }
         }
         if due {
             let r = writeln!(self.metrics, "{}", self.line);

@@ -583,13 +583,26 @@ impl Viz {
         }
     }
 
-    pub fn event(&self, t: f64, text: &str) {
-        self.rec.set_duration_secs("sim_time", t);
-        let _ = self.rec.log("events", &rerun::TextLog::new(text));
+    /// The recording's event panel, for the run's one event path (`outputs::EventLog`).
+    pub fn event_panel(&self) -> EventPanel {
+        EventPanel(self.rec.clone())
     }
 
     pub fn flush(&self) {
         let _ = self.rec.flush_blocking();
+    }
+}
+
+/// The recording's `/events` text log. Only `outputs::EventLog` writes to it, so an event
+/// reaches the viewer exactly when it reaches `events.log`.
+pub struct EventPanel(rerun::RecordingStream);
+
+impl EventPanel {
+    pub fn log(&self, t: f64, text: &str) {
+        self.0.set_duration_secs("sim_time", t);
+        if let Err(e) = self.0.log("events", &rerun::TextLog::new(text)) {
+            tracing::warn!("rerun log failed: {e}");
+        }
     }
 }
 
