@@ -36,8 +36,8 @@ pub struct Viz {
     edges: Vec<Vec<(usize, usize)>>,
     strips: Vec<[[f32; 3]; 2]>,
     strip_colors: Vec<rerun::Color>,
-    /// Per agent, built once: transform, formation-error, altitude and rotor-speed paths.
-    paths: Vec<[rerun::EntityPath; 4]>,
+    /// Per agent, built once: transform, altitude and rotor-speed paths.
+    paths: Vec<[rerun::EntityPath; 3]>,
     /// Scratch: positions this tick.
     pos: Vec<[f32; 3]>,
     /// Per agent, built once (airship runs): thrust, fins, and the four fin-angle series.
@@ -65,12 +65,11 @@ fn color(i: usize) -> rerun::Color {
     rerun::Color::from_rgb(c[0], c[1], c[2])
 }
 
-fn ids_paths(ids: &[String]) -> Vec<[rerun::EntityPath; 4]> {
+fn ids_paths(ids: &[String]) -> Vec<[rerun::EntityPath; 3]> {
     ids.iter()
         .map(|id| {
             [
                 format!("world/vehicles/{id}").into(),
-                format!("plots/formation_error/{id}").into(),
                 format!("plots/altitude/{id}").into(),
                 format!("plots/rotor_rpm/{id}").into(),
             ]
@@ -79,28 +78,140 @@ fn ids_paths(ids: &[String]) -> Vec<[rerun::EntityPath; 4]> {
 }
 
 /// Default layout: the 3-D scene large with events below, `series` (title, entity origin)
-/// stacked beside it.
-fn blueprint(scene: &str, series: &[(&str, &str)]) -> rerun::blueprint::Blueprint {
+/// stacked beside it. Also returns the 3-D view's blueprint path, for its eye.
+fn blueprint(
+    scene: &str,
+    series: &[(&str, &str)],
+) -> (rerun::blueprint::Blueprint, rerun::EntityPath) {
     use rerun::blueprint::{
-        Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+        Blueprint, ContainerLike, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
     };
-    Blueprint::new(
-        Horizontal::new([
-            Vertical::new([
-                Spatial3DView::new(scene).with_origin("/world").into(),
-                TextLogView::new("events").with_origin("/events").into(),
+    let view: ContainerLike = Spatial3DView::new(scene).with_origin("/world").into();
+    let path = match &view {
+        ContainerLike::View(v) => v.blueprint_path(),
+        _ => unreachable!("a view converts to ContainerLike::View"),
+    };
+    let bp =
+        Blueprint::new(
+            Horizontal::new([
+                Vertical::new([
+                    view,
+                    TextLogView::new("events").with_origin("/events").into(),
+                ])
+                .with_row_shares([4.0f32, 1.0])
+                .into(),
+                Vertical::new(series.iter().map(|(title, origin)| {
+                    TimeSeriesView::new(*title).with_origin(*origin).into()
+                }))
+                .into(),
             ])
-            .with_row_shares([4.0f32, 1.0])
-            .into(),
-            Vertical::new(
-                series
-                    .iter()
-                    .map(|(title, origin)| TimeSeriesView::new(*title).with_origin(*origin).into()),
-            )
-            .into(),
-        ])
-        .with_column_shares([3.0f32, 2.0]),
-    )
+            .with_column_shares([3.0f32, 2.0]),
+        );
+    (bp, path)
+}
+
+/// The default blueprint, composed from the kinds present.
+fn layout(world: &WorldCore) -> (rerun::blueprint::Blueprint, rerun::EntityPath) {
+    let mut plots: Vec<(&str, &str)> = Vec::new();
+    let swarm = world.multirotors().next().is_some();
+    // Multi-rotors that can fly a formation (docked ones too: they will).
+    let formation = world.multirotors().any(|i| !world.is_lumped(i));
+    if formation {
+        plots.push(("formation error [m]", "/plots/formation_error"));
+    }
+    plots.push(("altitude [m]", "/plots/altitude"));
+    if world.multirotors().any(|i| !world.is_lumped(i)) {
+        plots.push(("mean rotor speed [rpm]", "/plots/rotor_rpm"));
+    }
+    if world.airship.is_some() {
+        plots.push(("fin deflection [deg]", "/plots/fins"));
+    }
+    if !world.teams.is_empty() {
+        plots.push((
+            "cable: log10 max |‖q‖ − 1|",
+            "/plots/cable/log10_q_norm_err",
+        ));
+    }
+    let title = match (swarm, world.airship.is_some()) {
+        (true, true) => "airship and swarm (NED)",
+        (false, true) => "airship (NED)",
+        _ if formation => "swarm (NED)",
+        _ => "cable team (NED)",
+    };
+    blueprint(title, &plots)
+}
+
+/// The 3-D view's first eye, framed on the bodies where they start, as (eye, look target),
+/// NED: the viewer's own default frames everything logged (the wind arrow at the origin, the
+/// leader's whole path), which can leave the team at the view's edge. Seen from the south-west
+/// and above, from far enough to hold the bodies' spread, an airship's hull and a cable team's
+/// payload.
+fn eye_frame(world: &WorldCore) -> ([f32; 3], [f32; 3]) {
+    use skein_core::math::Vec3;
+    let mut pts: Vec<Vec3> = (0..world.n())
+        .map(|i| Multirotor::view(&world.bodies[i]).pos)
+        .collect();
+    pts.extend(world.teams.iter().map(|t| t.sys.base_x(&t.copies[0].s)));
+    let lo = pts
+        .iter()
+        .fold(Vec3::repeat(f64::INFINITY), |a, p| a.inf(p));
+    let hi = pts
+        .iter()
+        .fold(Vec3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+    let hull = world
+        .airship
+        .as_ref()
+        .map_or(0.0, |a| a.model.p.a1 + a.model.p.a2);
+    let centre = 0.5 * (lo + hi);
+    let radius = (0.5 * (hi - lo).norm()).max(3.0) + hull;
+    let eye = centre + 2.8 * radius * Vec3::new(-0.75, -0.45, -0.5).normalize();
+    let f = |v: Vec3| [v.x as f32, v.y as f32, v.z as f32];
+    (f(eye), f(centre))
+}
+
+/// Send `bp` as the recording's default blueprint with `eye` as the first eye of the 3-D view
+/// at `view`. The SDK's `Spatial3DView` has no eye setting: the blueprint's messages are taken
+/// from a memory stream and the eye property (`<view>/EyeControls3D`, where the viewer reads
+/// it) is logged into the same blueprint store before its activation.
+fn send_blueprint(
+    rec: &rerun::RecordingStream,
+    bp: &rerun::blueprint::Blueprint,
+    view: &rerun::EntityPath,
+    eye: &rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D,
+) -> rerun::RecordingStreamResult<()> {
+    use rerun::log::LogMsg;
+    let default = rerun::blueprint::BlueprintActivation {
+        make_active: false,
+        make_default: true,
+    };
+    let (mem, storage) = rerun::RecordingStreamBuilder::new("skein").memory()?;
+    bp.send(&mem, default)?;
+    let msgs = storage.take();
+    let Some(cmd) = msgs.iter().find_map(|m| match m {
+        LogMsg::BlueprintActivationCommand(c) => Some(c.clone()),
+        _ => None,
+    }) else {
+        return bp.send(rec, default);
+    };
+    let id = cmd.blueprint_id.clone();
+    let mut out: Vec<LogMsg> = msgs
+        .into_iter()
+        .filter(|m| m.store_id() == &id && !matches!(m, LogMsg::BlueprintActivationCommand(_)))
+        .collect();
+    let (bp_rec, bp_storage) = rerun::RecordingStreamBuilder::new(id.application_id().clone())
+        .recording_id(id.recording_id().clone())
+        .blueprint()
+        .memory()?;
+    bp_rec.set_time_sequence("blueprint", 0);
+    bp_rec.log(format!("{view}/EyeControls3D"), eye)?;
+    out.extend(
+        bp_storage
+            .take()
+            .into_iter()
+            .filter(|m| matches!(m, LogMsg::ArrowMsg(..))),
+    );
+    rec.send_blueprint(out, cmd);
+    Ok(())
 }
 
 impl Viz {
@@ -108,37 +219,7 @@ impl Viz {
         let builder = rerun::RecordingStreamBuilder::new("skein")
             .recording_id(cfg.recording_id.clone())
             .send_properties(true)
-            .recording_name(world.scn.raw.name.clone())
-            .with_default_blueprint({
-                // One blueprint composed from the kinds present.
-                let mut plots: Vec<(&str, &str)> = Vec::new();
-                let swarm = world.multirotors().next().is_some();
-                // Multi-rotors that can fly a formation (docked ones too: they will).
-                let formation = world.multirotors().any(|i| !world.is_lumped(i));
-                if formation {
-                    plots.push(("formation error [m]", "/plots/formation_error"));
-                }
-                plots.push(("altitude [m]", "/plots/altitude"));
-                if world.multirotors().any(|i| !world.is_lumped(i)) {
-                    plots.push(("mean rotor speed [rpm]", "/plots/rotor_rpm"));
-                }
-                if world.airship.is_some() {
-                    plots.push(("fin deflection [deg]", "/plots/fins"));
-                }
-                if !world.teams.is_empty() {
-                    plots.push((
-                        "cable: log10 max |‖q‖ − 1|",
-                        "/plots/cable/log10_q_norm_err",
-                    ));
-                }
-                let title = match (swarm, world.airship.is_some()) {
-                    (true, true) => "airship and swarm (NED)",
-                    (false, true) => "airship (NED)",
-                    _ if formation => "swarm (NED)",
-                    _ => "cable team (NED)",
-                };
-                blueprint(title, &plots)
-            });
+            .recording_name(world.scn.raw.name.clone());
         // A gRPC sink with nobody listening fills its queue and then blocks logging, which
         // would stall the lockstep: check the viewer is there first, else record to file only.
         let connect = cfg.connect.as_ref().filter(|url| {
@@ -169,6 +250,12 @@ impl Viz {
             (None, Some(url)) => builder.connect_grpc_opts(url.clone()).map_err(rr_err)?,
             (None, None) => builder.buffered().map_err(rr_err)?,
         };
+        let (bp, view) = layout(world);
+        let (eye, target) = eye_frame(world);
+        let eye = rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D::new()
+            .with_position(eye)
+            .with_look_target(target);
+        send_blueprint(&rec, &bp, &view, &eye).map_err(rr_err)?;
         let scn = &world.scn;
         let ids = scn.topology.nodes.clone();
         let edges = scn
@@ -419,20 +506,16 @@ impl Viz {
     }
 
     /// Log the current tick: transforms, leader, graph, time series.
-    pub fn log_tick(&mut self, world: &WorldCore, form_err: &[f64]) {
-        if !world.tick.is_multiple_of(self.every) {
+    pub fn log_tick(&mut self, world: &WorldCore) {
+        if !self.due(world) {
             return;
         }
-        if let Err(e) = self.try_log_tick(world, form_err) {
+        if let Err(e) = self.try_log_tick(world) {
             tracing::warn!("rerun log failed: {e}");
         }
     }
 
-    fn try_log_tick(
-        &mut self,
-        world: &WorldCore,
-        form_err: &[f64],
-    ) -> rerun::RecordingStreamResult<()> {
+    fn try_log_tick(&mut self, world: &WorldCore) -> rerun::RecordingStreamResult<()> {
         let rec = &self.rec;
         rec.set_time_sequence("tick", world.tick as i64);
         rec.set_duration_secs("sim_time", world.t());
@@ -449,16 +532,12 @@ impl Viz {
                     rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
                 ),
             )?;
-            // In a mixed world the airship has no rotors and no formation slot of its own.
+            // In a mixed world the airship has no rotors.
             let swarm_member =
                 world.in_formation(i) || world.is_docked(i) || world.flies_payload(i);
-            let e = form_err[i];
-            if e.is_finite() && swarm_member {
-                rec.log(paths[1].clone(), &rerun::Scalars::single(e))?;
-            }
-            rec.log(paths[2].clone(), &rerun::Scalars::single(-v.pos.z))?;
+            rec.log(paths[1].clone(), &rerun::Scalars::single(-v.pos.z))?;
             if swarm_member {
-                rec.log(paths[3].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
+                rec.log(paths[2].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
             }
         }
         self.log_airship(world)?;
@@ -561,24 +640,14 @@ impl Viz {
         Ok(())
     }
 
-    /// λ₂ and λ_min(L + G) of the graph in force, at the logging rate.
-    pub fn connectivity(&self, world: &WorldCore, lambda2: f64, lambda_lg: f64) {
-        if !world.tick.is_multiple_of(self.every) || !world.flies_on_graph() {
-            return;
-        }
-        let r = self
-            .rec
-            .log(
-                "plots/connectivity/lambda2",
-                &rerun::Scalars::single(lambda2),
-            )
-            .and_then(|()| {
-                self.rec.log(
-                    "plots/connectivity/lambda_min_lg",
-                    &rerun::Scalars::single(lambda_lg),
-                )
-            });
-        if let Err(e) = r {
+    /// This tick is logged (`[recording] every`).
+    pub fn due(&self, world: &WorldCore) -> bool {
+        world.tick.is_multiple_of(self.every)
+    }
+
+    /// One sample of a time series at the current tick (the metrics plug-ins' plots).
+    pub fn scalar(&self, path: &rerun::EntityPath, v: f64) {
+        if let Err(e) = self.rec.log(path.clone(), &rerun::Scalars::single(v)) {
             tracing::warn!("rerun log failed: {e}");
         }
     }
@@ -596,5 +665,55 @@ impl Viz {
 impl Drop for Viz {
     fn drop(&mut self) {
         let _ = self.rec.flush_blocking();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// coop4-method1's first eye looks at the middle of its carriers and payload and sees them
+    /// from above and outside their spread (it used to open on the ground).
+    #[test]
+    fn eye_frames_the_bodies() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/payload/coop4-method1.toml");
+        let w = WorldCore::new(skein_core::scenario::Scenario::load(&p).expect("loads"), 1);
+        let (eye, target) = eye_frame(&w);
+        let pos: Vec<[f64; 3]> = (0..w.n())
+            .map(|i| {
+                let v = Multirotor::view(&w.bodies[i]).pos;
+                [v.x, v.y, v.z]
+            })
+            .collect();
+        for a in 0..3 {
+            let lo = pos.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
+            let hi = pos.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max);
+            let t = target[a] as f64;
+            // The payload hangs below the carriers: the target may sit lower than all of them.
+            assert!(
+                t >= lo - 3.0 && t <= hi + 3.0,
+                "axis {a}: {t} outside {lo}..{hi}"
+            );
+        }
+        assert!(eye[2] < target[2], "the eye is above the target (NED)");
+        let d: f32 = (0..3)
+            .map(|a| (eye[a] - target[a]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        let spread = pos
+            .iter()
+            .map(|p| {
+                (0..3)
+                    .map(|a| (p[a] as f32 - target[a]).powi(2))
+                    .sum::<f32>()
+                    .sqrt()
+            })
+            .fold(0.0f32, f32::max);
+        assert!(d > 2.0 * spread, "eye {d} m away, bodies within {spread} m");
+        assert!(
+            target[2] < -0.5,
+            "the target is in the air, not on the ground"
+        );
     }
 }

@@ -13,6 +13,7 @@ use skein_core::math::Vec3;
 use skein_core::scenario_airship::AirshipSpec;
 
 use super::model::Airship;
+use crate::metrics::{Events, Metric, Row as CsvRow};
 use crate::sim::WorldCore;
 
 /// A leg starting with a turn sharper than this has its first `turn_transient` seconds left
@@ -56,8 +57,15 @@ impl AirshipMetrics {
         }
     }
 
+    /// For a world with an airship (its `[airship]` spec and agent).
+    pub fn for_world(world: &WorldCore) -> Option<Self> {
+        let spec = world.scn.raw.airship.clone()?;
+        world.airship_index()?;
+        Some(Self::new(spec, world.scn.ticks as usize))
+    }
+
     /// Extra `metrics.csv` columns for agent `id`.
-    pub fn header(id: &str) -> String {
+    fn columns(id: &str) -> String {
         let mut h = String::new();
         for c in [
             "mode", "leg", "xtrack", "alt", "u", "v", "w", "p", "q", "r", "f_fl", "f_fr", "f_bl",
@@ -90,8 +98,8 @@ impl AirshipMetrics {
         ap.x * e.y - ap.y * e.x
     }
 
-    /// Record agent 0's airship at the current tick; appends its columns to `line`.
-    pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
+    /// Record the airship at the current tick; appends its columns to `line`.
+    fn sample(&mut self, world: &WorldCore, line: Option<&mut String>) {
         let (Some(f), Some(i)) = (&world.airship, world.airship_index()) else {
             return;
         };
@@ -134,7 +142,7 @@ impl AirshipMetrics {
     }
 
     /// The mission metrics (none before the mission started, so a criterion on one fails).
-    pub fn finish(&self, wind: &Vec3, p: &super::AirshipParams) -> Vec<(String, f64)> {
+    fn mission(&self, wind: &Vec3, p: &super::AirshipParams) -> Vec<(String, f64)> {
         if let Some(ap) = &self.spec.autopilot {
             return super::autopilot_metrics::finish(ap, &self.spec.criteria, &self.rows, p);
         }
@@ -280,5 +288,27 @@ impl AirshipMetrics {
             m.push(("heading_into_wind_error_deg".into(), head_err));
         }
         m
+    }
+}
+
+impl Metric for AirshipMetrics {
+    fn header(&self, world: &WorldCore, h: &mut CsvRow) {
+        if let Some(i) = world.airship_index() {
+            h.tail
+                .push_str(&Self::columns(&world.scn.topology.nodes[i]));
+        }
+    }
+
+    /// Every tick (the mission metrics see them all); its columns when a row is due.
+    fn record(&mut self, world: &WorldCore, row: Option<&mut CsvRow>, _events: &mut Events) {
+        self.sample(world, row.map(|r| &mut r.tail));
+    }
+
+    fn finish(&mut self, world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
+        let Some(i) = world.airship_index() else {
+            return Vec::new();
+        };
+        let p = world.airship.as_ref().map(|f| f.base).unwrap_or_default();
+        self.mission(&world.wind_at(i), &p)
     }
 }

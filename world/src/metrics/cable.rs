@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 use skein_core::math::Vec3;
 use skein_core::scenario::DivergenceSpec;
 
+use super::{Events, Metric, Row};
 use crate::dynamics::chain::Diagnostics;
 use crate::dynamics::slung;
 use crate::sim::WorldCore;
@@ -48,7 +49,7 @@ struct TeamStats {
 pub struct CableMetrics {
     teams: Vec<TeamStats>,
     /// Integrator copies that failed: (criterion name, time), filled by `finish`.
-    pub failures: Vec<(String, f64)>,
+    failures: Vec<(String, f64)>,
     n: u64,
     duration: f64,
 }
@@ -92,7 +93,7 @@ impl CableMetrics {
     }
 
     /// `metrics.csv` columns.
-    pub fn header(&self, world: &WorldCore) -> String {
+    fn columns(&self, world: &WorldCore) -> String {
         let mut h = String::new();
         for (ts, t) in self.teams.iter().zip(&world.teams) {
             for cp in &t.copies {
@@ -125,12 +126,7 @@ impl CableMetrics {
 
     /// Sample every team at the current tick; columns go on `line` when a row is due, and
     /// divergence and failure events into `events`.
-    pub fn record(
-        &mut self,
-        world: &WorldCore,
-        mut line: Option<&mut String>,
-        events: &mut Vec<(f64, String)>,
-    ) {
+    fn sample(&mut self, world: &WorldCore, mut line: Option<&mut String>, events: &mut Events) {
         let t = world.t();
         let (f_lo, f_hi) = (0.1 * self.duration, 0.9 * self.duration);
         self.n += 1;
@@ -216,15 +212,21 @@ impl CableMetrics {
             }
         }
     }
+}
+
+impl Metric for CableMetrics {
+    fn header(&self, world: &WorldCore, h: &mut Row) {
+        h.tail.push_str(&self.columns(world));
+    }
+
+    fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, events: &mut Events) {
+        self.sample(world, row.map(|r| &mut r.tail), events);
+    }
 
     /// Per team, per copy, and the VI-vs-RK4 ratios; the worst swing over the teams (NaN with
     /// no team, so a criterion on it fails). Samples the final state first.
-    pub fn finish(
-        &mut self,
-        world: &WorldCore,
-        events: &mut Vec<(f64, String)>,
-    ) -> Vec<(String, f64)> {
-        self.record(world, None, events);
+    fn finish(&mut self, world: &WorldCore, events: &mut Events) -> Vec<(String, f64)> {
+        self.sample(world, None, events);
         let mut m: Vec<(String, f64)> = Vec::new();
         let mut worst = f64::NAN;
         let dur = self.duration;
@@ -312,5 +314,11 @@ impl CableMetrics {
         }
         m.push(("payload_swing_max_deg".into(), worst));
         m
+    }
+
+    /// A failed integrator copy fails the run: `<copy>_integrator_ok`, its value the failure
+    /// time.
+    fn failures(&self) -> Vec<(String, f64)> {
+        self.failures.clone()
     }
 }

@@ -8,14 +8,16 @@
 use nalgebra::DMatrix;
 use skein_core::topology::eigenvalues;
 
+use super::{Events, Metric, Row};
 use crate::sim::{AgentStatus, WorldCore};
+use crate::viz::Viz;
 
 pub struct Connectivity {
     /// The in-force edges and pins of the last computation, as a bit set.
     key: Vec<bool>,
     scratch: Vec<bool>,
-    pub lambda2: f64,
-    pub lambda_min_lg: f64,
+    lambda2: f64,
+    lambda_min_lg: f64,
     /// Per agent: it had a path to the leader at the last computation.
     path: Vec<bool>,
     /// Smallest values over the run.
@@ -39,12 +41,8 @@ impl Connectivity {
         }
     }
 
-    pub fn header() -> &'static str {
-        ",lambda2,lambda_min_lg"
-    }
-
     /// Every tick: recompute when the graph in force changed; events into `events`.
-    pub fn record(&mut self, world: &WorldCore, events: &mut Vec<(f64, String)>) {
+    fn update(&mut self, world: &WorldCore, events: &mut Events) {
         // At tick 0 nobody has been heard yet: the graph starts at tick 1.
         if world.tick == 0 {
             return;
@@ -127,14 +125,33 @@ impl Connectivity {
             self.path[i] = has;
         }
     }
+}
 
-    /// The row's columns.
-    pub fn columns(&self, line: &mut String) {
-        use std::fmt::Write as _;
-        let _ = write!(line, ",{},{}", self.lambda2, self.lambda_min_lg);
+impl Metric for Connectivity {
+    fn header(&self, _world: &WorldCore, h: &mut Row) {
+        h.tail.push_str(",lambda2,lambda_min_lg");
     }
 
-    pub fn finish(&self) -> Vec<(String, f64)> {
+    fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, events: &mut Events) {
+        use std::fmt::Write as _;
+        self.update(world, events);
+        if let Some(r) = row {
+            let _ = write!(r.tail, ",{},{}", self.lambda2, self.lambda_min_lg);
+        }
+    }
+
+    /// λ₂ and λ_min(L + G) of the graph in force.
+    fn plot(&self, world: &WorldCore, viz: &Viz) {
+        if world.flies_on_graph() {
+            viz.scalar(&"plots/connectivity/lambda2".into(), self.lambda2);
+            viz.scalar(
+                &"plots/connectivity/lambda_min_lg".into(),
+                self.lambda_min_lg,
+            );
+        }
+    }
+
+    fn finish(&mut self, _world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         vec![
             ("lambda2_min".into(), self.min_lambda2),
             ("lambda_min_lg_min".into(), self.min_lambda_lg),

@@ -4,6 +4,7 @@
 //! after its releases, §4.2.4.5). A release is seen as a dock turning inactive between two
 //! recorded ticks.
 
+use super::{Events, Metric, Row};
 use crate::dynamics::Multirotor;
 use crate::sim::WorldCore;
 
@@ -50,9 +51,11 @@ impl DockMetrics {
         let (r, p, _) = Multirotor::view(&world.bodies[host]).q.euler_angles();
         (r, p)
     }
+}
 
+impl Metric for DockMetrics {
     /// Every tick, after the commands and before the physics.
-    pub fn record(&mut self, world: &WorldCore) {
+    fn record(&mut self, world: &WorldCore, _row: Option<&mut Row>, _events: &mut Events) {
         let t = world.t();
         for (k, d) in world.docks.iter().enumerate() {
             if self.active[k] && !d.active {
@@ -104,7 +107,7 @@ impl DockMetrics {
 
     /// Metrics per release, and the worst over releases (NaN when nothing was released:
     /// a criterion on it then fails).
-    pub fn finish(&self, world: &WorldCore) -> Vec<(String, f64)> {
+    fn finish(&mut self, world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         let mut m = Vec::new();
         let rms = |d: &Drop| {
             (d.host_rate_sq / d.host_n.max(1) as f64)

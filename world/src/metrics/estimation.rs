@@ -4,6 +4,7 @@
 //! share of ticks inside the two-sided 95% χ²(6) bounds [1.237, 14.449]. A consistent filter
 //! stays inside ~95% of the time. The first 5 s (convergence from the start) are left out.
 
+use super::{Events, Metric, Row};
 use crate::dynamics::Multirotor;
 use crate::sim::{AgentStatus, WorldCore};
 
@@ -34,8 +35,10 @@ impl Estimation {
             comp: [0.0; 6],
         }
     }
+}
 
-    pub fn record(&mut self, world: &WorldCore) {
+impl Metric for Estimation {
+    fn record(&mut self, world: &WorldCore, _row: Option<&mut Row>, _events: &mut Events) {
         if world.t() < SKIP {
             return;
         }
@@ -72,7 +75,7 @@ impl Estimation {
     }
 
     /// NaN without an estimator (a criterion on it then fails).
-    pub fn finish(&self) -> Vec<(String, f64)> {
+    fn finish(&mut self, _world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         let n = self.n as f64;
         let f = |x: f64| if self.n == 0 { f64::NAN } else { x };
         vec![

@@ -16,6 +16,7 @@ use skein_core::math::{e3, Mat3, Vec3};
 use skein_core::scenario::FlightKind;
 use skein_core::scenario_payload::PayloadControlSpec;
 
+use super::{Events, Metric, Row};
 use crate::dynamics::catenary::Catenary;
 use crate::sim::{AgentStatus, WorldCore};
 
@@ -122,19 +123,20 @@ impl PayloadMetrics {
             row: (Vec3::zeros(), 0.0, 0.0, 0.0),
         })
     }
+}
 
-    pub fn header(&self, world: &WorldCore) -> String {
-        let mut h = String::from(
-            ",payload_xd,payload_yd,payload_zd,payload_err_h,payload_err_v,payload_psi",
-        );
+impl Metric for PayloadMetrics {
+    fn header(&self, world: &WorldCore, h: &mut Row) {
+        h.tail
+            .push_str(",payload_xd,payload_yd,payload_zd,payload_err_h,payload_err_v,payload_psi");
         for &i in &world.teams[self.team].agents {
             let id = &world.scn.topology.nodes[i];
-            let _ = write!(h, ",{id}.cable_rms_w,{id}.rotor_rms");
+            let _ = write!(h.tail, ",{id}.cable_rms_w,{id}.rotor_rms");
         }
-        h
     }
 
-    pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
+    fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, _events: &mut Events) {
+        let line = row.map(|r| &mut r.tail);
         let t = world.t();
         let team = &world.teams[self.team];
         let sys = &team.sys;
@@ -226,7 +228,7 @@ impl PayloadMetrics {
         }
     }
 
-    pub fn finish(&mut self, world: &WorldCore) -> Vec<(String, f64)> {
+    fn finish(&mut self, world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         let team = &world.teams[self.team];
         let mut m = vec![
             ("payload_err_h_rms_m".to_string(), self.eh.rms()),

@@ -6,6 +6,7 @@
 
 use std::fmt::Write as _;
 
+use super::{Events, Metric, Row};
 use crate::sim::{AgentStatus, WorldCore};
 
 /// Airborne above this clearance, m.
@@ -29,16 +30,6 @@ impl Safety {
             min_clearance: vec![f64::NAN; n],
             collisions: vec![0; n],
         }
-    }
-
-    pub fn header(world: &WorldCore) -> String {
-        world
-            .scn
-            .topology
-            .nodes
-            .iter()
-            .map(|id| format!(",{id}.agl"))
-            .collect()
     }
 
     fn clearance(world: &WorldCore, i: usize) -> (f64, bool) {
@@ -105,10 +96,22 @@ impl Safety {
     pub fn struck(&self, i: usize) -> bool {
         self.collisions[i] > 0
     }
+}
+
+impl Metric for Safety {
+    fn header(&self, world: &WorldCore, h: &mut Row) {
+        for id in &world.scn.topology.nodes {
+            let _ = write!(h.tail, ",{id}.agl");
+        }
+    }
+
+    fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, events: &mut Events) {
+        Safety::record(self, world, row.map(|r| &mut r.tail), events);
+    }
 
     /// Per vehicle and over all: the smallest clearance while airborne (NaN when none flew)
     /// and the collision count.
-    pub fn finish(&self, world: &WorldCore) -> Vec<(String, f64)> {
+    fn finish(&mut self, world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         let mut m = Vec::new();
         let mut worst = f64::NAN;
         for (i, id) in world.scn.topology.nodes.iter().enumerate() {

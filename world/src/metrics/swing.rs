@@ -10,6 +10,7 @@ use std::fmt::Write as _;
 
 use skein_core::math::{e3, Vec3};
 
+use super::{Events, Metric, Row};
 use crate::sim::WorldCore;
 
 pub struct SwingMetrics {
@@ -58,12 +59,14 @@ impl SwingMetrics {
             .sum();
         (sum / n as f64).sqrt()
     }
+}
 
-    pub fn header() -> &'static str {
-        ",c_xi,c_omega_rpm"
+impl Metric for SwingMetrics {
+    fn header(&self, _world: &WorldCore, h: &mut Row) {
+        h.tail.push_str(",c_xi,c_omega_rpm");
     }
 
-    pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
+    fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, _events: &mut Events) {
         let t = &world.teams[self.team];
         self.c_xi = self.c_xi_of(world);
         let rpm = t.copies[0].rpm[0];
@@ -71,12 +74,12 @@ impl SwingMetrics {
         self.int_xi += self.c_xi * self.dt;
         self.int_om += (self.hover_rpm - c_om).abs() * self.dt;
         self.drift = self.drift.max((t.sense(0).position - self.x0).norm());
-        if let Some(l) = line {
-            let _ = write!(l, ",{:.6e},{c_om:.3}", self.c_xi);
+        if let Some(r) = row {
+            let _ = write!(r.tail, ",{:.6e},{c_om:.3}", self.c_xi);
         }
     }
 
-    pub fn finish(&self) -> Vec<(String, f64)> {
+    fn finish(&mut self, _world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         vec![
             ("c_xi_start".into(), self.c_xi0),
             ("c_xi_final".into(), self.c_xi),
