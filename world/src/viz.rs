@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use skein_core::SkeinError;
 
-use crate::dynamics::Multirotor;
+use crate::bodies::{BodyKind, Roles};
 use crate::sim::{AgentStatus, WorldCore};
 
 /// Where the recording goes.
@@ -110,29 +110,38 @@ fn blueprint(
     (bp, path)
 }
 
-/// The default blueprint, composed from the kinds present.
+/// Some body has every role of `r`.
+fn any_has(world: &WorldCore, r: Roles) -> bool {
+    world.bodies().with_role(r).next().is_some()
+}
+
+/// The default blueprint, composed from the roles present: a plot only for a role some body
+/// has.
 fn layout(world: &WorldCore) -> (rerun::blueprint::Blueprint, rerun::EntityPath) {
     let mut plots: Vec<(&str, &str)> = Vec::new();
-    let swarm = world.multirotors().next().is_some();
-    // Multi-rotors that can fly a formation (docked ones too: they will).
-    let formation = world.multirotors().any(|i| !world.is_lumped(i));
+    let formation = any_has(world, Roles::FORMATION);
+    let airship = any_has(world, Roles::AIRSHIP);
     if formation {
         plots.push(("formation error [m]", "/plots/formation_error"));
     }
     plots.push(("altitude [m]", "/plots/altitude"));
-    if world.multirotors().any(|i| !world.is_lumped(i)) {
+    if any_has(world, Roles::ROTORS) {
         plots.push(("mean rotor speed [rpm]", "/plots/rotor_rpm"));
     }
-    if world.airship.is_some() {
+    if airship {
         plots.push(("fin deflection [deg]", "/plots/fins"));
     }
-    if !world.teams.is_empty() {
+    if any_has(world, Roles::PAYLOAD) {
         plots.push((
             "cable: log10 max |‖q‖ − 1|",
             "/plots/cable/log10_q_norm_err",
         ));
     }
-    let title = match (swarm, world.airship.is_some()) {
+    let swarm = world
+        .bodies()
+        .ids()
+        .any(|b| world.bodies().kind(b) == BodyKind::Multirotor);
+    let title = match (swarm, airship) {
         (true, true) => "airship and swarm (NED)",
         (false, true) => "airship (NED)",
         _ if formation => "swarm (NED)",
@@ -141,27 +150,21 @@ fn layout(world: &WorldCore) -> (rerun::blueprint::Blueprint, rerun::EntityPath)
     blueprint(title, &plots)
 }
 
-/// The 3-D view's first eye, framed on the bodies where they start, as (eye, look target),
-/// NED: the viewer's own default frames everything logged (the wind arrow at the origin, the
-/// leader's whole path), which can leave the team at the view's edge. Seen from the south-west
-/// and above, from far enough to hold the bodies' spread, an airship's hull and a cable team's
-/// payload.
+/// The 3-D view's first eye, framed on the bodies where they start (every row of the body
+/// table: vehicles and payloads), as (eye, look target), NED: the viewer's own default frames
+/// everything logged (the wind arrow at the origin, the leader's whole path), which can leave
+/// the team at the view's edge. Seen from the south-west and above, from far enough to hold
+/// the bodies' spread and an airship's hull.
 fn eye_frame(world: &WorldCore) -> ([f32; 3], [f32; 3]) {
     use skein_core::math::Vec3;
-    let mut pts: Vec<Vec3> = (0..world.n())
-        .map(|i| Multirotor::view(&world.bodies[i]).pos)
-        .collect();
-    pts.extend(world.teams.iter().map(|t| t.sys.base_x(&t.copies[0].s)));
+    let pts = &world.bodies().pos;
     let lo = pts
         .iter()
         .fold(Vec3::repeat(f64::INFINITY), |a, p| a.inf(p));
     let hi = pts
         .iter()
         .fold(Vec3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
-    let hull = world
-        .airship
-        .as_ref()
-        .map_or(0.0, |a| a.model.p.a1 + a.model.p.a2);
+    let hull = world.airship().map_or(0.0, |a| a.model.p.a1 + a.model.p.a2);
     let centre = 0.5 * (lo + hi);
     let radius = (0.5 * (hi - lo).norm()).max(3.0) + hull;
     let eye = centre + 2.8 * radius * Vec3::new(-0.75, -0.45, -0.5).normalize();
@@ -341,7 +344,7 @@ impl Viz {
                     .with_vertex_colors(col),
             )?;
         }
-        if let Some(a) = &world.airship {
+        if let Some(a) = world.airship() {
             self.log_static_airship(&a.model.p, world)?;
             if world.multirotors().next().is_none() {
                 return Ok(());
@@ -349,7 +352,7 @@ impl Viz {
         }
         let l = world.model.p.arm_length as f32;
         for (i, id) in self.ids.iter().enumerate() {
-            if world.is_airship(i) {
+            if world.bodies().kind(world.body_of(i)) != BodyKind::Multirotor {
                 continue;
             }
             // Body: a flat box spanning the arms, plus a nose arrow so heading is visible.
@@ -382,7 +385,8 @@ impl Viz {
                 .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
                 .collect()
         };
-        if world.multirotors().any(|i| !world.is_lumped(i)) && path.len() > 1 {
+        // The leader's path is the formation's: drawn when some body flies a slot on it.
+        if any_has(world, Roles::FORMATION) && path.len() > 1 {
             rec.log_static(
                 "world/leader_path",
                 &rerun::LineStrips3D::new([path])
@@ -443,7 +447,7 @@ impl Viz {
     /// Airship actuators in the body frame: thrust vectors (0.2 m/N) at the motors and each
     /// fin's control surface drawn at its deflection; fin angles also as time series.
     fn log_airship(&self, world: &WorldCore) -> rerun::RecordingStreamResult<()> {
-        let Some(a) = &world.airship else {
+        let Some(a) = world.airship() else {
             return Ok(());
         };
         let p = &a.model.p;
@@ -451,7 +455,7 @@ impl Viz {
             if !world.is_airship(i) {
                 continue;
             }
-            let v = crate::airship::Airship::view(&a.states[i]);
+            let v = crate::airship::Airship::view(a.state(i));
             let origins: Vec<[f32; 3]> = p
                 .r_motor
                 .iter()
@@ -521,7 +525,7 @@ impl Viz {
         rec.set_duration_secs("sim_time", world.t());
         self.pos.clear();
         for (i, paths) in self.paths.iter().enumerate() {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = world.body(i);
             let p = [v.pos.x as f32, v.pos.y as f32, v.pos.z as f32];
             self.pos.push(p);
             let q = v.q;
@@ -532,12 +536,13 @@ impl Viz {
                     rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
                 ),
             )?;
-            // In a mixed world the airship has no rotors.
-            let swarm_member =
-                world.in_formation(i) || world.is_docked(i) || world.flies_payload(i);
             rec.log(paths[1].clone(), &rerun::Scalars::single(-v.pos.z))?;
-            if swarm_member {
-                rec.log(paths[2].clone(), &rerun::Scalars::single(v.rpm.mean()))?;
+            // Rotor speeds only for a body with rotors (not the airship, not a lumped one).
+            if let Some(rpm) = world
+                .rotor_rpm(i)
+                .filter(|_| world.roles(i).has(Roles::ROTORS))
+            {
+                rec.log(paths[2].clone(), &rerun::Scalars::single(rpm.mean()))?;
             }
         }
         self.log_airship(world)?;
@@ -547,7 +552,7 @@ impl Viz {
             if r.est_var.iter().all(|v| *v == 0.0) {
                 continue;
             }
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = world.body(i);
             let e = (skein_core::math::Vec3::new(r.est[0], r.est[1], r.est[2]) - v.pos).norm();
             let s3 = 3.0 * (r.est_var[0] + r.est_var[1] + r.est_var[2]).sqrt();
             rec.log(
@@ -559,7 +564,7 @@ impl Viz {
                 &rerun::Scalars::single(s3),
             )?;
         }
-        for (k, t) in world.teams.iter().enumerate() {
+        for (k, t) in world.cable_teams().enumerate() {
             let cp = &t.copies[0];
             if let Err(e) =
                 self.cable
@@ -682,7 +687,7 @@ mod tests {
         let (eye, target) = eye_frame(&w);
         let pos: Vec<[f64; 3]> = (0..w.n())
             .map(|i| {
-                let v = Multirotor::view(&w.bodies[i]).pos;
+                let v = w.body(i).pos;
                 [v.x, v.y, v.z]
             })
             .collect();

@@ -1,21 +1,29 @@
-//! Every body's state in `metrics.csv`: position and velocity (NED), attitude (roll, pitch,
-//! yaw) and its rotors' mean speed.
+//! Every vehicle's body in `metrics.csv`, read from the body table: position and velocity
+//! (NED), attitude (roll, pitch, yaw) and, for a body with rotors, their mean speed.
 
 use std::fmt::Write as _;
 
 use super::{Events, Metric, Row};
-use crate::dynamics::Multirotor;
+use crate::bodies::Roles;
 use crate::sim::WorldCore;
 
 pub struct Bodies;
 
 impl Metric for Bodies {
     fn header(&self, world: &WorldCore, h: &mut Row) {
-        for (id, b) in world.scn.topology.nodes.iter().zip(h.bodies.iter_mut()) {
-            for c in [
-                "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "rpm_mean",
-            ] {
+        for (i, (id, b)) in world
+            .scn
+            .topology
+            .nodes
+            .iter()
+            .zip(&mut h.bodies)
+            .enumerate()
+        {
+            for c in ["x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw"] {
                 let _ = write!(b, ",{id}.{c}");
+            }
+            if world.roles(i).has(Roles::ROTORS) {
+                let _ = write!(b, ",{id}.rpm_mean");
             }
         }
     }
@@ -23,22 +31,17 @@ impl Metric for Bodies {
     fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, _events: &mut Events) {
         let Some(row) = row else { return };
         for (i, b) in row.bodies.iter_mut().enumerate() {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = world.body(i);
             let (roll, pitch, yaw) = v.q.euler_angles();
             let _ = write!(
                 b,
-                ",{},{},{},{},{},{},{},{},{},{}",
-                v.pos.x,
-                v.pos.y,
-                v.pos.z,
-                v.vel.x,
-                v.vel.y,
-                v.vel.z,
-                roll,
-                pitch,
-                yaw,
-                v.rpm.mean(),
+                ",{},{},{},{},{},{},{},{},{}",
+                v.pos.x, v.pos.y, v.pos.z, v.vel.x, v.vel.y, v.vel.z, roll, pitch, yaw,
             );
+            if world.roles(i).has(Roles::ROTORS) {
+                let rpm = world.rotor_rpm(i).unwrap_or_default();
+                let _ = write!(b, ",{}", rpm.mean());
+            }
         }
     }
 

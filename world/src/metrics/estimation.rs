@@ -5,7 +5,6 @@
 //! stays inside ~95% of the time. The first 5 s (convergence from the start) are left out.
 
 use super::{Events, Metric, Row};
-use crate::dynamics::Multirotor;
 use crate::sim::{AgentStatus, WorldCore};
 
 const LO: f64 = 1.237;
@@ -50,7 +49,7 @@ impl Metric for Estimation {
             {
                 continue;
             }
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = world.body(i);
             let truth = [v.pos.x, v.pos.y, v.pos.z, v.vel.x, v.vel.y, v.vel.z];
             let mut nees = 0.0;
             for (k, t) in truth.iter().enumerate() {

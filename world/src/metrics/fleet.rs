@@ -5,7 +5,6 @@
 use std::fmt::Write as _;
 
 use super::{Events, Metric, Row};
-use crate::dynamics::Multirotor;
 use crate::sim::{AgentStatus, WorldCore};
 
 pub struct Fleet;
@@ -22,7 +21,7 @@ impl Metric for Fleet {
         let Some(row) = row else { return };
         let mut alt_min = f64::INFINITY;
         for (i, b) in row.bodies.iter_mut().enumerate() {
-            alt_min = alt_min.min(-Multirotor::view(&world.bodies[i]).pos.z);
+            alt_min = alt_min.min(-world.body(i).pos.z);
             let alive = u8::from(world.status[i] != AgentStatus::Lost);
             let _ = write!(b, ",{alive}");
         }
@@ -36,7 +35,7 @@ impl Metric for Fleet {
             .collect();
         let alt_min = live
             .iter()
-            .map(|&i| -Multirotor::view(&world.bodies[i]).pos.z)
+            .map(|&i| -world.body(i).pos.z)
             .fold(f64::INFINITY, f64::min);
         vec![
             (

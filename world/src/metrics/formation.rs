@@ -1,16 +1,18 @@
 //! Formation metrics: each body's distance from its slot (x0 + Δ_0i, the leader's state in
 //! force dead-reckoned), the worst and mean over the live bodies that fly the formation, the
 //! closest approach between them and, per phase, the settle time, steady offset and ESO error
-//! against the graph's own limits (see [`phases`]). Without a body that flies a formation
-//! (a lone airship, open-loop cable vehicles) these numbers judge nothing: `summary.toml` then
-//! carries none of them, and a criterion on one fails.
+//! against the graph's own limits (see [`phases`]). Only the bodies with the formation role
+//! have a formation-error column and series; the plug-in is in the list only when some body
+//! has it (not for a lone airship, open-loop cable vehicles or carriers, which fly no slot),
+//! and `summary.toml` carries its numbers only when a multi-rotor flies the formation at the
+//! end (a criterion on a missing one fails).
 
 use std::fmt::Write as _;
 
 use skein_core::math::Vec3;
 
 use super::{Events, Metric, Row};
-use crate::dynamics::Multirotor;
+use crate::bodies::Roles;
 use crate::sim::{AgentStatus, WorldCore};
 use crate::viz::Viz;
 
@@ -46,6 +48,8 @@ pub struct Formation {
     errs: Vec<f64>,
     /// Scratch: the live bodies flying the formation this tick.
     live: Vec<usize>,
+    /// Per body: it has the formation role (its column and series).
+    slot: Vec<bool>,
     /// Per body, built once: its formation-error series in the recording.
     paths: Vec<rerun::EntityPath>,
 }
@@ -60,6 +64,9 @@ impl Formation {
             history: Vec::with_capacity(world.scn.ticks as usize + 1),
             errs: vec![f64::NAN; world.n()],
             live: Vec::with_capacity(world.n()),
+            slot: (0..world.n())
+                .map(|i| world.roles(i).has(Roles::FORMATION))
+                .collect(),
             paths: world
                 .scn
                 .topology
@@ -85,7 +92,7 @@ impl Formation {
         let mut final_err: f64 = if judged.is_empty() { f64::NAN } else { 0.0 };
         let mut final_err_mean = 0.0;
         for &i in &judged {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = world.body(i);
             let e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
             final_err = final_err.max(e);
             final_err_mean += e / judged.len() as f64;
@@ -109,14 +116,23 @@ impl Metric for Formation {
     fn header(&self, world: &WorldCore, h: &mut Row) {
         h.head
             .push_str(",leader.x,leader.y,leader.z,formation_error_max,formation_error_mean");
-        for (id, b) in world.scn.topology.nodes.iter().zip(h.bodies.iter_mut()) {
-            let _ = write!(b, ",{id}.formation_error");
+        for (i, (id, b)) in world
+            .scn
+            .topology
+            .nodes
+            .iter()
+            .zip(&mut h.bodies)
+            .enumerate()
+        {
+            if self.slot[i] {
+                let _ = write!(b, ",{id}.formation_error");
+            }
         }
     }
 
     fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, _events: &mut Events) {
         for (i, e) in self.errs.iter_mut().enumerate() {
-            let v = Multirotor::view(&world.bodies[i]);
+            let v = world.body(i);
             *e = world.reference(i).map_or(f64::NAN, |r| (v.pos - r).norm());
         }
         let errs = &self.errs;
@@ -131,9 +147,9 @@ impl Metric for Formation {
         let mut min_sep = f64::INFINITY;
         let (mut eso_num, mut eso_den) = (0.0, 0.0);
         for (a, &i) in live.iter().enumerate() {
-            let pi = Multirotor::view(&world.bodies[i]).pos;
+            let pi = world.body(i).pos;
             for &j in &live[a + 1..] {
-                min_sep = min_sep.min((pi - Multirotor::view(&world.bodies[j]).pos).norm());
+                min_sep = min_sep.min((pi - world.body(j).pos).norm());
             }
             let d = world.aero_disturbance(i);
             eso_num += (Vec3::from(world.reports[i].d_hat) - d).norm();
@@ -162,17 +178,27 @@ impl Metric for Formation {
             ",{},{},{},{emax},{emean}",
             leader.x, leader.y, leader.z
         );
-        for (b, e) in row.bodies.iter_mut().zip(errs) {
+        for ((b, e), _) in row
+            .bodies
+            .iter_mut()
+            .zip(errs)
+            .zip(&self.slot)
+            .filter(|x| *x.1)
+        {
             let _ = write!(b, ",{e}");
         }
     }
 
-    fn plot(&self, world: &WorldCore, viz: &Viz) {
-        for (i, (path, &e)) in self.paths.iter().zip(&self.errs).enumerate() {
-            // In a mixed world the airship has no formation slot of its own.
-            let swarm_member =
-                world.in_formation(i) || world.is_docked(i) || world.flies_payload(i);
-            if e.is_finite() && swarm_member {
+    fn plot(&self, _world: &WorldCore, viz: &Viz) {
+        // A docked guest too: it has its slot, which it flies to once released.
+        for ((path, &e), _) in self
+            .paths
+            .iter()
+            .zip(&self.errs)
+            .zip(&self.slot)
+            .filter(|x| *x.1)
+        {
+            if e.is_finite() {
                 viz.scalar(path, e);
             }
         }

@@ -6,6 +6,7 @@
 //! flight software's reports, docking, the airship's mission (`airship/metrics.rs`), the live
 //! connectivity, the estimators, terrain safety, cable teams, payload tracking, swing.
 
+use crate::bodies::Roles;
 use crate::sim::WorldCore;
 use crate::viz::Viz;
 
@@ -96,13 +97,12 @@ pub trait Metric {
 /// The plug-ins for `world`, in `metrics.csv` column order: a plug-in is in the list when the
 /// world holds what it measures.
 pub fn plugins(world: &WorldCore) -> Vec<Box<dyn Metric>> {
-    let mut v: Vec<Box<dyn Metric>> = vec![
-        Box::new(run::Run::new()),
-        Box::new(bodies::Bodies),
-        Box::new(formation::Formation::new(world)),
-        Box::new(fleet::Fleet),
-        Box::new(report::Reports),
-    ];
+    let mut v: Vec<Box<dyn Metric>> = vec![Box::new(run::Run::new()), Box::new(bodies::Bodies)];
+    if world.bodies().with_role(Roles::FORMATION).next().is_some() {
+        v.push(Box::new(formation::Formation::new(world)));
+    }
+    v.push(Box::new(fleet::Fleet));
+    v.push(Box::new(report::Reports));
     if !world.docks.is_empty() {
         v.push(Box::new(docking::DockMetrics::new(world)));
     }
@@ -114,7 +114,7 @@ pub fn plugins(world: &WorldCore) -> Vec<Box<dyn Metric>> {
         v.push(Box::new(estimation::Estimation::new()));
     }
     v.push(Box::new(safety::Safety::new(world)));
-    if !world.teams.is_empty() {
+    if world.n_cable_teams() > 0 {
         v.push(Box::new(cable::CableMetrics::new(world)));
     }
     if let Some(m) = payload::PayloadMetrics::new(world) {

@@ -88,13 +88,14 @@ impl PayloadMetrics {
     /// For a world whose carriers fly `[payload_control]`.
     pub fn new(world: &WorldCore) -> Option<Self> {
         let spec = world.scn.raw.payload_control.clone()?;
-        let team = world.teams.iter().position(|t| {
+        let team = world.cable_teams().position(|t| {
             t.agents
                 .iter()
                 .all(|&i| world.scn.flights[i] == FlightKind::Carrier)
         })?;
-        let m = world.teams[team].agents.len();
-        let ids: Vec<&String> = world.teams[team]
+        let m = world.cable_team(team).agents.len();
+        let ids: Vec<&String> = world
+            .cable_team(team)
             .agents
             .iter()
             .map(|&i| &world.scn.topology.nodes[i])
@@ -129,7 +130,7 @@ impl Metric for PayloadMetrics {
     fn header(&self, world: &WorldCore, h: &mut Row) {
         h.tail
             .push_str(",payload_xd,payload_yd,payload_zd,payload_err_h,payload_err_v,payload_psi");
-        for &i in &world.teams[self.team].agents {
+        for &i in &world.cable_team(self.team).agents {
             let id = &world.scn.topology.nodes[i];
             let _ = write!(h.tail, ",{id}.cable_rms_w,{id}.rotor_rms");
         }
@@ -138,7 +139,7 @@ impl Metric for PayloadMetrics {
     fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, _events: &mut Events) {
         let line = row.map(|r| &mut r.tail);
         let t = world.t();
-        let team = &world.teams[self.team];
+        let team = &world.cable_team(self.team);
         let sys = &team.sys;
         let s = &team.copies[0].s;
         let d = self.spec.trajectory.sample(t);
@@ -229,7 +230,7 @@ impl Metric for PayloadMetrics {
     }
 
     fn finish(&mut self, world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
-        let team = &world.teams[self.team];
+        let team = &world.cable_team(self.team);
         let mut m = vec![
             ("payload_err_h_rms_m".to_string(), self.eh.rms()),
             ("payload_err_h_max_m".into(), self.eh.max()),
