@@ -5,7 +5,7 @@
 
 use skein_core::math::Vec3;
 
-use crate::bodies::{BodyId, Bodies};
+use crate::bodies::{Bodies, BodyId};
 
 /// Frontal area a docked F450 adds to its host's gondola drag, m²: 0.45 m across the rotors
 /// by about 0.2 m of frame, motors and props (chosen).

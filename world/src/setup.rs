@@ -3,35 +3,7 @@
 
 use skein_core::math::Vec3;
 use skein_core::msg::AgentSet;
-use skein_core::scenario::{FlightKind, Scenario, VehicleKind};
-
-/// What a vehicle's body takes as its command. (Interim: the scenario will carry it.)
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Actuator {
-    Rotors,
-    Thrust,
-    Airship,
-}
-
-/// Agent `i`'s actuator.
-pub fn actuator(scn: &Scenario, i: usize) -> Actuator {
-    match (scn.kinds[i], scn.flights[i]) {
-        (VehicleKind::Airship, _) => Actuator::Airship,
-        (_, FlightKind::OpenLoop) => Actuator::Thrust,
-        _ => Actuator::Rotors,
-    }
-}
-
-use crate::assembly::airship::AirshipBody;
-use crate::assembly::cable_team::CableTeam;
-use crate::assembly::free::FreeMultirotors;
-use crate::assembly::Assembly;
-use crate::bodies::{BodyId, BodyKind, Bodies, Roles};
-use crate::coupling::Weld;
-use crate::dynamics::Multirotor;
-use crate::sensing::{Sensor, SensorSuite};
-use crate::sim::{AgentStatus, Counters, WorldCore};
-use crate::wind::{Dryden, DrydenParams, Intensity, Steady, Wind};
+use skein_core::scenario::{Actuator, FlightKind, Scenario, VehicleKind};
 
 /// The scenario's initial positions, each moved `[initial] scatter` m horizontally in a
 /// direction drawn from the run's seed (its own ChaCha stream, so the draw is the same whatever
@@ -89,14 +61,13 @@ fn build_wind(scn: &Scenario, seed: u64) -> Box<dyn Wind> {
 /// Agent `i`'s roles, from what its body is and what the scenario has it do.
 fn agent_roles(scn: &Scenario, i: usize) -> Roles {
     let airship = scn.kinds[i] == VehicleKind::Airship;
-    let lumped = actuator(scn, i) == Actuator::Thrust;
+    let lumped = scn.actuators[i] == Actuator::Thrust;
     let payload_law = matches!(scn.flights[i], FlightKind::Carrier | FlightKind::LqGame);
-    let has_multirotors = scn.kinds.iter().any(|k| *k != VehicleKind::Airship);
     let mut r = Roles::empty();
     if airship {
         r = r | Roles::AIRSHIP;
     }
-    if actuator(scn, i) == Actuator::Rotors {
+    if scn.actuators[i] == Actuator::Rotors {
         r = r | Roles::ROTORS;
     }
     if scn.cable_teams.iter().any(|t| t.agents.contains(&i)) {
@@ -108,9 +79,9 @@ fn agent_roles(scn: &Scenario, i: usize) -> Roles {
     if scn.docks.iter().any(|d| d.0 == i) {
         r = r | Roles::GUEST;
     }
-    // A lumped vehicle and a payload law fly no slot; the airship of a world with multi-rotors
-    // has its own mission metrics (a lone airship keeps them all).
-    if !(lumped || payload_law || (airship && has_multirotors)) {
+    // A lumped vehicle, a payload law and the airship fly no slot (the airship has its own
+    // mission metrics).
+    if !(lumped || payload_law || airship) {
         r = r | Roles::FORMATION;
     }
     r
@@ -232,9 +203,10 @@ impl WorldCore {
             .collect();
         let suites = (0..n)
             .map(|i| {
-                scn.raw.sensing.sensors().then(|| {
-                    SensorSuite::new(seed, i, &scn.raw.sensing, scn.raw.time.control_dt)
-                })
+                scn.raw
+                    .sensing
+                    .sensors()
+                    .then(|| SensorSuite::new(seed, i, &scn.raw.sensing, scn.raw.time.control_dt))
             })
             .collect();
         let offsets = (0..scn.phases.len()).map(|k| scn.offsets_ned(k)).collect();

@@ -18,7 +18,7 @@ use crate::assembly::airship::AirshipBody;
 use crate::assembly::cable_team::CableTeam;
 use crate::assembly::free::FreeMultirotors;
 use crate::assembly::{Assembly, GuestLoad, StepCtx};
-use crate::bodies::{BodyId, BodyView, Bodies, Roles};
+use crate::bodies::{Bodies, BodyId, BodyView, Roles};
 use crate::coupling::{Weld, GUEST_DRAG_AREA};
 use crate::dynamics::{MrState, Multirotor};
 use crate::sensing::{Sensor, SensorSuite};
@@ -76,7 +76,6 @@ pub struct Event {
     pub t: f64,
     pub text: String,
 }
-
 
 pub struct WorldCore {
     pub scn: Scenario,
@@ -248,7 +247,7 @@ impl WorldCore {
     }
     /// Agent `i` is a lumped open-loop vehicle (commands are thrust and moment).
     pub fn is_lumped(&self, i: usize) -> bool {
-        crate::setup::actuator(&self.scn, i) == crate::setup::Actuator::Thrust
+        self.scn.actuators[i] == skein_core::scenario::Actuator::Thrust
     }
     /// Agent `i` rides docked on a host.
     pub fn is_docked(&self, i: usize) -> bool {

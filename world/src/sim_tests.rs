@@ -5,8 +5,8 @@ use crate::airship::Airship;
 use skein_core::msg::{Actuation, CmdMsg, WIRE_VERSION};
 
 fn airdrop() -> WorldCore {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios/demo/airdrop2.toml");
+    let p =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/airdrop2.toml");
     WorldCore::new(Scenario::load(&p).expect("airdrop2 loads"), 1)
 }
 
@@ -46,8 +46,7 @@ fn release_conserves_linear_momentum() {
     assert!((a.model.p.r_cg - cg0).norm() > 1e-3, "host CG moved back");
     // The guest's velocity is the host's at the dock.
     let v = Airship::view(a.state(h));
-    let want = Airship::inertial_velocity(&v, &w.wind_at(h))
-        + v.q * v.omega.cross(&w.docks[0].r);
+    let want = Airship::inertial_velocity(&v, &w.wind_at(h)) + v.q * v.omega.cross(&w.docks[0].r);
     let got = w.body(g).vel;
     assert!((got - want).norm() < 1e-12, "{got} vs {want}");
 }
@@ -63,9 +62,7 @@ fn docked_guests_ride_and_only_the_host_releases() {
     w.begin_tick(None);
     w.end_tick();
     let z1 = w.body(g).pos.z;
-    let zh = Airship::view(w.airship().unwrap().state(h))
-        .pos
-        .z;
+    let zh = Airship::view(w.airship().unwrap().state(h)).pos.z;
     assert!(
         (z1 - zh - w.docks[1].r.z).abs() < 0.05,
         "guest at its dock: {z1} vs host {zh}"
@@ -79,12 +76,7 @@ fn docked_guests_ride_and_only_the_host_releases() {
         tick: w.tick,
         agent: w.docks[0].guest as u16,
         act: Actuation::Rotors([0.0; 4]),
-        share: skein_core::msg::ShareMsg::new(
-            w.tick,
-            w.docks[0].guest as u16,
-            [0.0; 3],
-            [0.0; 3],
-        ),
+        share: skein_core::msg::ShareMsg::new(w.tick, w.docks[0].guest as u16, [0.0; 3], [0.0; 3]),
         report: Default::default(),
         request: skein_core::msg::Request::Release(g as u16),
         tag: 0,
@@ -115,8 +107,7 @@ fn docked_guests_ride_and_only_the_host_releases() {
 /// start) and the payload 1 m below; every vehicle senses its height above the terrain.
 #[test]
 fn cable_and_height_observations() {
-    let p =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/mixed.toml");
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/mixed.toml");
     let mut w = WorldCore::new(Scenario::load(&p).expect("mixed loads"), 1);
     let agent = |w: &WorldCore, id: &str| w.scn.topology.nodes.iter().position(|n| n == id);
     let load = agent(&w, "load").unwrap();
@@ -147,8 +138,7 @@ fn cable_and_height_observations() {
 /// the steady one.
 #[test]
 fn turbulence_wind_is_seeded_and_reaches_every_vehicle() {
-    let p =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/mixed.toml");
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo/mixed.toml");
     let src = std::fs::read_to_string(&p).unwrap();
     let gusty = src.clone()
         + "\n[wind.turbulence]\nmodel = \"dryden\"\nintensity = \"severe\"\n\

@@ -11,7 +11,7 @@ use skein_core::msg::{Actuation, StateMsg};
 
 use super::{Assembly, GuestLoad, ObsNoise, StepCtx};
 use crate::airship::{AirshipParams, AsInput, AsState};
-use crate::bodies::{BodyId, Bodies};
+use crate::bodies::{Bodies, BodyId};
 use crate::integrators::rk4_step;
 use crate::sim::Reject;
 use crate::wind::Wind;
@@ -95,7 +95,13 @@ impl AirshipBody {
         let v = Airship::view(x);
         let w = wind.velocity(t, &v.pos);
         let vel = Airship::inertial_velocity(&v, &w);
-        bodies.set(BodyId(self.agents[k]), v.pos, vel, *v.q.quaternion(), v.omega);
+        bodies.set(
+            BodyId(self.agents[k]),
+            v.pos,
+            vel,
+            *v.q.quaternion(),
+            v.omega,
+        );
     }
 }
 

@@ -14,9 +14,7 @@ use std::time::Instant;
 
 use nalgebra::DVector;
 use skein_core::math::{Mat3, UnitQuat, Vec3, Vec4, GRAVITY};
-use skein_core::scenario::{CableTeam as TeamSpec, Scenario};
-
-use crate::setup::{actuator, Actuator};
+use skein_core::scenario::{Actuator, CableTeam as TeamSpec, Scenario};
 
 use crate::dynamics::chain::{CableSystem, EndInput, VehicleSense};
 use crate::dynamics::slung::{self, VehicleMass};
@@ -30,7 +28,7 @@ use std::any::Any;
 use skein_core::msg::{Actuation, StateMsg};
 
 use super::{Assembly, ObsNoise, StepCtx};
-use crate::bodies::{BodyId, Bodies};
+use crate::bodies::{Bodies, BodyId};
 use crate::sim::Reject;
 use crate::wind::Wind;
 
@@ -149,7 +147,7 @@ impl CableTeam {
                 .expect("cable team validated with the scenario");
         let m = team.agents.len();
         let hover = (sys.total_mass() * GRAVITY / (m as f64 * 4.0 * p.k_f)).sqrt();
-        let lumped = actuator(scn, team.agents[0]) == Actuator::Thrust;
+        let lumped = scn.actuators[team.agents[0]] == Actuator::Thrust;
         let copies = std::iter::once(&spec.integrator)
             .chain(&spec.compare)
             .map(|n| {

@@ -9,7 +9,7 @@ use skein_core::math::{Vec3, Vec4};
 use skein_core::msg::Actuation;
 
 use super::{Assembly, StepCtx};
-use crate::bodies::{BodyId, Bodies};
+use crate::bodies::{Bodies, BodyId};
 use crate::dynamics::{MrInput, MrState, Multirotor};
 use crate::integrators::rk4_step;
 use crate::sim::Reject;
@@ -49,7 +49,8 @@ impl FreeMultirotors {
         let mut x = MrState::zeros();
         x.fixed_rows_mut::<3>(0).copy_from(&bodies.pos[b.0]);
         x.fixed_rows_mut::<3>(3).copy_from(&bodies.vel[b.0]);
-        x.fixed_rows_mut::<4>(6).copy_from(&bodies.quat[b.0].coords_wijk());
+        x.fixed_rows_mut::<4>(6)
+            .copy_from(&bodies.quat[b.0].coords_wijk());
         x.fixed_rows_mut::<3>(10).copy_from(&bodies.omega[b.0]);
         x.fixed_rows_mut::<4>(13).copy_from(&self.rpm[i]);
         x

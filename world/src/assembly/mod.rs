@@ -16,7 +16,7 @@ use std::any::Any;
 use skein_core::math::{Mat3, Vec3, Vec4};
 use skein_core::msg::{Actuation, StateMsg};
 
-use crate::bodies::{BodyId, Bodies};
+use crate::bodies::{Bodies, BodyId};
 use crate::sensing::{Sensor, SensorSuite};
 use crate::sim::Reject;
 use crate::wind::Wind;

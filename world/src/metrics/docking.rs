@@ -4,7 +4,7 @@
 //! after its releases, §4.2.4.5). A release is seen as a dock turning inactive between two
 //! recorded ticks.
 
-use crate::dynamics::Multirotor;
+use super::{Events, Metric, Row};
 use crate::sim::WorldCore;
 
 /// Recovered: speed under this, m/s …
@@ -47,16 +47,18 @@ impl DockMetrics {
     }
 
     fn host_attitude(world: &WorldCore, host: usize) -> (f64, f64) {
-        let (r, p, _) = Multirotor::view(&world.mr_state(host)).q.euler_angles();
+        let (r, p, _) = world.body(host).q.euler_angles();
         (r, p)
     }
+}
 
+impl Metric for DockMetrics {
     /// Every tick, after the commands and before the physics.
-    pub fn record(&mut self, world: &WorldCore) {
+    fn record(&mut self, world: &WorldCore, _row: Option<&mut Row>, _events: &mut Events) {
         let t = world.t();
         for (k, d) in world.docks.iter().enumerate() {
             if self.active[k] && !d.active {
-                let v = Multirotor::view(&world.mr_state(d.guest));
+                let v = world.body(d.guest);
                 self.drops.push(Drop {
                     guest: d.guest,
                     t,
@@ -73,7 +75,7 @@ impl DockMetrics {
             self.active[k] = d.active;
         }
         for dr in self.drops.iter_mut() {
-            let v = Multirotor::view(&world.mr_state(dr.guest));
+            let v = world.body(dr.guest);
             if dr.recovered.is_none() {
                 // The drop's loss, until it recovered (a planned descent later is not one).
                 dr.alt_min = dr.alt_min.min(-v.pos.z);
@@ -95,7 +97,7 @@ impl DockMetrics {
                     let (r, p) = Self::host_attitude(world, h);
                     let e = (r - dr.host_att0.0).abs().max((p - dr.host_att0.1).abs());
                     dr.host_excursion = dr.host_excursion.max(e.to_degrees());
-                    dr.host_rate_sq += Multirotor::view(&world.mr_state(h)).omega.norm_squared();
+                    dr.host_rate_sq += world.body(h).omega.norm_squared();
                     dr.host_n += 1;
                 }
             }
@@ -104,7 +106,7 @@ impl DockMetrics {
 
     /// Metrics per release, and the worst over releases (NaN when nothing was released:
     /// a criterion on it then fails).
-    pub fn finish(&self, world: &WorldCore) -> Vec<(String, f64)> {
+    fn finish(&mut self, world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         let mut m = Vec::new();
         let rms = |d: &Drop| {
             (d.host_rate_sq / d.host_n.max(1) as f64)

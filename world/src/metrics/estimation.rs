@@ -4,7 +4,7 @@
 //! share of ticks inside the two-sided 95% χ²(6) bounds [1.237, 14.449]. A consistent filter
 //! stays inside ~95% of the time. The first 5 s (convergence from the start) are left out.
 
-use crate::dynamics::Multirotor;
+use super::{Events, Metric, Row};
 use crate::sim::{AgentStatus, WorldCore};
 
 const LO: f64 = 1.237;
@@ -34,8 +34,10 @@ impl Estimation {
             comp: [0.0; 6],
         }
     }
+}
 
-    pub fn record(&mut self, world: &WorldCore) {
+impl Metric for Estimation {
+    fn record(&mut self, world: &WorldCore, _row: Option<&mut Row>, _events: &mut Events) {
         if world.t() < SKIP {
             return;
         }
@@ -47,7 +49,7 @@ impl Estimation {
             {
                 continue;
             }
-            let v = Multirotor::view(&world.mr_state(i));
+            let v = world.body(i);
             let truth = [v.pos.x, v.pos.y, v.pos.z, v.vel.x, v.vel.y, v.vel.z];
             let mut nees = 0.0;
             for (k, t) in truth.iter().enumerate() {
@@ -72,7 +74,7 @@ impl Estimation {
     }
 
     /// NaN without an estimator (a criterion on it then fails).
-    pub fn finish(&self) -> Vec<(String, f64)> {
+    fn finish(&mut self, _world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         let n = self.n as f64;
         let f = |x: f64| if self.n == 0 { f64::NAN } else { x };
         vec![

@@ -18,6 +18,7 @@ use skein_core::scenario::FlightKind;
 use skein_core::scenario_payload::PayloadControlSpec;
 
 use super::tracking::{rotor_rms, PayloadTracking};
+use super::{Events, Metric, Row};
 use crate::dynamics::catenary::Catenary;
 use crate::sim::{AgentStatus, WorldCore};
 
@@ -95,7 +96,8 @@ impl PayloadMetrics {
                 .all(|&i| world.scn.flights[i] == FlightKind::Carrier)
         })?;
         let m = world.cable_team(team).agents.len();
-        let ids: Vec<&String> = world.cable_team(team)
+        let ids: Vec<&String> = world
+            .cable_team(team)
             .agents
             .iter()
             .map(|&i| &world.scn.topology.nodes[i])
@@ -124,19 +126,20 @@ impl PayloadMetrics {
             row: (Vec3::zeros(), 0.0, 0.0, 0.0),
         })
     }
+}
 
-    pub fn header(&self, world: &WorldCore) -> String {
-        let mut h = String::from(
-            ",payload_xd,payload_yd,payload_zd,payload_err_h,payload_err_v,payload_psi",
-        );
+impl Metric for PayloadMetrics {
+    fn header(&self, world: &WorldCore, h: &mut Row) {
+        h.tail
+            .push_str(",payload_xd,payload_yd,payload_zd,payload_err_h,payload_err_v,payload_psi");
         for &i in &world.cable_team(self.team).agents {
             let id = &world.scn.topology.nodes[i];
-            let _ = write!(h, ",{id}.cable_rms_w,{id}.rotor_rms");
+            let _ = write!(h.tail, ",{id}.cable_rms_w,{id}.rotor_rms");
         }
-        h
     }
 
-    pub fn record(&mut self, world: &WorldCore, line: Option<&mut String>) {
+    fn record(&mut self, world: &WorldCore, row: Option<&mut Row>, _events: &mut Events) {
+        let line = row.map(|r| &mut r.tail);
         let t = world.t();
         let team = &world.cable_team(self.team);
         let sys = &team.sys;
@@ -224,7 +227,7 @@ impl PayloadMetrics {
         }
     }
 
-    pub fn finish(&mut self, world: &WorldCore) -> Vec<(String, f64)> {
+    fn finish(&mut self, world: &WorldCore, _events: &mut Events) -> Vec<(String, f64)> {
         let team = &world.cable_team(self.team);
         let mut m = vec![
             ("payload_err_h_rms_m".to_string(), self.eh.rms()),
