@@ -78,36 +78,28 @@ fn ids_paths(ids: &[String]) -> Vec<[rerun::EntityPath; 3]> {
 }
 
 /// Default layout: the 3-D scene large with events below, `series` (title, entity origin)
-/// stacked beside it. Also returns the 3-D view's blueprint path, for its eye.
-fn blueprint(
-    scene: &str,
-    series: &[(&str, &str)],
-) -> (rerun::blueprint::Blueprint, rerun::EntityPath) {
+/// stacked beside it.
+fn blueprint(scene: &str, series: &[(&str, &str)]) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::{
-        Blueprint, ContainerLike, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+        Blueprint, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
     };
-    let view: ContainerLike = Spatial3DView::new(scene).with_origin("/world").into();
-    let path = match &view {
-        ContainerLike::View(v) => v.blueprint_path(),
-        _ => unreachable!("a view converts to ContainerLike::View"),
-    };
-    let bp =
-        Blueprint::new(
-            Horizontal::new([
-                Vertical::new([
-                    view,
-                    TextLogView::new("events").with_origin("/events").into(),
-                ])
-                .with_row_shares([4.0f32, 1.0])
-                .into(),
-                Vertical::new(series.iter().map(|(title, origin)| {
-                    TimeSeriesView::new(*title).with_origin(*origin).into()
-                }))
-                .into(),
+    Blueprint::new(
+        Horizontal::new([
+            Vertical::new([
+                Spatial3DView::new(scene).with_origin("/world").into(),
+                TextLogView::new("events").with_origin("/events").into(),
             ])
-            .with_column_shares([3.0f32, 2.0]),
-        );
-    (bp, path)
+            .with_row_shares([4.0f32, 1.0])
+            .into(),
+            Vertical::new(
+                series
+                    .iter()
+                    .map(|(title, origin)| TimeSeriesView::new(*title).with_origin(*origin).into()),
+            )
+            .into(),
+        ])
+        .with_column_shares([3.0f32, 2.0]),
+    )
 }
 
 /// Some body has every role of `r`.
@@ -117,7 +109,7 @@ fn any_has(world: &WorldCore, r: Roles) -> bool {
 
 /// The default blueprint, composed from the roles present: a plot only for a role some body
 /// has.
-fn layout(world: &WorldCore) -> (rerun::blueprint::Blueprint, rerun::EntityPath) {
+fn layout(world: &WorldCore) -> rerun::blueprint::Blueprint {
     let mut plots: Vec<(&str, &str)> = Vec::new();
     let formation = any_has(world, Roles::FORMATION);
     let airship = any_has(world, Roles::AIRSHIP);
@@ -150,79 +142,13 @@ fn layout(world: &WorldCore) -> (rerun::blueprint::Blueprint, rerun::EntityPath)
     blueprint(title, &plots)
 }
 
-/// The 3-D view's first eye, framed on the bodies where they start (every row of the body
-/// table: vehicles and payloads), as (eye, look target), NED: the viewer's own default frames
-/// everything logged (the wind arrow at the origin, the leader's whole path), which can leave
-/// the team at the view's edge. Seen from the south-west and above, from far enough to hold
-/// the bodies' spread and an airship's hull.
-fn eye_frame(world: &WorldCore) -> ([f32; 3], [f32; 3]) {
-    use skein_core::math::Vec3;
-    let pts = &world.bodies().pos;
-    let lo = pts
-        .iter()
-        .fold(Vec3::repeat(f64::INFINITY), |a, p| a.inf(p));
-    let hi = pts
-        .iter()
-        .fold(Vec3::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
-    let hull = world.airship().map_or(0.0, |a| a.model.p.a1 + a.model.p.a2);
-    let centre = 0.5 * (lo + hi);
-    let radius = (0.5 * (hi - lo).norm()).max(3.0) + hull;
-    let eye = centre + 2.8 * radius * Vec3::new(-0.75, -0.45, -0.5).normalize();
-    let f = |v: Vec3| [v.x as f32, v.y as f32, v.z as f32];
-    (f(eye), f(centre))
-}
-
-/// Send `bp` as the recording's default blueprint with `eye` as the first eye of the 3-D view
-/// at `view`. The SDK's `Spatial3DView` has no eye setting: the blueprint's messages are taken
-/// from a memory stream and the eye property (`<view>/EyeControls3D`, where the viewer reads
-/// it) is logged into the same blueprint store before its activation.
-fn send_blueprint(
-    rec: &rerun::RecordingStream,
-    bp: &rerun::blueprint::Blueprint,
-    view: &rerun::EntityPath,
-    eye: &rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D,
-) -> rerun::RecordingStreamResult<()> {
-    use rerun::log::LogMsg;
-    let default = rerun::blueprint::BlueprintActivation {
-        make_active: false,
-        make_default: true,
-    };
-    let (mem, storage) = rerun::RecordingStreamBuilder::new("skein").memory()?;
-    bp.send(&mem, default)?;
-    let msgs = storage.take();
-    let Some(cmd) = msgs.iter().find_map(|m| match m {
-        LogMsg::BlueprintActivationCommand(c) => Some(c.clone()),
-        _ => None,
-    }) else {
-        return bp.send(rec, default);
-    };
-    let id = cmd.blueprint_id.clone();
-    let mut out: Vec<LogMsg> = msgs
-        .into_iter()
-        .filter(|m| m.store_id() == &id && !matches!(m, LogMsg::BlueprintActivationCommand(_)))
-        .collect();
-    let (bp_rec, bp_storage) = rerun::RecordingStreamBuilder::new(id.application_id().clone())
-        .recording_id(id.recording_id().clone())
-        .blueprint()
-        .memory()?;
-    bp_rec.set_time_sequence("blueprint", 0);
-    bp_rec.log(format!("{view}/EyeControls3D"), eye)?;
-    out.extend(
-        bp_storage
-            .take()
-            .into_iter()
-            .filter(|m| matches!(m, LogMsg::ArrowMsg(..))),
-    );
-    rec.send_blueprint(out, cmd);
-    Ok(())
-}
-
 impl Viz {
     pub fn new(cfg: &VizConfig, world: &WorldCore) -> Result<Self, SkeinError> {
         let builder = rerun::RecordingStreamBuilder::new("skein")
             .recording_id(cfg.recording_id.clone())
             .send_properties(true)
-            .recording_name(world.scn.raw.name.clone());
+            .recording_name(world.scn.raw.name.clone())
+            .with_default_blueprint(layout(world));
         // A gRPC sink with nobody listening fills its queue and then blocks logging, which
         // would stall the lockstep: check the viewer is there first, else record to file only.
         let connect = cfg.connect.as_ref().filter(|url| {
@@ -253,12 +179,6 @@ impl Viz {
             (None, Some(url)) => builder.connect_grpc_opts(url.clone()).map_err(rr_err)?,
             (None, None) => builder.buffered().map_err(rr_err)?,
         };
-        let (bp, view) = layout(world);
-        let (eye, target) = eye_frame(world);
-        let eye = rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D::new()
-            .with_position(eye)
-            .with_look_target(target);
-        send_blueprint(&rec, &bp, &view, &eye).map_err(rr_err)?;
         let scn = &world.scn;
         let ids = scn.topology.nodes.clone();
         let edges = scn
@@ -670,55 +590,5 @@ impl Viz {
 impl Drop for Viz {
     fn drop(&mut self) {
         let _ = self.rec.flush_blocking();
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// coop4-method1's first eye looks at the middle of its carriers and payload and sees them
-    /// from above and outside their spread (it used to open on the ground).
-    #[test]
-    fn eye_frames_the_bodies() {
-        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../scenarios/payload/coop4-method1.toml");
-        let w = WorldCore::new(skein_core::scenario::Scenario::load(&p).expect("loads"), 1);
-        let (eye, target) = eye_frame(&w);
-        let pos: Vec<[f64; 3]> = (0..w.n())
-            .map(|i| {
-                let v = w.body(i).pos;
-                [v.x, v.y, v.z]
-            })
-            .collect();
-        for a in 0..3 {
-            let lo = pos.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
-            let hi = pos.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max);
-            let t = target[a] as f64;
-            // The payload hangs below the carriers: the target may sit lower than all of them.
-            assert!(
-                t >= lo - 3.0 && t <= hi + 3.0,
-                "axis {a}: {t} outside {lo}..{hi}"
-            );
-        }
-        assert!(eye[2] < target[2], "the eye is above the target (NED)");
-        let d: f32 = (0..3)
-            .map(|a| (eye[a] - target[a]).powi(2))
-            .sum::<f32>()
-            .sqrt();
-        let spread = pos
-            .iter()
-            .map(|p| {
-                (0..3)
-                    .map(|a| (p[a] as f32 - target[a]).powi(2))
-                    .sum::<f32>()
-                    .sqrt()
-            })
-            .fold(0.0f32, f32::max);
-        assert!(d > 2.0 * spread, "eye {d} m away, bodies within {spread} m");
-        assert!(
-            target[2] < -0.5,
-            "the target is in the air, not on the ground"
-        );
     }
 }
