@@ -146,12 +146,12 @@ mod tests {
         let mut r = Row::new(2);
         r.tail.push_str(",z");
         r.bodies[1].push_str(",b.x");
-        r.head.push_str("t");
+        r.head.push_str("tick");
         r.bodies[0].push_str(",a.x");
-        assert_eq!(r.line(), "t,a.x,b.x,z");
+        assert_eq!(r.line(), "tick,a.x,b.x,z");
         let mut out = Vec::new();
         r.write_line(&mut out).unwrap();
-        assert_eq!(out, b"t,a.x,b.x,z\n");
+        assert_eq!(out, b"tick,a.x,b.x,z\n");
         r.clear();
         assert_eq!(r.line(), "");
     }
