@@ -5,6 +5,17 @@ use skein_core::math::Vec3;
 use skein_core::msg::AgentSet;
 use skein_core::scenario::{Actuator, FlightKind, Scenario, VehicleKind};
 
+use crate::assembly::airship::AirshipBody;
+use crate::assembly::cable_team::CableTeam;
+use crate::assembly::free::FreeMultirotors;
+use crate::assembly::Assembly;
+use crate::bodies::{BodyId, BodyKind, Bodies, Roles};
+use crate::coupling::Weld;
+use crate::dynamics::Multirotor;
+use crate::sensing::{Sensor, SensorSuite};
+use crate::sim::{AgentStatus, Counters, WorldCore};
+use crate::wind::{Dryden, DrydenParams, Intensity, Steady, Wind};
+
 /// The scenario's initial positions, each moved `[initial] scatter` m horizontally in a
 /// direction drawn from the run's seed (its own ChaCha stream, so the draw is the same whatever
 /// the scenario's noise or graph: a study compares graphs from the same displaced starts).

@@ -496,11 +496,11 @@ impl Assembly for CableTeam {
         }
         let m = self.agents.len();
         let mut cmds = [[0.0; 4]; skein_core::msg::MAX_AGENTS];
-        for c in 0..m {
-            cmds[c] = if self.lumped {
-                self.cmds[c]
+        for (slot, cmd) in cmds.iter_mut().zip(&self.cmds) {
+            *slot = if self.lumped {
+                *cmd
             } else {
-                self.cmds[c].map(|w| w.clamp(0.0, self.max_rpm))
+                cmd.map(|w| w.clamp(0.0, self.max_rpm))
             };
         }
         let mut ok = true;
