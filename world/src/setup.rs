@@ -9,7 +9,7 @@ use crate::assembly::airship::AirshipBody;
 use crate::assembly::cable_team::CableTeam;
 use crate::assembly::free::FreeMultirotors;
 use crate::assembly::Assembly;
-use crate::bodies::{BodyId, BodyKind, Bodies, Roles};
+use crate::bodies::{Bodies, BodyId, BodyKind, Roles};
 use crate::coupling::Weld;
 use crate::dynamics::Multirotor;
 use crate::sensing::{Sensor, SensorSuite};

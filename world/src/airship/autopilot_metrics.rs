@@ -75,6 +75,115 @@ fn normalised(u: &[f64; 12], p: &AirshipParams) -> [f64; 12] {
     n
 }
 
+/// The mission steps' tracking: waypoint misses, and the cross-track and altitude errors
+/// along each leg after its turn.
+#[derive(Default)]
+struct Track {
+    wp_miss: f64,
+    xt_ss: f64,
+    xt_n: usize,
+    alt_ss: f64,
+    alt_max: f64,
+}
+
+impl Track {
+    fn mission(
+        &mut self,
+        k: usize,
+        s: &[&Row],
+        s0: &Row,
+        waypoints: &[[f64; 3]],
+        transient: f64,
+        m: &mut Vec<(String, f64)>,
+    ) {
+        for (j, w) in waypoints.iter().enumerate() {
+            let target = Vec3::new(w[0], w[1], 0.0);
+            let miss = s
+                .iter()
+                .map(|r| (r.pos.x - target.x).hypot(r.pos.y - target.y))
+                .fold(f64::INFINITY, f64::min);
+            push(m, &format!("step{k}_wp{j}_miss_m"), miss);
+            self.wp_miss = nan_max(self.wp_miss, miss);
+            // The leg to waypoint j, from the previous one (the first: from where the
+            // step began); its first `turn_transient` seconds are the turn.
+            let legs: Vec<&&Row> = s.iter().filter(|r| r.leg as usize == j).collect();
+            let Some(l0) = legs.first() else { continue };
+            let a = if j == 0 {
+                Vec3::new(s0.pos.x, s0.pos.y, 0.0)
+            } else {
+                Vec3::new(waypoints[j - 1][0], waypoints[j - 1][1], 0.0)
+            };
+            let ab = target - a;
+            let e = ab / ab.norm().max(1e-9);
+            for r in legs.iter().filter(|r| r.t >= l0.t + transient) {
+                let ap = r.pos - a;
+                let xt = ap.x * e.y - ap.y * e.x;
+                self.xt_ss += xt * xt;
+                self.xt_n += 1;
+                let ea = -r.pos.z - w[2];
+                self.alt_ss += ea * ea;
+                self.alt_max = self.alt_max.max(ea.abs());
+            }
+        }
+    }
+}
+
+/// Effort, saturation, roll and actuator reversals over the whole run.
+fn effort(rows: &[Row], p: &AirshipParams, t0: f64, m: &mut Vec<(String, f64)>) {
+    // Effort, saturation, roll, reversals.
+    let (mut effort, mut sat) = (0.0, 0.0);
+    let mut ext = [(0.0f64, 0i8); 12];
+    let mut reversals = [0usize; 12];
+    let (mut max_roll, mut max_p): (f64, f64) = (0.0, 0.0);
+    for (k, r) in rows.iter().enumerate() {
+        let dt = rows.get(k + 1).map_or(0.0, |n| n.t - r.t);
+        let n = normalised(&r.cmd, p);
+        effort += n.iter().map(|x| x * x).sum::<f64>() * dt;
+        if n.iter().any(|x| x.abs() >= 0.99) {
+            sat += dt;
+        }
+        let n = normalised(&r.act, p);
+        max_roll = max_roll.max(r.roll.abs());
+        max_p = max_p.max(r.roll_rate.abs());
+        for a in 0..12 {
+            let (e, dir) = &mut ext[a];
+            if k == 0 {
+                *e = n[a];
+                continue;
+            }
+            let x = n[a];
+            let up = x > *e;
+            if *dir == 0 {
+                if (x - *e).abs() > REVERSAL {
+                    *dir = if up { 1 } else { -1 };
+                    *e = x;
+                }
+            } else if (*dir > 0 && up) || (*dir < 0 && !up) {
+                *e = x;
+            } else if (x - *e).abs() > REVERSAL {
+                reversals[a] += 1;
+                *dir = -*dir;
+                *e = x;
+            }
+        }
+    }
+    let minutes = (rows.last().map_or(0.0, |r| r.t) - t0) / 60.0;
+    push(m, "control_effort", effort);
+    push(m, "saturation_time_s", sat);
+    push(m, "max_roll_deg", max_roll.to_degrees());
+    push(m, "max_roll_rate_dps", max_p.to_degrees());
+    let worst_rev = reversals.iter().copied().max().unwrap_or(0) as f64;
+    push(
+        m,
+        "max_actuator_reversals_per_min",
+        if minutes > 0.0 {
+            worst_rev / minutes
+        } else {
+            f64::NAN
+        },
+    );
+}
+
 pub(crate) fn finish(
     ap: &AutopilotSpec,
     crit: &AirshipCriteria,
@@ -92,8 +201,7 @@ pub(crate) fn finish(
     let (mut worst_v, mut worst_psi, mut worst_alt, mut worst_settle) =
         (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut timed_out = 0usize;
-    let (mut wp_miss, mut xt_ss, mut xt_n, mut alt_ss, mut alt_max) =
-        (0.0f64, 0.0f64, 0usize, 0.0f64, 0.0f64);
+    let mut track = Track::default();
     let mut completed = 0usize;
     for (k, step) in ap.steps.iter().enumerate() {
         let code = BASE + k as u8;
@@ -107,7 +215,7 @@ pub(crate) fn finish(
                 StepSpec::Altitude { .. } | StepSpec::Hold { .. } | StepSpec::Loiter { .. } => {
                     worst_alt = f64::NAN
                 }
-                StepSpec::Mission { .. } => wp_miss = f64::NAN,
+                StepSpec::Mission { .. } => track.wp_miss = f64::NAN,
                 StepSpec::ReturnToBase { .. } => {}
             }
             continue;
@@ -156,35 +264,7 @@ pub(crate) fn finish(
                 worst_alt = nan_max(worst_alt, e);
             }
             StepSpec::Mission { waypoints, .. } => {
-                for (j, w) in waypoints.iter().enumerate() {
-                    let target = Vec3::new(w[0], w[1], 0.0);
-                    let miss = s
-                        .iter()
-                        .map(|r| (r.pos.x - target.x).hypot(r.pos.y - target.y))
-                        .fold(f64::INFINITY, f64::min);
-                    push(&mut m, &format!("step{k}_wp{j}_miss_m"), miss);
-                    wp_miss = nan_max(wp_miss, miss);
-                    // The leg to waypoint j, from the previous one (the first: from where the
-                    // step began); its first `turn_transient` seconds are the turn.
-                    let legs: Vec<&&Row> = s.iter().filter(|r| r.leg as usize == j).collect();
-                    let Some(l0) = legs.first() else { continue };
-                    let a = if j == 0 {
-                        Vec3::new(s0.pos.x, s0.pos.y, 0.0)
-                    } else {
-                        Vec3::new(waypoints[j - 1][0], waypoints[j - 1][1], 0.0)
-                    };
-                    let ab = target - a;
-                    let e = ab / ab.norm().max(1e-9);
-                    for r in legs.iter().filter(|r| r.t >= l0.t + transient) {
-                        let ap = r.pos - a;
-                        let xt = ap.x * e.y - ap.y * e.x;
-                        xt_ss += xt * xt;
-                        xt_n += 1;
-                        let ea = -r.pos.z - w[2];
-                        alt_ss += ea * ea;
-                        alt_max = alt_max.max(ea.abs());
-                    }
-                }
+                track.mission(k, &s, s0, waypoints, transient, &mut m);
             }
             StepSpec::ReturnToBase { .. } => {
                 let last = s.last().copied().unwrap_or(s0);
@@ -219,73 +299,23 @@ pub(crate) fn finish(
         .iter()
         .any(|s| matches!(s, StepSpec::Mission { .. }));
     if has_mission {
-        push(&mut m, "max_waypoint_miss_m", wp_miss);
+        let t = &track;
+        push(&mut m, "max_waypoint_miss_m", t.wp_miss);
         let rms = |ss: f64| {
-            if xt_n == 0 {
+            if t.xt_n == 0 {
                 f64::NAN
             } else {
-                (ss / xt_n as f64).sqrt()
+                (ss / t.xt_n as f64).sqrt()
             }
         };
-        push(&mut m, "mission_xtrack_rms_m", rms(xt_ss));
-        push(&mut m, "mission_altitude_rms_m", rms(alt_ss));
+        push(&mut m, "mission_xtrack_rms_m", rms(t.xt_ss));
+        push(&mut m, "mission_altitude_rms_m", rms(t.alt_ss));
         push(
             &mut m,
             "mission_altitude_max_m",
-            if xt_n == 0 { f64::NAN } else { alt_max },
+            if t.xt_n == 0 { f64::NAN } else { t.alt_max },
         );
     }
-    // Effort, saturation, roll, reversals.
-    let (mut effort, mut sat) = (0.0, 0.0);
-    let mut ext = [(0.0f64, 0i8); 12];
-    let mut reversals = [0usize; 12];
-    let (mut max_roll, mut max_p): (f64, f64) = (0.0, 0.0);
-    for (k, r) in rows.iter().enumerate() {
-        let dt = rows.get(k + 1).map_or(0.0, |n| n.t - r.t);
-        let n = normalised(&r.cmd, p);
-        effort += n.iter().map(|x| x * x).sum::<f64>() * dt;
-        if n.iter().any(|x| x.abs() >= 0.99) {
-            sat += dt;
-        }
-        let n = normalised(&r.act, p);
-        max_roll = max_roll.max(r.roll.abs());
-        max_p = max_p.max(r.roll_rate.abs());
-        for a in 0..12 {
-            let (e, dir) = &mut ext[a];
-            if k == 0 {
-                *e = n[a];
-                continue;
-            }
-            let x = n[a];
-            let up = x > *e;
-            if *dir == 0 {
-                if (x - *e).abs() > REVERSAL {
-                    *dir = if up { 1 } else { -1 };
-                    *e = x;
-                }
-            } else if (*dir > 0 && up) || (*dir < 0 && !up) {
-                *e = x;
-            } else if (x - *e).abs() > REVERSAL {
-                reversals[a] += 1;
-                *dir = -*dir;
-                *e = x;
-            }
-        }
-    }
-    let minutes = (rows.last().map_or(0.0, |r| r.t) - first.t) / 60.0;
-    push(&mut m, "control_effort", effort);
-    push(&mut m, "saturation_time_s", sat);
-    push(&mut m, "max_roll_deg", max_roll.to_degrees());
-    push(&mut m, "max_roll_rate_dps", max_p.to_degrees());
-    let worst_rev = reversals.iter().copied().max().unwrap_or(0) as f64;
-    push(
-        &mut m,
-        "max_actuator_reversals_per_min",
-        if minutes > 0.0 {
-            worst_rev / minutes
-        } else {
-            f64::NAN
-        },
-    );
+    effort(rows, p, first.t, &mut m);
     m
 }
