@@ -188,6 +188,28 @@ mod tests {
         (p.mass * GRAVITY / 4.0 / p.k_f).sqrt()
     }
 
+    /// One motor model: the rotor speeds a free F450's RK4 state reaches under a step command
+    /// are, bit for bit, what `Propulsion::advance_rotors` gives a vehicle at a cable end.
+    #[test]
+    fn free_and_cable_end_motors_are_one_model() {
+        let p = MultirotorParams::F450;
+        let m = Multirotor::new(p, false);
+        let prop = Propulsion::new(&p);
+        let mut x = m.rest_state([0.0, 0.0, -10.0], 0.0);
+        let mut w = Vec4::zeros();
+        let u = MrInput {
+            rpm_cmd: [6000.0, 6100.0, 5900.0, 6050.0],
+            wind: Vec3::new(2.0, -1.0, 0.0),
+        };
+        for k in 0..200 {
+            x = rk4_step(&m, k as f64 * 1e-3, &x, &u, 1e-3);
+            w = prop.advance_rotors(&w, &u.rpm_cmd, 1e-3);
+            assert_eq!(Multirotor::view(&x).rpm, w, "step {k}");
+        }
+        // And they follow the lag: 200 ms is several time constants.
+        assert!((w[0] - 6000.0).abs() < 0.2 * 6000.0, "{w}");
+    }
+
     #[test]
     fn geometry_reproduces_eq_3_12() {
         let p = MultirotorParams::F450;

@@ -109,4 +109,16 @@ impl Propulsion {
     pub fn rotor_rate(&self, cmd: f64, rpm: f64) -> f64 {
         (cmd - rpm) / self.motor_tau
     }
+
+    /// The motors over one step `h` under the (saturated) command `cmd`: RK4 on the lag, with
+    /// the stages a free multi-rotor's state takes (its rotor rows depend on the rotor speeds
+    /// alone), so a vehicle at a cable end spins up exactly as a free one does.
+    pub fn advance_rotors(&self, rpm: &Vec4, cmd: &[f64; 4], h: f64) -> Vec4 {
+        let f = |w: &Vec4| Vec4::from_fn(|i, _| self.rotor_rate(cmd[i], w[i]));
+        let k1 = f(rpm);
+        let k2 = f(&(rpm + k1 * (0.5 * h)));
+        let k3 = f(&(rpm + k2 * (0.5 * h)));
+        let k4 = f(&(rpm + k3 * h));
+        rpm + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+    }
 }

@@ -42,8 +42,11 @@ pub struct Copy {
     pub s: DVector<f64>,
     /// The state before the last step: a failed step is undone, so the copy stays finite.
     last: DVector<f64>,
-    /// The end inputs in force (for the energy of the constant thrust).
+    /// The end inputs in force at the end of the last step (for the energy of the constant
+    /// thrust and the tensions), at its start, and their mean (the RK4 copies' input).
     pub cmd: Vec<EndInput>,
+    cmd0: Vec<EndInput>,
+    mid: Vec<EndInput>,
     /// Per vehicle: rotor speeds, rpm (closed-loop vehicles).
     pub rpm: Vec<Vec4>,
     /// Integrating; `false` after an integrator error or a blow-up (`failed` says why).
@@ -74,6 +77,8 @@ impl Copy {
             s: s0.clone(),
             last: s0.clone(),
             cmd: slung::hover_inputs(sys),
+            cmd0: slung::hover_inputs(sys),
+            mid: slung::hover_inputs(sys),
             rpm: vec![rpm; sys.cables.len()],
             alive: true,
             failed: None,
@@ -205,6 +210,8 @@ impl CableTeam {
         for cp in &mut self.copies {
             cp.vw.reset();
             cp.cmd[c] = EndInput::default();
+            cp.cmd0[c] = EndInput::default();
+            cp.mid[c] = EndInput::default();
             cp.rpm[c] = Vec4::zeros();
         }
         self.released[c] = true;
@@ -276,26 +283,40 @@ impl CableTeam {
                         ..EndInput::default()
                     }
                 } else {
+                    // The motors advance as a free F450's do (Propulsion::advance_rotors); the
+                    // VI takes the wrench at both ends of the step, the air-relative velocity
+                    // held at its start.
                     let v = sys.vehicle_sense(&cp.s, c);
                     let r = v.attitude;
                     let v_rel = r.transpose() * (v.velocity - wind.velocity(t, &v.position));
-                    let (fb, torque) = prop.wrench(&cp.rpm[c], &v_rel);
-                    for (w, u) in cp.rpm[c].iter_mut().zip(cmd) {
-                        *w += h * prop.rotor_rate(*u, *w);
-                    }
-                    // Thrust along −b3; the in-plane drag as a world force at the cable end.
-                    EndInput {
-                        force: r * Vec3::new(fb.x, fb.y, 0.0),
-                        thrust: -fb.z,
-                        torque,
-                    }
+                    let end = |rpm: &Vec4| {
+                        let (fb, torque) = prop.wrench(rpm, &v_rel);
+                        // Thrust along −b3; the in-plane drag as a world force at the cable end.
+                        EndInput {
+                            force: r * Vec3::new(fb.x, fb.y, 0.0),
+                            thrust: -fb.z,
+                            torque,
+                        }
+                    };
+                    cp.cmd0[c] = end(&cp.rpm[c]);
+                    cp.rpm[c] = prop.advance_rotors(&cp.rpm[c], cmd, h);
+                    end(&cp.rpm[c])
+                };
+                if self.lumped {
+                    cp.cmd0[c] = cp.cmd[c];
+                }
+                let (a, b) = (&cp.cmd0[c], &cp.cmd[c]);
+                cp.mid[c] = EndInput {
+                    force: (a.force + b.force) * 0.5,
+                    thrust: 0.5 * (a.thrust + b.thrust),
+                    torque: (a.torque + b.torque) * 0.5,
                 };
             }
             cp.last.copy_from(&cp.s);
             let t0 = Instant::now();
             let r = match cp.integ {
                 CableIntegrator::Vi => {
-                    let mut r = vi_step(sys, &mut cp.s, &cp.cmd, &cp.cmd, h, set, &mut cp.vw);
+                    let mut r = vi_step(sys, &mut cp.s, &cp.cmd0, &cp.cmd, h, set, &mut cp.vw);
                     // A step Newton cannot take (an impulsive jerk: a falling vehicle caught by
                     // its cable) is retaken from the same state in 2, 4, … RETAKE_MAX substeps,
                     // the momentum re-derived from the velocities.
@@ -305,7 +326,7 @@ impl CableTeam {
                         cp.vw.reset();
                         let hs = h / k as f64;
                         r = (0..k).try_fold(0, |worst, _| {
-                            vi_step(sys, &mut cp.s, &cp.cmd, &cp.cmd, hs, set, &mut cp.vw)
+                            vi_step(sys, &mut cp.s, &cp.cmd0, &cp.cmd, hs, set, &mut cp.vw)
                                 .map(|it| worst.max(it))
                         });
                         cp.retaken += 1;
@@ -314,10 +335,10 @@ impl CableTeam {
                     r
                 }
                 CableIntegrator::Rk4 => {
-                    rk4_cable_step(sys, &mut cp.s, &cp.cmd, h, &mut cp.rw).map(|()| 0)
+                    rk4_cable_step(sys, &mut cp.s, &cp.mid, h, &mut cp.rw).map(|()| 0)
                 }
                 CableIntegrator::Rk4Projected => {
-                    rk4_cable_step(sys, &mut cp.s, &cp.cmd, h, &mut cp.rw).map(|()| {
+                    rk4_cable_step(sys, &mut cp.s, &cp.mid, h, &mut cp.rw).map(|()| {
                         project_onto_manifold(sys, &mut cp.s);
                         0
                     })
