@@ -95,12 +95,7 @@ fn distributed_equals_inproc() {
     }
 
     // The summaries agree on every simulated metric (wall-clock ones aside).
-    let sum = |d: &TempDir| -> toml::Table {
-        std::fs::read_to_string(d.join("summary.toml"))
-            .expect("summary.toml")
-            .parse()
-            .expect("summary parses")
-    };
+    let sum = |d: &TempDir| -> toml::Table { common::read_summary(d.path()) };
     let (sa, sb) = (sum(&a), sum(&b));
     let (ta, tb) = (
         sa["metrics"].as_table().unwrap(),
@@ -194,10 +189,7 @@ fn lossy_links_are_deterministic() {
     let ma = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
     let mb = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
     assert!(ma == mb, "lossy distributed and in-process metrics differ");
-    let s: toml::Table = std::fs::read_to_string(a.join("summary.toml"))
-        .unwrap()
-        .parse()
-        .unwrap();
+    let s = common::read_summary(&a);
     let lost = s["metrics"]["shares_lost"].as_float().unwrap();
     // 600 ticks, 56 directed edges, the first 3 ticks carry nothing yet.
     let offered = (600.0 - 3.0) * 56.0;

@@ -58,9 +58,7 @@ fn events(dir: &Path) -> Vec<(f64, String, String)> {
 }
 
 fn summary(dir: &Path) -> toml::Table {
-    let text = std::fs::read_to_string(dir.join("summary.toml")).expect("summary.toml exists");
-    text.parse()
-        .unwrap_or_else(|e| panic!("summary.toml parses: {e}\n{text}"))
+    common::read_summary(dir)
 }
 
 /// `[metrics]` are numbers; every `[criteria]` entry has value, limit and pass. Returns
@@ -423,10 +421,7 @@ fn realtime_mode_paces_to_the_wall_clock() {
         "{}",
         o.describe()
     );
-    let s: toml::Table = std::fs::read_to_string(out.join("summary.toml"))
-        .unwrap()
-        .parse()
-        .unwrap();
+    let s = common::read_summary(&out);
     let m = s["metrics"].as_table().unwrap();
     let rt = m["realtime_factor"].as_float().unwrap();
     // The factor includes start-up in the wall time, so it can only be below the target.

@@ -285,21 +285,3 @@ impl Outputs {
         Ok(pass)
     }
 }
-
-/// TOML float literal (TOML has `nan` and `inf`).
-/// A float as TOML writes it (nan, ±inf, integral values with a `.0`).
-pub fn toml_f64(v: f64) -> String {
-    if v.is_nan() {
-        "nan".into()
-    } else if v.is_infinite() {
-        if v > 0.0 {
-            "inf".into()
-        } else {
-            "-inf".into()
-        }
-    } else if v.fract() == 0.0 && v.abs() < 1e15 {
-        format!("{v:.1}")
-    } else {
-        format!("{v}")
-    }
-}
