@@ -69,7 +69,8 @@ pub struct GuestLoad {
     pub drag_area: f64,
 }
 
-pub trait Assembly: Any {
+/// `Send`: a world moves between threads (the Python environment releases the GIL around a step).
+pub trait Assembly: Any + Send {
     /// The agents whose bodies this assembly integrates.
     fn agents(&self) -> &[usize];
 
